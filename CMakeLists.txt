@@ -1,0 +1,68 @@
+cmake_minimum_required(VERSION 3.25)
+project(Inbetween VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+option(INBETWEEN_WERROR "Treat warnings as errors (CI)" OFF)
+set(INBETWEEN_SANITIZE "" CACHE STRING
+    "Comma-separated sanitizers for every target, e.g. address,undefined or thread")
+option(INBETWEEN_BUILD_TESTS "Build the test suite" ON)
+option(INBETWEEN_BUILD_BENCH "Build the benchmarks" ON)
+
+# Every system dependency comes from a Debian 12 package (scripts/setup installs them).
+find_package(glm REQUIRED)
+find_package(FlatBuffers REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(fmt REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+find_path(ASIO_INCLUDE_DIR asio.hpp REQUIRED)
+find_program(FLATC flatc REQUIRED)
+
+# Asio is header-only; one imported target keeps its settings in one place.
+add_library(inbetween_asio INTERFACE)
+target_include_directories(inbetween_asio SYSTEM INTERFACE ${ASIO_INCLUDE_DIR})
+target_compile_definitions(inbetween_asio INTERFACE ASIO_STANDALONE ASIO_NO_DEPRECATED)
+target_link_libraries(inbetween_asio INTERFACE Threads::Threads)
+add_library(inbetween::asio ALIAS inbetween_asio)
+
+# Warnings go on our targets only, never on system headers.
+function(inbetween_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
+                                           -Wno-sign-conversion)
+  if(INBETWEEN_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+
+if(INBETWEEN_SANITIZE)
+  add_compile_options(-fsanitize=${INBETWEEN_SANITIZE} -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${INBETWEEN_SANITIZE})
+endif()
+
+# Where the read-only shared test data lives when it is there (tests skip without it).
+get_filename_component(INBETWEEN_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" ABSOLUTE)
+
+add_subdirectory(runtime)
+add_subdirectory(schema)
+add_subdirectory(server)
+add_subdirectory(clients)
+add_subdirectory(tools)
+if(INBETWEEN_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(INBETWEEN_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

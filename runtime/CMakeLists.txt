@@ -1,0 +1,21 @@
+# The runtime: one library target per module. The core depends on the standard library and GLM
+# alone; importers and the batch evaluator are modules of their own on top of it.
+add_library(inbetween_runtime
+  src/math.cpp
+  src/track.cpp
+  src/clip.cpp
+  src/skeleton.cpp
+  src/pose.cpp
+  src/reference_evaluator.cpp
+)
+add_library(inbetween::runtime ALIAS inbetween_runtime)
+target_include_directories(inbetween_runtime PUBLIC include)
+target_link_libraries(inbetween_runtime PUBLIC glm::glm)
+inbetween_warnings(inbetween_runtime)
+
+# Modules on top of the core, each in its own folder with its own CMakeLists.txt.
+foreach(module gltf demo batch)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${module}/CMakeLists.txt)
+    add_subdirectory(src/${module})
+  endif()
+endforeach()
