@@ -1,0 +1,91 @@
+// The offline half of the batch evaluator: a Clip and its Skeleton compiled once into an
+// immutable structure-of-arrays sampling layout, shared by every instance that plays the clip.
+//
+// Layout (details in runtime/src/batch/layout.h): tracks are grouped by kind (vec3, quaternion,
+// scalar float), interpolation and key times into blocks of 16 lanes, the widest SIMD width,
+// 64-byte aligned; a block's keys are stored key after key, component row after component row,
+// so 4, 8 or 16 tracks are interpolated by one instruction. Tracks that share one array of key
+// times (the usual case: exporters bake every channel at a fixed rate) share one time grid; when
+// a grid is uniformly spaced the key index is computed, not searched. Rotation keys of linear and
+// nlerp tracks are put on one hemisphere at build time (each key negated where needed so
+// consecutive keys have a non-negative dot product), and the sign of each original key is kept so
+// results equal the reference evaluator's component for component, not just as rotations. Float
+// arrays (morph weights) are split into one lane per component. Cubic tracks store each key's
+// value with its two tangents already scaled by the key intervals.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "inbetween/clip.h"
+#include "inbetween/result.h"
+#include "inbetween/skeleton.h"
+
+namespace inbetween::batch {
+
+namespace detail {
+struct ClipLayout;
+}  // namespace detail
+
+// What the compiled keys cost. A "key" is one key of one track as the source Clip holds it (a
+// morph-weight track of 8 targets with 30 keys counts 30 keys).
+struct KeyStorage {
+  std::size_t track_keys = 0;  // keys over all tracks of the source clip
+  // Bytes of sampling data: values, tangents, key times, per-key signs and lane padding (not the
+  // small fixed-size headers).
+  std::size_t bytes = 0;
+  // Bytes the same keys take as raw floats: per key one time plus its value floats (plus two
+  // tangents per value float for cubic tracks).
+  std::size_t raw_float_bytes = 0;
+  double bytes_per_key() const { return track_keys ? double(bytes) / double(track_keys) : 0.0; }
+  double raw_bytes_per_key() const {
+    return track_keys ? double(raw_float_bytes) / double(track_keys) : 0.0;
+  }
+};
+
+// Options for compile(); defaults are right for almost every clip.
+struct CompileOptions {
+  // Tracks whose key times are shared by fewer than this many tracks of the same kind and
+  // interpolation are sampled with per-track cursors instead of a shared grid (a grid block is
+  // padded to 16 lanes, which is wasteful for a handful of tracks). Range 1..16.
+  int min_grid_tracks = 4;
+};
+
+class CompiledClip {
+ public:
+  // Compiles clip for skeleton (every channel's joint must be a joint of skeleton). The result is
+  // immutable and thread-safe to share: any number of instances on any threads may sample it at
+  // once. Fails with a message when the clip does not fit the skeleton or a track is too long
+  // (more than 2^24 keys).
+  static Result<std::shared_ptr<const CompiledClip>> compile(const Clip& clip,
+                                                             const Skeleton& skeleton,
+                                                             const CompileOptions& options = {});
+
+  ~CompiledClip();
+  CompiledClip(const CompiledClip&) = delete;
+  CompiledClip& operator=(const CompiledClip&) = delete;
+
+  const std::string& name() const;
+  // Size of the local-transform output: the skeleton's joint count.
+  std::size_t joint_count() const;
+  // Size of the float output: Clip::float_count() (morph weights and properties at each channel's
+  // Channel::float_offset).
+  std::size_t float_count() const;
+  // The clip's time line in seconds, as Clip::start_time() / duration().
+  float start_time() const;
+  float duration() const;
+  KeyStorage storage() const;
+  // A process-unique id, never reused; contexts use it to notice that they changed clips.
+  std::uint64_t id() const;
+
+  // Internal: the sampling layout, for the kernels.
+  const detail::ClipLayout& layout() const { return *layout_; }
+
+ private:
+  explicit CompiledClip(std::unique_ptr<const detail::ClipLayout> layout);
+  std::unique_ptr<const detail::ClipLayout> layout_;
+};
+
+}  // namespace inbetween::batch

@@ -1,0 +1,49 @@
+// A fixed pool of threads for large batches, created once at start-up. The calling thread works
+// too, so a pool of N threads starts N − 1 workers. Between runs the workers sleep (an atomic
+// wait, no busy spinning); a run hands out chunks of work through an atomic counter, so a thread
+// that gets less CPU does less of the job. No allocation, lock or exception in a run.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <thread>
+#include <vector>
+
+#include "inbetween/batch/local_to_model_job.h"
+#include "inbetween/batch/sample_job.h"
+
+namespace inbetween::batch {
+
+class WorkerPool {
+ public:
+  // threads ≥ 1 (1: everything runs on the caller). Starts threads − 1 workers.
+  explicit WorkerPool(std::size_t threads);
+  ~WorkerPool();  // stops and joins the workers
+  WorkerPool(const WorkerPool&) = delete;
+  WorkerPool& operator=(const WorkerPool&) = delete;
+
+  // The threads a run uses, the caller included.
+  std::size_t thread_count() const { return workers_.size() + 1; }
+
+  // Runs the job across the pool and returns when all of it is done. Large instances are split
+  // into chunks of blocks, so even one big skeleton uses every thread. The job must be valid
+  // (validate()). One run at a time: run() must not be called from two threads at once.
+  void run(const SampleJob& job);
+  void run(const LocalToModelJob& job);
+
+  // Internal: what one run shares with the workers.
+  struct Work;
+
+ private:
+  void worker_main(std::size_t index);
+  void dispatch(Work& work);
+
+  std::vector<std::thread> workers_;
+  std::atomic<std::uint64_t> epoch_{0};
+  std::atomic<std::size_t> busy_{0};
+  std::atomic<bool> stop_{false};
+  Work* work_ = nullptr;  // published by epoch_ (release/acquire)
+};
+
+}  // namespace inbetween::batch
