@@ -1,0 +1,109 @@
+#include "inbetween/protocol/wire.h"
+
+#include <cstring>
+#include <string>
+
+namespace inbetween::protocol {
+
+std::uint32_t read_size_prefix(std::span<const std::uint8_t, kSizePrefixBytes> prefix) {
+  return std::uint32_t(prefix[0]) | std::uint32_t(prefix[1]) << 8 |
+         std::uint32_t(prefix[2]) << 16 | std::uint32_t(prefix[3]) << 24;
+}
+
+Result<const Envelope*> verify_envelope(std::span<const std::uint8_t> message,
+                                        const VerifyLimits& limits) {
+  if (message.size() < kSizePrefixBytes + kMinMessageBytes) {
+    return make_error("message of ", message.size(), " bytes is shorter than the ",
+                      kSizePrefixBytes + kMinMessageBytes,
+                      " bytes of a size prefix and an envelope header");
+  }
+  if (message.size() >= FLATBUFFERS_MAX_BUFFER_SIZE) {
+    return make_error("message of ", message.size(), " bytes exceeds the FlatBuffers limit");
+  }
+  const std::uint32_t announced =
+      read_size_prefix(std::span<const std::uint8_t, kSizePrefixBytes>(message.data(),
+                                                                       kSizePrefixBytes));
+  if (announced != message.size() - kSizePrefixBytes) {
+    return make_error("size prefix announces ", announced, " bytes but the body has ",
+                      message.size() - kSizePrefixBytes);
+  }
+  if (!SizePrefixedEnvelopeBufferHasIdentifier(message.data())) {
+    return make_error("message lacks the \"", EnvelopeIdentifier(), "\" file identifier");
+  }
+  flatbuffers::Verifier::Options options;
+  options.max_depth = limits.max_depth;
+  options.max_tables = limits.max_tables;
+  options.check_alignment = true;
+  flatbuffers::Verifier verifier(message.data(), message.size(), options);
+  if (!VerifySizePrefixedEnvelopeBuffer(verifier)) {
+    return make_error("message of ", message.size(),
+                      " bytes failed FlatBuffers verification (an offset, vector or string is out "
+                      "of bounds or misaligned)");
+  }
+  const Envelope* envelope = GetSizePrefixedEnvelope(message.data());
+  // The verifier accepts a union whose table offset is absent (it verifies a null table as
+  // fine), which would leave every message_as_X() null for a known tag.
+  if (envelope->message_type() != Message::NONE && envelope->message() == nullptr) {
+    return make_error("message of type ", message_name(envelope->message_type()),
+                      " has no table");
+  }
+  return envelope;
+}
+
+bool is_known_message(Message type) {
+  return type != Message::NONE && std::uint8_t(type) <= std::uint8_t(Message::MAX);
+}
+
+std::string message_name(Message type) {
+  if (type != Message::NONE && is_known_message(type)) return EnumNameMessage(type);
+  return "unknown (" + std::to_string(unsigned(type)) + ")";
+}
+
+std::string error_code_name(ErrorCode code) {
+  if (std::uint16_t(code) <= std::uint16_t(ErrorCode::MAX)) return EnumNameErrorCode(code);
+  return "code " + std::to_string(unsigned(code));
+}
+
+const char* loop_mode_name(LoopMode mode) {
+  switch (mode) {
+    case LoopMode::Clamp: return "clamp";
+    case LoopMode::Loop: return "loop";
+    case LoopMode::PingPong: return "pingpong";
+  }
+  return "unknown";
+}
+
+const char* space_name(Space space) {
+  switch (space) {
+    case Space::Local: return "local";
+    case Space::Model: return "model";
+  }
+  return "unknown";
+}
+
+protocol::Transform to_wire(const inbetween::Transform& t) {
+  return protocol::Transform(Vec3(t.translation.x, t.translation.y, t.translation.z),
+                             Quat(t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w),
+                             Vec3(t.scale.x, t.scale.y, t.scale.z));
+}
+
+inbetween::Transform from_wire(const protocol::Transform& t) {
+  inbetween::Transform out;
+  out.translation = glm::vec3(t.translation().x(), t.translation().y(), t.translation().z());
+  out.rotation = glm::quat(t.rotation().w(), t.rotation().x(), t.rotation().y(), t.rotation().z());
+  out.scale = glm::vec3(t.scale().x(), t.scale().y(), t.scale().z());
+  return out;
+}
+
+protocol::Affine to_wire(const glm::mat4& m) {
+  auto column = [&m](int c) { return Vec3(m[c][0], m[c][1], m[c][2]); };
+  return protocol::Affine(column(0), column(1), column(2), column(3));
+}
+
+glm::mat4 from_wire(const protocol::Affine& a) {
+  auto column = [](const Vec3& v, float w) { return glm::vec4(v.x(), v.y(), v.z(), w); };
+  return glm::mat4(column(a.c0(), 0.0f), column(a.c1(), 0.0f), column(a.c2(), 0.0f),
+                   column(a.c3(), 1.0f));
+}
+
+}  // namespace inbetween::protocol
