@@ -1,0 +1,358 @@
+#include "inbetween/gltf_export.h"
+
+#include <tiny_gltf.h>
+
+#include <algorithm>
+#include <bit>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <span>
+#include <sstream>
+#include <system_error>
+#include <utility>
+#include <vector>
+
+namespace inbetween::gltf {
+
+namespace {
+
+// glTF buffers are little-endian; the accessors below copy floats as they sit in memory.
+static_assert(std::endian::native == std::endian::little,
+              "glTF export assumes a little-endian host");
+
+constexpr int kArrayBuffer = TINYGLTF_TARGET_ARRAY_BUFFER;
+
+std::string joint_label(const Skeleton& skeleton, std::int32_t joint) {
+  std::string label = "joint " + std::to_string(joint);
+  if (joint >= 0 && std::size_t(joint) < skeleton.joint_count()) {
+    label += " '" + skeleton.joint_names()[joint] + "'";
+  }
+  return label;
+}
+
+// Builds the tinygltf model: one buffer holding every accessor's floats, one buffer view per
+// accessor (all data is float32, so every offset is 4-byte aligned without padding).
+class ModelBuilder {
+ public:
+  explicit ModelBuilder(const Asset& asset) : asset_(asset) {}
+
+  Result<tinygltf::Model> build() && {
+    if (Status s = check_asset(); !s) return s.error();
+    add_nodes();
+    for (std::size_t c = 0; c < asset_.clips.size(); ++c) add_animation(asset_.clips[c]);
+    if (!data_.empty()) {
+      tinygltf::Buffer buffer;
+      buffer.data = std::move(data_);
+      model_.buffers.push_back(std::move(buffer));
+    }
+    model_.asset.version = "2.0";
+    model_.asset.generator = "Inbetween";
+    return std::move(model_);
+  }
+
+ private:
+  // Everything that could make the file invalid or lossy is refused up front, so the writer
+  // below has no failure paths of its own.
+  Status check_asset() {
+    const Skeleton& skeleton = asset_.skeleton;
+    for (std::size_t j = 0; j < skeleton.joint_count(); ++j) {
+      const glm::quat& q = skeleton.rest_pose()[j].rotation;
+      const float norm = quat_norm(q);
+      if (!(std::abs(norm - 1.0f) <= kQuatUnitTolerance)) {
+        return make_error("glTF export of '", asset_.name,
+                          "': ", joint_label(skeleton, std::int32_t(j)),
+                          " has a rest rotation that is not a unit quaternion (norm ", norm, ")");
+      }
+    }
+    for (const Clip& clip : asset_.clips) {
+      const std::string where = "glTF export of '" + asset_.name + "': clip '" + clip.name() + "'";
+      if (clip.channels().empty()) {
+        return make_error(where, " has no channels, and a glTF animation needs at least one");
+      }
+      for (std::size_t i = 0; i < clip.channels().size(); ++i) {
+        const Channel& channel = clip.channels()[i];
+        const ChannelTarget& target = channel.target;
+        if (target.joint < 0 || std::size_t(target.joint) >= skeleton.joint_count()) {
+          return make_error(where, " channel ", i, ": ", joint_label(skeleton, target.joint),
+                            " is not in the skeleton of ", skeleton.joint_count(), " joints");
+        }
+        if (channel.track.key_count() > 0 && channel.track.start_time() < 0.0f) {
+          return make_error(where, " channel ", i, " (", joint_label(skeleton, target.joint), " ",
+                            to_string(target.path), "): its first key is at ",
+                            channel.track.start_time(),
+                            " s, but glTF key times must not be negative");
+        }
+        if (target.path == TargetPath::kProperty) {
+          return make_error(where, " channel ", i, ": property '", target.property, "' on ",
+                            joint_label(skeleton, target.joint),
+                            " cannot be expressed in core glTF 2.0 (it would need the "
+                            "KHR_animation_pointer extension, which this exporter does not "
+                            "write)");
+        }
+        if (target.path == TargetPath::kWeights) {
+          const int targets = channel.track.components();
+          auto [it, inserted] = morph_targets_.emplace(target.joint, targets);
+          if (!inserted && it->second != targets) {
+            return make_error(where, " channel ", i, ": ", joint_label(skeleton, target.joint),
+                              " has morph weights for ", targets,
+                              " targets, but another clip animates ", it->second,
+                              " targets on the same joint");
+          }
+        }
+      }
+    }
+    return {};
+  }
+
+  int add_accessor(std::span<const float> floats, int type, int components, bool with_min_max,
+                   int buffer_target) {
+    tinygltf::BufferView view;
+    view.buffer = 0;
+    view.byteOffset = data_.size();
+    view.byteLength = floats.size_bytes();
+    view.target = buffer_target;
+    const std::size_t offset = data_.size();
+    data_.resize(offset + floats.size_bytes());
+    std::memcpy(data_.data() + offset, floats.data(), floats.size_bytes());
+    model_.bufferViews.push_back(view);
+
+    tinygltf::Accessor accessor;
+    accessor.bufferView = int(model_.bufferViews.size() - 1);
+    accessor.byteOffset = 0;
+    accessor.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    accessor.type = type;
+    accessor.count = floats.size() / std::size_t(components);
+    if (with_min_max && !floats.empty()) {
+      // float → double is exact, so min/max are the stored floats themselves.
+      accessor.minValues.assign(std::size_t(components), 0.0);
+      accessor.maxValues.assign(std::size_t(components), 0.0);
+      for (int c = 0; c < components; ++c) {
+        accessor.minValues[c] = accessor.maxValues[c] = floats[c];
+      }
+      for (std::size_t i = 0; i < floats.size(); ++i) {
+        const int c = int(i % std::size_t(components));
+        accessor.minValues[c] = std::min<double>(accessor.minValues[c], floats[i]);
+        accessor.maxValues[c] = std::max<double>(accessor.maxValues[c], floats[i]);
+      }
+    }
+    model_.accessors.push_back(std::move(accessor));
+    return int(model_.accessors.size() - 1);
+  }
+
+  void add_nodes() {
+    const Skeleton& skeleton = asset_.skeleton;
+    model_.nodes.resize(skeleton.joint_count());
+    tinygltf::Scene scene;
+    for (std::size_t j = 0; j < skeleton.joint_count(); ++j) {
+      tinygltf::Node& node = model_.nodes[j];
+      node.name = skeleton.joint_names()[j];
+      // Defaults are left out, as glTF writers usually do; reading them back gives the same
+      // floats either way.
+      const Transform& rest = skeleton.rest_pose()[j];
+      if (rest.translation != glm::vec3(0.0f)) {
+        node.translation = {rest.translation.x, rest.translation.y, rest.translation.z};
+      }
+      if (rest.rotation != glm::quat(1.0f, 0.0f, 0.0f, 0.0f)) {
+        node.rotation = {rest.rotation.x, rest.rotation.y, rest.rotation.z, rest.rotation.w};
+      }
+      if (rest.scale != glm::vec3(1.0f)) {
+        node.scale = {rest.scale.x, rest.scale.y, rest.scale.z};
+      }
+      const std::int32_t parent = skeleton.parents()[j];
+      if (parent == kNoParent) {
+        scene.nodes.push_back(int(j));
+      } else {
+        model_.nodes[std::size_t(parent)].children.push_back(int(j));
+      }
+    }
+    for (const auto& [joint, targets] : morph_targets_) {
+      model_.nodes[std::size_t(joint)].mesh = placeholder_mesh(targets);
+    }
+    model_.scenes.push_back(std::move(scene));
+    model_.defaultScene = 0;
+  }
+
+  // A mesh with `targets` morph targets that draws nothing: one triangle whose three corners are
+  // the origin, and targets that displace nothing. glTF requires it on a node whose weights are
+  // animated (the target count gives the weights their meaning); meshes are shared between
+  // joints with the same count.
+  int placeholder_mesh(int targets) {
+    if (auto it = meshes_.find(targets); it != meshes_.end()) return it->second;
+    if (zero_positions_ < 0) {
+      const float zeros[9] = {};
+      zero_positions_ = add_accessor(zeros, TINYGLTF_TYPE_VEC3, 3, true, kArrayBuffer);
+    }
+    tinygltf::Primitive primitive;
+    primitive.mode = TINYGLTF_MODE_TRIANGLES;
+    primitive.attributes["POSITION"] = zero_positions_;
+    // Every target may share the zero-displacement accessor: nothing in glTF asks them to differ.
+    primitive.targets.assign(std::size_t(targets), {{"POSITION", zero_positions_}});
+    tinygltf::Mesh mesh;
+    mesh.name = "morph_targets_" + std::to_string(targets);
+    mesh.primitives.push_back(std::move(primitive));
+    mesh.weights.assign(std::size_t(targets), 0.0);
+    model_.meshes.push_back(std::move(mesh));
+    const int index = int(model_.meshes.size() - 1);
+    meshes_.emplace(targets, index);
+    return index;
+  }
+
+  // Channels with identical key times (every track of a baked clip) share one input accessor.
+  int input_accessor(std::span<const float> times) {
+    std::vector<float> key(times.begin(), times.end());
+    if (auto it = inputs_.find(key); it != inputs_.end()) return it->second;
+    const int index = add_accessor(times, TINYGLTF_TYPE_SCALAR, 1, true, 0);
+    inputs_.emplace(std::move(key), index);
+    return index;
+  }
+
+  void add_animation(const Clip& clip) {
+    // Inputs are shared per animation only, so that each animation's accessors stay its own.
+    inputs_.clear();
+    tinygltf::Animation animation;
+    animation.name = clip.name();
+    for (const Channel& channel : clip.channels()) {
+      const Track& track = channel.track;
+      const int components = track.components();
+      int type = TINYGLTF_TYPE_SCALAR;  // weights: one scalar per morph target per key
+      const char* path = "weights";
+      switch (channel.target.path) {
+        case TargetPath::kTranslation:
+          type = TINYGLTF_TYPE_VEC3;
+          path = "translation";
+          break;
+        case TargetPath::kRotation:
+          type = TINYGLTF_TYPE_VEC4;
+          path = "rotation";
+          break;
+        case TargetPath::kScale:
+          type = TINYGLTF_TYPE_VEC3;
+          path = "scale";
+          break;
+        case TargetPath::kWeights:
+          break;
+        case TargetPath::kProperty:
+          break;  // refused by check_asset()
+      }
+      const int value_components = type == TINYGLTF_TYPE_SCALAR ? 1 : components;
+
+      tinygltf::AnimationSampler sampler;
+      sampler.input = input_accessor(track.times());
+      const bool cubic = track.interpolation() == Interpolation::kCubic && track.key_count() > 1;
+      if (cubic) {
+        // glTF CUBICSPLINE: per key, the in-tangent, the value, then the out-tangent, each with
+        // every component (every morph target for weights); tangents per second, as in Track.
+        std::vector<float> output;
+        output.reserve(track.values().size() * 3);
+        const std::size_t n = std::size_t(components);
+        for (std::size_t k = 0; k < track.key_count(); ++k) {
+          for (auto source : {track.in_tangents(), track.values(), track.out_tangents()}) {
+            const auto key = source.subspan(k * n, n);
+            output.insert(output.end(), key.begin(), key.end());
+          }
+        }
+        sampler.output = add_accessor(output, type, value_components, false, 0);
+        sampler.interpolation = "CUBICSPLINE";
+      } else {
+        sampler.output = add_accessor(track.values(), type, value_components, false, 0);
+        switch (track.interpolation()) {
+          case Interpolation::kStep:
+            sampler.interpolation = "STEP";
+            break;
+          // glTF has no normalised lerp: LINEAR on rotations is SLERP, which visits the same
+          // rotations between two keys at constant speed instead. It is the closest core mode;
+          // the keys themselves are kept exactly.
+          case Interpolation::kNlerp:
+          case Interpolation::kLinear:
+          // A one-key cubic track is a constant; see the header.
+          case Interpolation::kCubic:
+            sampler.interpolation = "LINEAR";
+            break;
+        }
+      }
+      animation.samplers.push_back(std::move(sampler));
+
+      tinygltf::AnimationChannel out;
+      out.sampler = int(animation.samplers.size() - 1);
+      out.target_node = channel.target.joint;
+      out.target_path = path;
+      animation.channels.push_back(std::move(out));
+    }
+    model_.animations.push_back(std::move(animation));
+  }
+
+  const Asset& asset_;
+  tinygltf::Model model_;
+  std::vector<unsigned char> data_;
+  std::map<std::int32_t, int> morph_targets_;  // joint → morph target count
+  std::map<int, int> meshes_;                  // morph target count → placeholder mesh
+  std::map<std::vector<float>, int> inputs_;   // key times → input accessor
+  int zero_positions_ = -1;
+};
+
+std::string lower(std::string text) {
+  std::transform(text.begin(), text.end(), text.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return text;
+}
+
+}  // namespace
+
+Result<FileFormat> format_from_path(const std::filesystem::path& path) {
+  const std::string extension = lower(path.extension().string());
+  if (extension == ".glb") return FileFormat::kGlb;
+  if (extension == ".gltf") return FileFormat::kGltf;
+  return make_error("'", path.string(), "': unknown glTF file extension '",
+                    path.extension().string(), "' (expected .glb or .gltf)");
+}
+
+Result<std::string> write_to_string(const Asset& asset, FileFormat format) {
+  Result<tinygltf::Model> model = ModelBuilder(asset).build();
+  if (!model) return model.error();
+  tinygltf::TinyGLTF writer;
+  std::ostringstream stream(std::ios::out | std::ios::binary);
+  const bool binary = format == FileFormat::kGlb;
+  if (!writer.WriteGltfSceneToStream(&*model, stream, /*prettyPrint=*/!binary, binary) || !stream) {
+    return make_error("glTF export of '", asset.name, "': tinygltf failed to serialise the model");
+  }
+  return std::move(stream).str();
+}
+
+Status save_file(const std::filesystem::path& path, const Asset& asset) {
+  Result<FileFormat> format = format_from_path(path);
+  if (!format) return format.error();
+  Result<std::string> bytes = write_to_string(asset, *format);
+  if (!bytes) return bytes.error();
+
+  std::filesystem::path partial = path;
+  partial += ".partial";
+  {
+    std::ofstream file(partial, std::ios::out | std::ios::binary | std::ios::trunc);
+    if (!file) {
+      return make_error("'", path.string(), "': cannot open '", partial.string(),
+                        "' for writing: ", std::strerror(errno));
+    }
+    file.write(bytes->data(), static_cast<std::streamsize>(bytes->size()));
+    file.close();
+    if (!file) {
+      std::error_code ignored;
+      std::filesystem::remove(partial, ignored);
+      return make_error("'", path.string(), "': writing ", bytes->size(), " bytes failed");
+    }
+  }
+  std::error_code error;
+  std::filesystem::rename(partial, path, error);
+  if (error) {
+    std::error_code ignored;
+    std::filesystem::remove(partial, ignored);
+    return make_error("'", path.string(),
+                      "': cannot move the written file into place: ", error.message());
+  }
+  return {};
+}
+
+}  // namespace inbetween::gltf
