@@ -1,8 +1,8 @@
 #include "inbetween/clip.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
-#include <tuple>
 
 namespace inbetween {
 
@@ -68,8 +68,8 @@ Status check_channel(const Channel& channel, std::size_t index, std::size_t join
 Result<Clip> Clip::make(std::string name, std::vector<Channel> channels,
                         std::size_t joint_count) {
   Clip clip;
-  float first = 0.0f;
-  float last = 0.0f;
+  float first = 0.0f;  // min(0, first key of any channel)
+  float last = 0.0f;   // last key of any channel (0 for a clip without channels)
   std::size_t floats = 0;
   for (std::size_t i = 0; i < channels.size(); ++i) {
     Channel& channel = channels[i];
@@ -78,15 +78,19 @@ Result<Clip> Clip::make(std::string name, std::vector<Channel> channels,
     }
     for (std::size_t j = 0; j < i; ++j) {
       const ChannelTarget& other = channels[j].target;
-      if (std::tie(other.joint, other.path, other.property) ==
-          std::tie(channel.target.joint, channel.target.path, channel.target.property)) {
+      // The property name only tells targets apart on property channels; elsewhere it is unused,
+      // and a stray name must not hide a second channel on the same joint and path.
+      const bool same_property = channel.target.path != TargetPath::kProperty ||
+                                 other.property == channel.target.property;
+      if (other.joint == channel.target.joint && other.path == channel.target.path &&
+          same_property) {
         return make_error("clip '", name, "': channels ", j, " and ", i,
                           " both drive joint ", channel.target.joint, " ",
                           to_string(channel.target.path));
       }
     }
     first = std::min(first, channel.track.start_time());
-    last = std::max(last, channel.track.end_time());
+    last = i == 0 ? channel.track.end_time() : std::max(last, channel.track.end_time());
     channel.float_offset = -1;
     if (channel.target.path == TargetPath::kWeights ||
         channel.target.path == TargetPath::kProperty) {
@@ -103,6 +107,7 @@ Result<Clip> Clip::make(std::string name, std::vector<Channel> channels,
 }
 
 double map_time(double time_s, double start_s, double duration_s, LoopMode mode) {
+  assert(std::isfinite(time_s));
   if (!(duration_s > 0.0)) return start_s;
   const double local = time_s - start_s;
   switch (mode) {

@@ -17,21 +17,28 @@ void normalize4(std::span<double> q) {
 }
 
 // Shortest-arc SLERP of unit quaternions a and b: negate b when a·b < 0 (q and −q are the same
-// rotation), then sin-weight by the angle between them. Below a tiny angle sin θ underflows the
-// weights, so lerp (normalised) is used, which is exact to double precision there.
-void slerp(const float* a, const float* b, double s, std::span<double> out) {
+// rotation), then sin-weight by the angle θ between them. θ comes from atan2 of the chord and
+// the sum, which stays accurate for tiny and near-π angles where acos(a·b) would not. Below a
+// tiny angle the weights would divide 0 by 0, so lerp (normalised) is used, which is exact to
+// double precision there.
+void slerp(const double* a, const double* b_in, double s, std::span<double> out) {
   double dot = 0.0;
-  for (int i = 0; i < 4; ++i) dot += double(a[i]) * b[i];
+  for (int i = 0; i < 4; ++i) dot += a[i] * b_in[i];
   const double sign = dot < 0.0 ? -1.0 : 1.0;
-  dot = std::min(1.0, dot * sign);
-  const double theta = std::acos(dot);
+  double b[4], diff2 = 0.0, sum2 = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    b[i] = sign * b_in[i];
+    diff2 += (b[i] - a[i]) * (b[i] - a[i]);
+    sum2 += (b[i] + a[i]) * (b[i] + a[i]);
+  }
+  const double theta = 2.0 * std::atan2(std::sqrt(diff2), std::sqrt(sum2));
   const double sin_theta = std::sin(theta);
   double wa = 1.0 - s, wb = s;
   if (sin_theta > 1e-9) {
     wa = std::sin((1.0 - s) * theta) / sin_theta;
     wb = std::sin(s * theta) / sin_theta;
   }
-  for (int i = 0; i < 4; ++i) out[i] = wa * a[i] + wb * sign * b[i];
+  for (int i = 0; i < 4; ++i) out[i] = wa * a[i] + wb * b[i];
   normalize4(out);
 }
 
@@ -40,53 +47,82 @@ void slerp(const float* a, const float* b, double s, std::span<double> out) {
 void sample_track(const Track& track, double time_s, std::span<double> out) {
   const int c = track.components();
   assert(out.size() == std::size_t(c));
+  // A NaN time would pass every comparison below and index past the keys.
+  assert(std::isfinite(time_s));
   const std::span<const float> times = track.times();
   const std::span<const float> values = track.values();
   const std::size_t keys = times.size();
+  const bool quat = track.type() == ValueType::kQuat;
 
-  auto copy_key = [&](std::size_t k) {
-    for (int i = 0; i < c; ++i) out[i] = values[k * c + i];
+  // Key k in double precision. A rotation key is read as the double-precision normalisation of
+  // the stored float key, so every rotation this evaluator returns is unit length to double
+  // precision, and SLERP runs on exactly unit quaternions.
+  auto load_key = [&](std::size_t k, std::span<double> dst) {
+    for (int i = 0; i < c; ++i) dst[i] = values[k * c + i];
+    if (quat) normalize4(dst);
   };
-  if (keys == 1 || time_s <= times.front()) return copy_key(0);
-  if (time_s >= times.back()) return copy_key(keys - 1);
+  if (keys == 1 || time_s <= times.front()) return load_key(0, out);
+  if (time_s >= times.back()) return load_key(keys - 1, out);
 
   // The segment [k, k+1] with times[k] <= t < times[k+1].
   const std::size_t k = std::upper_bound(times.begin(), times.end(), time_s) - times.begin() - 1;
   const double t0 = times[k], t1 = times[k + 1];
   const double dt = t1 - t0;
   const double s = (time_s - t0) / dt;
-  const float* a = values.data() + k * c;
-  const float* b = values.data() + (k + 1) * c;
-  const bool quat = track.type() == ValueType::kQuat;
+  const Interpolation mode = track.interpolation();
+  if (mode == Interpolation::kStep) return load_key(k, out);
 
-  switch (track.interpolation()) {
-    case Interpolation::kStep:
-      return copy_key(k);
-    case Interpolation::kLinear:
-      if (quat) return slerp(a, b, s, out);
-      for (int i = 0; i < c; ++i) out[i] = lerp<double>(a[i], b[i], s);
-      return;
-    case Interpolation::kNlerp: {
-      double dot = 0.0;
-      for (int i = 0; i < 4; ++i) dot += double(a[i]) * b[i];
-      const double sign = dot < 0.0 ? -1.0 : 1.0;
-      for (int i = 0; i < 4; ++i) out[i] = lerp<double>(a[i], sign * b[i], s);
-      return normalize4(out);
-    }
-    case Interpolation::kCubic: {
-      const float* out_tangent = track.out_tangents().data() + k * c;
-      const float* in_tangent = track.in_tangents().data() + (k + 1) * c;
-      for (int i = 0; i < c; ++i) {
-        out[i] = hermite<double>(a[i], dt * out_tangent[i], b[i], dt * in_tangent[i], s);
+  if (quat) {
+    double a[4], b[4];
+    load_key(k, a);
+    load_key(k + 1, b);
+    switch (mode) {
+      case Interpolation::kStep:
+      case Interpolation::kLinear:
+        return slerp(a, b, s, out);
+      case Interpolation::kNlerp: {
+        double dot = 0.0;
+        for (int i = 0; i < 4; ++i) dot += a[i] * b[i];
+        const double sign = dot < 0.0 ? -1.0 : 1.0;
+        for (int i = 0; i < 4; ++i) out[i] = lerp(a[i], sign * b[i], s);
+        return normalize4(out);
       }
-      if (quat) normalize4(out);
-      return;
+      case Interpolation::kCubic: {
+        const float* out_tangent = track.out_tangents().data() + k * 4;
+        const float* in_tangent = track.in_tangents().data() + (k + 1) * 4;
+        for (int i = 0; i < 4; ++i) {
+          out[i] = hermite<double>(a[i], dt * out_tangent[i], b[i], dt * in_tangent[i], s);
+        }
+        return normalize4(out);
+      }
     }
   }
+
+  const float* a = values.data() + k * c;
+  const float* b = values.data() + (k + 1) * c;
+  if (mode == Interpolation::kCubic) {
+    const float* out_tangent = track.out_tangents().data() + k * c;
+    const float* in_tangent = track.in_tangents().data() + (k + 1) * c;
+    for (int i = 0; i < c; ++i) {
+      out[i] = hermite<double>(a[i], dt * out_tangent[i], b[i], dt * in_tangent[i], s);
+    }
+    return;
+  }
+  // kLinear (kNlerp is refused for anything but rotations when the track is built).
+  for (int i = 0; i < c; ++i) out[i] = lerp<double>(a[i], b[i], s);
 }
 
 void sample_track(const Track& track, double time_s, std::span<float> out) {
-  std::vector<double> wide(out.size());
+  // Fixed types fit on the stack; only float arrays (morph weights) of more than four use the heap.
+  double small[4];
+  std::vector<double> large;
+  std::span<double> wide;
+  if (out.size() <= 4) {
+    wide = std::span<double>(small, out.size());
+  } else {
+    large.resize(out.size());
+    wide = large;
+  }
   sample_track(track, time_s, wide);
   for (std::size_t i = 0; i < out.size(); ++i) out[i] = static_cast<float>(wide[i]);
 }

@@ -60,11 +60,15 @@ Status check_times(std::span<const float> times, const TrackOptions& options) {
   if (times.empty()) return make_error(where(options), ": a track needs at least one key");
   for (std::size_t k = 0; k < times.size(); ++k) {
     if (!std::isfinite(times[k])) {
-      return make_error(where(options), ": key ", k, " has a non-finite time");
+      return make_error(where(options), ": key ", k, " has a non-finite time (", times[k], ")");
+    }
+    if (k > 0 && times[k] == times[k - 1]) {
+      return make_error(where(options), ": keys ", k - 1, " and ", k, " have the same time (",
+                        times[k], " s); duplicate key times are not allowed");
     }
     if (k > 0 && !(times[k] > times[k - 1])) {
       return make_error(where(options), ": key times must be strictly increasing, but key ", k,
-                        " (", times[k], " s) is not after key ", k - 1, " (", times[k - 1],
+                        " (", times[k], " s) comes before key ", k - 1, " (", times[k - 1],
                         " s)");
     }
   }
@@ -76,7 +80,7 @@ Status check_finite(std::span<const float> values, int components, const char* w
   for (std::size_t i = 0; i < values.size(); ++i) {
     if (!std::isfinite(values[i])) {
       return make_error(where(options), ": ", what, " of key ", i / components, " component ",
-                        i % components, " is not finite");
+                        i % components, " is not finite (", values[i], ")");
     }
   }
   return {};
@@ -108,8 +112,9 @@ Status normalize_quats(std::span<float> values, const TrackOptions& options) {
                           norm, ")");
       }
       if (options.warnings) {
-        options.warnings->push_back(where(options) + ": rotation key " + std::to_string(k) +
-                                    " normalised (norm was " + std::to_string(norm) + ")");
+        options.warnings->push_back(
+            make_error(where(options), ": rotation key ", k, " normalised (norm was ", norm, ")")
+                .message);
       }
     }
     for (int c = 0; c < 4; ++c) q[c] = static_cast<float>(q[c] / norm);
@@ -187,6 +192,22 @@ Result<Track> Track::make_catmull_rom(ValueType type, std::span<const float> tim
 
   const std::size_t keys = times.size();
   const int c = *n;
+  // Tangents are differences of neighbouring keys. For rotations those only mean something when
+  // the keys are unit length and on one hemisphere (q and −q are the same rotation but lie far
+  // apart in 4D), so quaternion keys are normalised and aligned with their predecessor first.
+  std::vector<float> aligned;
+  if (type == ValueType::kQuat) {
+    aligned.assign(values.begin(), values.end());
+    if (Status s = normalize_quats(aligned, options); !s) return s.error();
+    for (std::size_t k = 1; k < keys; ++k) {
+      float* q = aligned.data() + k * 4;
+      const float* p = q - 4;
+      if (p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3] < 0.0f) {
+        for (int i = 0; i < 4; ++i) q[i] = -q[i];
+      }
+    }
+    values = aligned;
+  }
   std::vector<float> tangents(values.size(), 0.0f);
   auto slope = [&](std::size_t a, std::size_t b, int i) {
     return static_cast<float>((double(values[b * c + i]) - values[a * c + i]) /

@@ -12,8 +12,10 @@
 
 namespace inbetween::reference {
 
-// Samples a track at time_s (seconds on the track's own time line). Before the first key it holds
-// the first value, after the last key the last value. out.size() must be track.components().
+// Samples a track at time_s (seconds on the track's own time line, finite). Before the first key
+// it holds the first value, after the last key the last value. out.size() must be
+// track.components(). Rotation keys are read as the double-precision normalisation of the stored
+// floats, so rotations come out unit length to double precision, as x, y, z, w.
 void sample_track(const Track& track, double time_s, std::span<double> out);
 void sample_track(const Track& track, double time_s, std::span<float> out);
 

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cassert>
+#include <charconv>
 #include <string>
 #include <string_view>
 #include <type_traits>
@@ -66,6 +67,12 @@ Error make_error(const Parts&... parts) {
   auto append = [&message](const auto& part) {
     if constexpr (std::is_convertible_v<decltype(part), std::string_view>) {
       message += std::string_view(part);
+    } else if constexpr (std::is_floating_point_v<std::remove_cvref_t<decltype(part)>>) {
+      // Shortest round-trip form ("0.1", "1e-07", "nan"): std::to_string's fixed six decimals
+      // would print a tiny time as "0.000000" and hide what was wrong.
+      char buffer[64];
+      const auto [end, ec] = std::to_chars(buffer, buffer + sizeof buffer, part);
+      message.append(buffer, ec == std::errc() ? end : buffer);
     } else {
       message += std::to_string(part);
     }

@@ -106,6 +106,8 @@ class Track {
   // Catmull-Rom with tangents computed from the neighbours. For non-uniform key times the tangent
   // at key k is the central difference (P[k+1] − P[k−1]) / (t[k+1] − t[k−1]) per second; with
   // uniform spacing h that is (P[k+1] − P[k−1]) / 2 per key interval, the classic formula.
+  // Quaternion keys are normalised and each is negated where needed to lie on the hemisphere of
+  // its predecessor before tangents are taken (the stored keys are those aligned ones).
   static Result<Track> make_catmull_rom(ValueType type, std::span<const float> times,
                                         std::span<const float> values, EndTangents ends,
                                         int components = 0, const TrackOptions& options = {});
