@@ -1,0 +1,120 @@
+// `inbetween demo`, run as a real process: what it writes, what it prints, how it fails, and the
+// `scripts/run` pipeline (`inbetween demo` then `inbetween sample … --animation walk`), whose
+// numbers must be the reference evaluator's on the in-memory demo asset.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "demo/test_assets.h"
+#include "inbetween/demo_rig.h"
+#include "inbetween/reference_evaluator.h"
+
+namespace inbetween {
+namespace {
+
+using testing_assets::TempDir;
+
+struct ProcessResult {
+  int exit_code = -1;
+  std::string out;  // stdout; stderr goes to the test log
+};
+
+ProcessResult run(const std::string& arguments) {
+  const std::string command = std::string("'") + INBETWEEN_TOOL + "' " + arguments;
+  ProcessResult result;
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) return result;
+  std::array<char, 4096> buffer;
+  std::size_t n = 0;
+  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0)
+    result.out.append(buffer.data(), n);
+  const int status = ::pclose(pipe);
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return result;
+}
+
+std::string read_file(const std::filesystem::path& path) {
+  std::ifstream file(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(file)), {});
+}
+
+TEST(DemoCommand, WritesDemoRigGlbIntoANewDirectoryAndPrintsItsPath) {
+  const TempDir dir;
+  const std::filesystem::path out = dir.path() / "nested" / "demo";
+  const ProcessResult r = run("demo --out '" + out.string() + "'");
+  ASSERT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.out, (out / "DemoRig.glb").string() + "\n");
+  const std::string bytes = read_file(out / "DemoRig.glb");
+  ASSERT_GE(bytes.size(), 12u);
+  EXPECT_EQ(bytes.substr(0, 4), "glTF");
+  // Running it again replaces the file with the same bytes (the demo is deterministic).
+  ASSERT_EQ(run("demo --out '" + out.string() + "'").exit_code, 0);
+  EXPECT_EQ(read_file(out / "DemoRig.glb"), bytes);
+}
+
+TEST(DemoCommand, WritesEmbeddedGltfOnRequest) {
+  const TempDir dir;
+  const ProcessResult r = run("demo --out '" + dir.path().string() + "' --format gltf");
+  ASSERT_EQ(r.exit_code, 0);
+  EXPECT_EQ(r.out, (dir.path() / "DemoRig.gltf").string() + "\n");
+  const auto json = nlohmann::json::parse(read_file(dir.path() / "DemoRig.gltf"));
+  EXPECT_EQ(json["asset"]["version"], "2.0");
+  EXPECT_EQ(json["nodes"].size(), demo::make_demo_asset().skeleton.joint_count());
+  EXPECT_EQ(json["buffers"][0]["uri"].get<std::string>().rfind("data:", 0), 0u);
+}
+
+TEST(DemoCommand, FailsWithoutStdoutWhenTheDirectoryCannotBeMade) {
+  const TempDir dir;
+  std::ofstream(dir.path() / "file") << "not a directory";
+  const ProcessResult r = run("demo --out '" + (dir.path() / "file").string() + "' 2>/dev/null");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  EXPECT_NE(run("demo --out '" + dir.path().string() + "' --format obj 2>/dev/null").exit_code, 0);
+  EXPECT_NE(run("demo 2>/dev/null").exit_code, 0) << "--out is required";
+}
+
+TEST(DemoCommand, SampledWalkEqualsTheReferenceEvaluatorOnTheInMemoryAsset) {
+  if (!INBETWEEN_HAS_SAMPLE_COMMAND) GTEST_SKIP() << "this tree has no `inbetween sample` yet";
+  const TempDir dir;
+  ASSERT_EQ(run("demo --out '" + dir.path().string() + "'").exit_code, 0);
+  const ProcessResult r =
+      run("sample '" + (dir.path() / "DemoRig.glb").string() + "' --animation walk");
+  ASSERT_EQ(r.exit_code, 0);
+  const auto json = nlohmann::json::parse(r.out);
+  EXPECT_EQ(json["animation"], "walk");
+
+  const Asset asset = demo::make_demo_asset();
+  const Clip& walk = asset.clips.at(0);
+  ASSERT_EQ(walk.name(), "walk");
+  EXPECT_NEAR(json["duration"].get<double>(), walk.duration(), 1e-6);
+  ASSERT_FALSE(json["samples"].empty());
+  std::vector<double> expected;
+  for (const auto& sample : json["samples"]) {
+    const double t = sample["time"].get<double>();
+    ASSERT_EQ(sample["channels"].size(), walk.channels().size());
+    for (std::size_t i = 0; i < walk.channels().size(); ++i) {
+      const Channel& channel = walk.channels()[i];
+      const auto& entry = sample["channels"][i];
+      EXPECT_EQ(entry["node"].get<int>(), channel.target.joint);
+      EXPECT_EQ(entry["name"], asset.skeleton.joint_names()[channel.target.joint]);
+      EXPECT_EQ(entry["path"], to_string(channel.target.path));
+      expected.resize(std::size_t(channel.track.components()));
+      reference::sample_track(channel.track, t, expected);
+      ASSERT_EQ(entry["value"].size(), expected.size());
+      for (std::size_t c = 0; c < expected.size(); ++c) {
+        EXPECT_NEAR(entry["value"][c].get<double>(), expected[c], 1e-6) << "t=" << t;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace inbetween
