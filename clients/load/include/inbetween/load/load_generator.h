@@ -1,0 +1,80 @@
+// The load generator behind `inbetween load`: opens real connections to a pose server, subscribes
+// each to clips, receives every frame and measures what a fleet of clients would see — frame
+// rate, sequence gaps (frames the server dropped for a slow reader), tick-to-receive latency and
+// bandwidth — then asks the server for its own tick-time figures.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "inbetween/result.h"
+
+namespace inbetween::load {
+
+struct LoadOptions {
+  std::string host = "127.0.0.1";
+  std::uint16_t port = 7450;
+  int connections = 1;
+  int subscriptions_per_connection = 1;
+  // Clips to subscribe, round-robin over all subscriptions; empty: every clip the server lists.
+  std::vector<std::string> clips;
+  double seconds = 10.0;  // measured time, after the warm-up
+  double warmup_s = 1.0;  // frames in the first warmup_s after subscribing are not counted
+  double connect_timeout_s = 5.0;
+  std::uint32_t max_message_bytes = 16u << 20;
+};
+
+struct LatencySummary {
+  double p50_ms = 0.0;
+  double p99_ms = 0.0;
+  double max_ms = 0.0;
+};
+
+// The server's own figures from Pong.stats at the end of the run (zero when it sent none).
+struct ServerFigures {
+  bool present = false;
+  double tick_time_p50_us = 0.0;
+  double tick_time_p99_us = 0.0;
+  double tick_time_max_us = 0.0;
+  std::uint64_t frames_dropped = 0;
+  std::uint64_t ticks_skipped = 0;
+};
+
+struct LoadReport {
+  int connections = 0;
+  int subscriptions = 0;
+  double tick_hz = 0.0;
+  double seconds = 0.0;  // measured wall time
+  // Per subscription, the frames its sequence numbers say were sent in the measured window
+  // (last − first + 1), summed; received counts those that arrived; dropped is the difference.
+  std::uint64_t frames_expected = 0;
+  std::uint64_t frames_received = 0;
+  std::uint64_t dropped = 0;
+  double frames_per_second = 0.0;
+  double bytes_per_second = 0.0;
+  LatencySummary latency;
+  ServerFigures server;
+};
+
+// A progress line, called about once a second while measuring.
+struct Progress {
+  double elapsed_s;
+  double frames_per_second;
+  std::uint64_t dropped;
+  double latency_p99_ms;
+};
+
+// Runs the load and blocks until it is done (warm-up + seconds). Fails when a connection cannot
+// be made, the handshake or a subscription is refused, or the server closes a connection.
+Result<LoadReport> run_load(const LoadOptions& options,
+                            const std::function<void(const Progress&)>& on_progress = {});
+
+// The report as one JSON object (subscriptions, frames_expected, frames_received, dropped,
+// latency_ms {p50, p99, max}, bytes_per_second, and more).
+std::string to_json(const LoadReport& report);
+// A few human-readable lines.
+std::string to_text(const LoadReport& report);
+
+}  // namespace inbetween::load

@@ -1,0 +1,439 @@
+#include "inbetween/load/load_generator.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <optional>
+
+#include <asio.hpp>
+#include <asio/experimental/as_tuple.hpp>
+#include <asio/experimental/awaitable_operators.hpp>
+#include <nlohmann/json.hpp>
+
+#include "inbetween/protocol/wire.h"
+
+namespace inbetween::load {
+
+namespace {
+
+namespace proto = inbetween::protocol;
+using asio::ip::tcp;
+using namespace asio::experimental::awaitable_operators;
+using Clock = std::chrono::steady_clock;  // CLOCK_MONOTONIC: the server stamps frames with it
+constexpr auto use_tuple = asio::experimental::as_tuple(asio::use_awaitable);
+
+std::int64_t now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
+      .count();
+}
+
+struct SubscriptionCounters {
+  std::uint32_t id = 0;
+  bool any = false;
+  std::uint64_t first_sequence = 0;
+  std::uint64_t last_sequence = 0;
+  std::uint64_t received = 0;
+};
+
+// Everything measured, shared by all connections (one thread: no locks).
+struct Measurement {
+  std::int64_t window_start_ns = 0;
+  std::int64_t window_end_ns = 0;
+  std::vector<float> latencies_ms;
+  std::uint64_t bytes = 0;
+  std::uint64_t received = 0;
+  std::optional<std::string> failure;  // the first fatal problem
+  bool stopping = false;
+
+  bool in_window(std::int64_t t) const { return t >= window_start_ns && t < window_end_ns; }
+  void fail(std::string message) {
+    if (!failure && !stopping) failure = std::move(message);
+  }
+};
+
+class Connection {
+ public:
+  Connection(asio::io_context& io, Measurement& m, std::uint32_t max_bytes)
+      : socket_(io), m_(m), max_bytes_(max_bytes) {}
+
+  tcp::socket& socket() { return socket_; }
+  std::size_t subscribed() const { return subs_.size(); }
+  std::span<const SubscriptionCounters> subscriptions() const { return subs_; }
+  double tick_hz() const { return tick_hz_; }
+  bool welcomed() const { return welcomed_; }
+  const std::optional<ServerFigures>& server_figures() const { return server_; }
+  const std::vector<std::string>& listed_clips() const { return listed_; }
+  bool listed() const { return list_done_; }
+
+  asio::awaitable<void> send(std::vector<std::uint8_t> bytes) {
+    auto [ec, n] = co_await asio::async_write(socket_, asio::buffer(bytes), use_tuple);
+    if (ec) m_.fail("write failed: " + ec.message());
+  }
+
+  // Reads and dispatches messages until the socket closes or the run stops.
+  asio::awaitable<void> read_loop() {
+    std::vector<std::uint8_t> buffer;
+    for (;;) {
+      std::uint8_t prefix[proto::kSizePrefixBytes];
+      auto [ec, n] = co_await asio::async_read(socket_, asio::buffer(prefix), use_tuple);
+      if (ec) {
+        if (!m_.stopping) m_.fail("the server closed a connection: " + ec.message());
+        co_return;
+      }
+      const std::uint32_t size = proto::read_size_prefix(prefix);
+      if (size > max_bytes_) {
+        m_.fail("the server announced a message of " + std::to_string(size) +
+                " bytes, above the limit of " + std::to_string(max_bytes_));
+        co_return;
+      }
+      buffer.resize(proto::kSizePrefixBytes + size);
+      std::copy(std::begin(prefix), std::end(prefix), buffer.begin());
+      auto [ec2, n2] = co_await asio::async_read(
+          socket_, asio::buffer(buffer.data() + proto::kSizePrefixBytes, size), use_tuple);
+      if (ec2) {
+        if (!m_.stopping) m_.fail("the server closed a connection: " + ec2.message());
+        co_return;
+      }
+      const std::int64_t received_ns = now_ns();
+      Result<const proto::Envelope*> envelope = proto::verify_envelope(buffer);
+      if (!envelope) {
+        m_.fail("a message from the server is malformed: " + envelope.error().message);
+        co_return;
+      }
+      dispatch(**envelope, buffer.size(), received_ns);
+    }
+  }
+
+ private:
+  void dispatch(const proto::Envelope& envelope, std::size_t bytes, std::int64_t received_ns) {
+    switch (envelope.message_type()) {
+      case proto::Message::PoseFrame:
+        return on_frame(*envelope.message_as_PoseFrame(), bytes, received_ns);
+      case proto::Message::Welcome:
+        tick_hz_ = envelope.message_as_Welcome()->tick_hz();
+        welcomed_ = true;
+        return;
+      case proto::Message::ClipList: {
+        const auto* clips = envelope.message_as_ClipList()->clips();
+        if (clips) {
+          for (const auto* clip : *clips) {
+            if (clip->name()) listed_.push_back(clip->name()->str());
+          }
+        }
+        list_done_ = true;
+        return;
+      }
+      case proto::Message::Subscribed: {
+        const auto* s = envelope.message_as_Subscribed();
+        if (s->reason() == proto::SubscribedReason::Subscribed) {
+          subs_.push_back({s->subscription_id()});
+        }
+        return;
+      }
+      case proto::Message::Pong: {
+        ServerFigures figures;
+        if (const auto* stats = envelope.message_as_Pong()->stats()) {
+          figures.present = true;
+          figures.tick_time_p50_us = stats->tick_time_p50_us();
+          figures.tick_time_p99_us = stats->tick_time_p99_us();
+          figures.tick_time_max_us = stats->tick_time_max_us();
+          figures.frames_dropped = stats->frames_dropped();
+          figures.ticks_skipped = stats->ticks_skipped();
+        }
+        server_ = figures;
+        return;
+      }
+      case proto::Message::Error: {
+        const auto* e = envelope.message_as_Error();
+        m_.fail("the server answered with " + proto::error_code_name(e->code()) + ": " +
+                (e->message() ? e->message()->str() : std::string()));
+        return;
+      }
+      default:
+        return;  // other answers and unknown tags carry nothing to measure
+    }
+  }
+
+  void on_frame(const proto::PoseFrame& frame, std::size_t bytes, std::int64_t received_ns) {
+    if (!m_.in_window(received_ns)) return;
+    auto sub = std::find_if(subs_.begin(), subs_.end(), [&](const SubscriptionCounters& s) {
+      return s.id == frame.subscription_id();
+    });
+    if (sub == subs_.end()) return;
+    if (!sub->any) {
+      sub->any = true;
+      sub->first_sequence = frame.sequence();
+    }
+    sub->last_sequence = std::max(sub->last_sequence, frame.sequence());
+    ++sub->received;
+    ++m_.received;
+    m_.bytes += bytes;
+    m_.latencies_ms.push_back(float(double(received_ns - frame.time_ns()) * 1e-6));
+  }
+
+  tcp::socket socket_;
+  Measurement& m_;
+  std::uint32_t max_bytes_;
+  double tick_hz_ = 0.0;
+  bool welcomed_ = false;
+  bool list_done_ = false;
+  std::vector<std::string> listed_;
+  std::vector<SubscriptionCounters> subs_;
+  std::optional<ServerFigures> server_;
+};
+
+std::vector<std::uint8_t> hello_message() {
+  flatbuffers::FlatBufferBuilder b;
+  auto hello = proto::CreateHelloDirect(b, proto::kProtocolMajor, proto::kProtocolMinor,
+                                        "inbetween-load/0.1");
+  return proto::encode_envelope(b, 1, hello);
+}
+
+std::vector<std::uint8_t> list_message() {
+  flatbuffers::FlatBufferBuilder b;
+  return proto::encode_envelope(b, 2, proto::CreateListClips(b));
+}
+
+std::vector<std::uint8_t> subscribe_message(const std::string& clip, std::uint32_t request_id) {
+  flatbuffers::FlatBufferBuilder b;
+  auto subscribe = proto::CreateSubscribeDirect(b, clip.c_str());
+  return proto::encode_envelope(b, request_id, subscribe);
+}
+
+std::vector<std::uint8_t> ping_message() {
+  flatbuffers::FlatBufferBuilder b;
+  return proto::encode_envelope(b, 3, proto::CreatePing(b, now_ns()));
+}
+
+// Waits until done() holds, the run failed, or the deadline passes (checked every millisecond).
+template <class Done>
+asio::awaitable<bool> wait_until(Done done, const Measurement& m, Clock::time_point deadline) {
+  asio::steady_timer timer(co_await asio::this_coro::executor);
+  while (!done()) {
+    if (m.failure || Clock::now() > deadline) co_return false;
+    timer.expires_after(std::chrono::milliseconds(1));
+    co_await timer.async_wait(use_tuple);
+  }
+  co_return true;
+}
+
+LatencySummary summarize(std::vector<float>& latencies) {
+  LatencySummary s;
+  if (latencies.empty()) return s;
+  auto at = [&](double q) {
+    const std::size_t k = std::min(latencies.size() - 1, std::size_t(q * double(latencies.size())));
+    std::nth_element(latencies.begin(), latencies.begin() + std::ptrdiff_t(k), latencies.end());
+    return double(latencies[k]);
+  };
+  s.p50_ms = at(0.50);
+  s.p99_ms = at(0.99);
+  s.max_ms = double(*std::max_element(latencies.begin(), latencies.end()));
+  return s;
+}
+
+asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
+                          std::vector<std::unique_ptr<Connection>>& connections,
+                          const std::function<void(const Progress&)>& on_progress,
+                          LoadReport& report) {
+  auto executor = co_await asio::this_coro::executor;
+  auto& io = static_cast<asio::io_context&>(executor.context());
+  tcp::resolver resolver(executor);
+  auto [rec, endpoints] =
+      co_await resolver.async_resolve(options.host, std::to_string(options.port), use_tuple);
+  if (rec) {
+    m.fail("cannot resolve " + options.host + ": " + rec.message());
+    co_return;
+  }
+  const auto timeout = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(options.connect_timeout_s));
+
+  for (int c = 0; c < options.connections; ++c) {
+    auto connection = std::make_unique<Connection>(io, m, options.max_message_bytes);
+    asio::steady_timer timer(executor, timeout);
+    auto result = co_await (asio::async_connect(connection->socket(), endpoints, use_tuple) ||
+                            timer.async_wait(use_tuple));
+    if (result.index() == 1) {
+      m.fail("timed out connecting to " + options.host + ":" + std::to_string(options.port));
+      co_return;
+    }
+    if (auto [ec, ep] = std::get<0>(result); ec) {
+      m.fail("cannot connect to " + options.host + ":" + std::to_string(options.port) + ": " +
+             ec.message());
+      co_return;
+    }
+    connection->socket().set_option(tcp::no_delay(true));
+    asio::co_spawn(executor, connection->read_loop(), asio::detached);
+    co_await connection->send(hello_message());
+    connections.push_back(std::move(connection));
+  }
+
+  const Clock::time_point deadline = Clock::now() + timeout;
+  Connection& first = *connections.front();
+  if (!co_await wait_until([&] { return first.welcomed(); }, m, deadline)) {
+    m.fail("no Welcome from the server within the timeout");
+    co_return;
+  }
+  std::vector<std::string> clips = options.clips;
+  if (clips.empty()) {
+    co_await first.send(list_message());
+    if (!co_await wait_until([&] { return first.listed(); }, m, deadline)) co_return;
+    clips = first.listed_clips();
+    if (clips.empty()) {
+      m.fail("the server lists no clips");
+      co_return;
+    }
+  }
+
+  // Subscribe round-robin over the clips, every connection's requests pipelined.
+  std::size_t next_clip = 0;
+  for (int s = 0; s < options.subscriptions_per_connection; ++s) {
+    for (auto& connection : connections) {
+      co_await connection->send(subscribe_message(clips[next_clip++ % clips.size()],
+                                                  std::uint32_t(100 + s)));
+    }
+  }
+  const std::size_t wanted = std::size_t(options.subscriptions_per_connection);
+  const bool all_subscribed = co_await wait_until(
+      [&] {
+        return std::all_of(connections.begin(), connections.end(),
+                           [&](const auto& c) { return c->subscribed() >= wanted && c->welcomed(); });
+      },
+      m, Clock::now() + timeout + std::chrono::seconds(options.connections / 100));
+  if (!all_subscribed) {
+    m.fail("not every subscription was confirmed in time");
+    co_return;
+  }
+
+  const std::int64_t start = now_ns() + std::int64_t(options.warmup_s * 1e9);
+  m.window_start_ns = start;
+  m.window_end_ns = start + std::int64_t(options.seconds * 1e9);
+  asio::steady_timer timer(executor);
+  std::uint64_t last_received = 0;
+  std::int64_t last_ns = start;
+  timer.expires_after(std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(options.warmup_s)));
+  co_await timer.async_wait(use_tuple);
+  while (!m.failure && now_ns() < m.window_end_ns) {
+    timer.expires_after(std::chrono::seconds(1));
+    co_await timer.async_wait(use_tuple);
+    if (on_progress) {
+      const std::int64_t t = std::min(now_ns(), m.window_end_ns);
+      std::vector<float> recent(m.latencies_ms.end() -
+                                    std::ptrdiff_t(std::min<std::size_t>(
+                                        m.latencies_ms.size(), m.received - last_received)),
+                                m.latencies_ms.end());
+      const LatencySummary l = summarize(recent);
+      std::uint64_t dropped = 0;
+      for (const auto& c : connections) {
+        for (const auto& s : c->subscriptions()) {
+          if (s.any) dropped += s.last_sequence - s.first_sequence + 1 - s.received;
+        }
+      }
+      on_progress({double(t - start) * 1e-9,
+                   double(m.received - last_received) / std::max(1e-9, double(t - last_ns) * 1e-9),
+                   dropped, l.p99_ms});
+      last_received = m.received;
+      last_ns = t;
+    }
+  }
+  if (m.failure) co_return;
+
+  // The server's own figures.
+  co_await first.send(ping_message());
+  (void)co_await wait_until([&] { return first.server_figures().has_value(); }, m,
+                            Clock::now() + timeout);
+  if (first.server_figures()) report.server = *first.server_figures();
+  report.tick_hz = first.tick_hz();
+}
+
+}  // namespace
+
+Result<LoadReport> run_load(const LoadOptions& options,
+                            const std::function<void(const Progress&)>& on_progress) {
+  if (options.connections < 1 || options.subscriptions_per_connection < 1) {
+    return make_error("--connections and --subscriptions-per-connection must be at least 1");
+  }
+  if (!(options.seconds > 0.0) || !(options.warmup_s >= 0.0)) {
+    return make_error("--seconds must be positive and the warm-up not negative");
+  }
+  asio::io_context io(1);
+  Measurement m;
+  std::vector<std::unique_ptr<Connection>> connections;
+  LoadReport report;
+  asio::co_spawn(io, run(options, m, connections, on_progress, report), [&](std::exception_ptr e) {
+    if (e) m.fail("internal error in the load generator");
+    m.stopping = true;
+    for (auto& c : connections) {
+      asio::error_code ignored;
+      c->socket().close(ignored);
+    }
+  });
+  io.run();
+  if (m.failure) return Error{*m.failure};
+
+  report.connections = options.connections;
+  report.seconds = double(m.window_end_ns - m.window_start_ns) * 1e-9;
+  for (const auto& c : connections) {
+    for (const auto& s : c->subscriptions()) {
+      ++report.subscriptions;
+      if (s.any) report.frames_expected += s.last_sequence - s.first_sequence + 1;
+    }
+  }
+  report.frames_received = m.received;
+  report.dropped = report.frames_expected - std::min(report.frames_expected, m.received);
+  report.frames_per_second = double(m.received) / report.seconds;
+  report.bytes_per_second = double(m.bytes) / report.seconds;
+  report.latency = summarize(m.latencies_ms);
+  return report;
+}
+
+std::string to_json(const LoadReport& r) {
+  nlohmann::json j = {
+      {"connections", r.connections},
+      {"subscriptions", r.subscriptions},
+      {"tick_hz", r.tick_hz},
+      {"seconds", r.seconds},
+      {"frames_expected", r.frames_expected},
+      {"frames_received", r.frames_received},
+      {"dropped", r.dropped},
+      {"frames_per_second", r.frames_per_second},
+      {"latency_ms", {{"p50", r.latency.p50_ms}, {"p99", r.latency.p99_ms},
+                      {"max", r.latency.max_ms}}},
+      {"bytes_per_second", r.bytes_per_second},
+  };
+  if (r.server.present) {
+    j["server"] = {{"tick_time_us", {{"p50", r.server.tick_time_p50_us},
+                                     {"p99", r.server.tick_time_p99_us},
+                                     {"max", r.server.tick_time_max_us}}},
+                   {"frames_dropped", r.server.frames_dropped},
+                   {"ticks_skipped", r.server.ticks_skipped}};
+  }
+  return j.dump();
+}
+
+std::string to_text(const LoadReport& r) {
+  char text[1024];
+  std::snprintf(text, sizeof text,
+                "%d connections, %d subscriptions at %.0f Hz for %.1f s\n"
+                "frames: %.0f/s received, %llu expected, %llu received, %llu dropped\n"
+                "latency (tick to receive): p50 %.3f ms, p99 %.3f ms, max %.3f ms\n"
+                "bandwidth: %.2f MB/s\n",
+                r.connections, r.subscriptions, r.tick_hz, r.seconds, r.frames_per_second,
+                (unsigned long long)r.frames_expected, (unsigned long long)r.frames_received,
+                (unsigned long long)r.dropped, r.latency.p50_ms, r.latency.p99_ms,
+                r.latency.max_ms, r.bytes_per_second / 1e6);
+  std::string out = text;
+  if (r.server.present) {
+    std::snprintf(text, sizeof text,
+                  "server tick time: p50 %.1f us, p99 %.1f us, max %.1f us; server dropped %llu "
+                  "frames, skipped %llu ticks\n",
+                  r.server.tick_time_p50_us, r.server.tick_time_p99_us, r.server.tick_time_max_us,
+                  (unsigned long long)r.server.frames_dropped,
+                  (unsigned long long)r.server.ticks_skipped);
+    out += text;
+  }
+  return out;
+}
+
+}  // namespace inbetween::load
