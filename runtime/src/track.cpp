@@ -64,7 +64,7 @@ Status check_times(std::span<const float> times, const TrackOptions& options) {
     }
     if (k > 0 && times[k] == times[k - 1]) {
       return make_error(where(options), ": keys ", k - 1, " and ", k, " have the same time (",
-                        times[k], " s); duplicate key times are not allowed");
+                        times[k], " s); key times must be strictly increasing, without duplicates");
     }
     if (k > 0 && !(times[k] > times[k - 1])) {
       return make_error(where(options), ": key times must be strictly increasing, but key ", k,

@@ -52,6 +52,7 @@ TEST(TrackValidation, UnsortedTimesAreRefusedNamingTheKeys) {
 TEST(TrackValidation, DuplicateTimesAreRefusedAsDuplicates) {
   const Result<Track> t = float_track({0.0f, 0.25f, 0.25f}, {1, 2, 3});
   EXPECT_TRUE(fails_with(t, "duplicate"));
+  EXPECT_TRUE(fails_with(t, "strictly increasing"));
   EXPECT_TRUE(fails_with(t, "keys 1 and 2"));
   EXPECT_TRUE(fails_with(t, "0.25 s"));
   // Every builder validates times the same way.
