@@ -1,0 +1,112 @@
+// The clips a server plays: loaded from glTF files (or the built-in demo), named
+// "FILE-STEM/ANIMATION", compiled once for the batch evaluator, and replaced file by file on
+// reload. A file is loaded and validated completely before it replaces anything; a file that
+// fails keeps its previous version.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "inbetween/asset.h"
+#include "inbetween/result.h"
+#include "inbetween/server/tick_evaluator.h"
+
+namespace inbetween::server {
+
+// What identifies a version of a file on disk.
+struct FileStamp {
+  std::filesystem::file_time_type modified{};
+  std::uintmax_t size = 0;
+  bool operator==(const FileStamp&) const = default;
+};
+
+// One served clip. Immutable once built; subscriptions hold it by shared_ptr, so a reload that
+// replaces it never pulls data from under a frame being built.
+struct LibraryClip {
+  std::string name;  // "DemoRig/walk", "Fox/Survey", "CesiumMan/0"
+  std::shared_ptr<const Asset> asset;
+  std::size_t clip_index = 0;  // into asset->clips
+  std::shared_ptr<const PreparedClip> prepared;
+  // A name per float output: "JOINT/weights/K" for morph target K, or the property name.
+  std::vector<std::string> float_names;
+
+  const Clip& clip() const { return asset->clips[clip_index]; }
+  const Skeleton& skeleton() const { return asset->skeleton; }
+};
+
+// Everything one source provides: a file's clips, or a built-in asset's.
+struct LibraryFile {
+  std::filesystem::path path;  // empty for a built-in asset
+  FileStamp stamp;
+  std::vector<std::shared_ptr<const LibraryClip>> clips;
+  // Non-fatal problems (the importer's warnings, skipped duplicate animation names).
+  std::vector<std::string> warnings;
+};
+
+// Builds the clips of an asset: names "ASSET/CLIP", each compiled for sampling. Fails when a clip
+// does not compile (the message names it); an animation whose name repeats an earlier one of the
+// same asset is skipped with a warning.
+Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset,
+                                                              std::filesystem::path path,
+                                                              FileStamp stamp);
+
+// Reads the stamp, then loads and builds a glTF file. Thread-safe (touches no library), so the
+// server runs it off the tick thread. The error names the file.
+Result<std::shared_ptr<const LibraryFile>> load_library_file(const std::filesystem::path& path);
+
+// The stamp of a file now, or an error when it cannot be read.
+Result<FileStamp> stamp_of(const std::filesystem::path& path);
+
+// True for ".gltf" and ".glb" (any case).
+bool is_gltf_path(const std::filesystem::path& path);
+
+class ClipLibrary {
+ public:
+  ClipLibrary() = default;
+
+  // The built-in demo library: "DemoRig/walk", "DemoRig/wave", "DemoRig/idle".
+  static ClipLibrary demo();
+
+  // Loads every file given, and every .gltf/.glb file in each directory given (not recursive),
+  // in sorted order. A source that fails is reported in problems ("PATH: what") and skipped;
+  // the rest serve. The sources are kept for changed_files().
+  static ClipLibrary load(std::vector<std::filesystem::path> sources,
+                          std::vector<std::string>& problems);
+
+  // Adds (or replaces, for the same path) a file's clips. Clips whose name another file already
+  // serves are refused and reported in problems. Returns the names of clips that were replaced
+  // or that the file no longer has (their subscribers must move to the new version or end).
+  std::vector<std::string> replace(std::shared_ptr<const LibraryFile> file,
+                                   std::vector<std::string>& problems);
+
+  // The clip of that name, or null.
+  std::shared_ptr<const LibraryClip> find(std::string_view name) const;
+  // Every clip, sorted by name.
+  std::vector<std::shared_ptr<const LibraryClip>> clips() const;
+  std::size_t size() const { return clips_.size(); }
+
+  // Files of the sources that are new, or whose stamp differs from the version loaded or from
+  // the version that last failed. Deleted files are not reported: their clips keep serving.
+  std::vector<std::filesystem::path> changed_files() const;
+  // Records a failed load of path at stamp, so it is retried only once the file changes again.
+  void note_failure(const std::filesystem::path& path, FileStamp stamp);
+
+  const std::vector<std::filesystem::path>& sources() const { return sources_; }
+
+ private:
+  std::vector<std::filesystem::path> files_of_sources() const;
+
+  std::vector<std::filesystem::path> sources_;
+  std::map<std::filesystem::path, std::shared_ptr<const LibraryFile>> files_;
+  std::map<std::filesystem::path, FileStamp> failed_;
+  std::map<std::string, std::shared_ptr<const LibraryClip>, std::less<>> clips_;
+  // Which file serves each clip name (empty path: a built-in asset).
+  std::map<std::string, std::filesystem::path, std::less<>> owners_;
+};
+
+}  // namespace inbetween::server

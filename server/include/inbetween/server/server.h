@@ -1,0 +1,118 @@
+// The pose server: serves a ClipLibrary over TCP in the Inbetween protocol (schema/README.md).
+//
+// One I/O thread runs everything that touches connections and subscriptions (Asio, C++20
+// coroutines), so none of that state needs a lock: a reader and a writer coroutine per
+// connection, the tick loop, housekeeping (timeouts, stats, file watching) and signals. Each tick
+// samples every due subscription in one batch pass on `threads` threads, encodes the frames and
+// hands them to the connections' bounded outboxes; the writers drain them. File reloads are
+// loaded and compiled on a separate loader thread and swapped in on the I/O thread.
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "inbetween/result.h"
+#include "inbetween/server/clip_library.h"
+
+namespace spdlog {
+class logger;
+}
+
+namespace inbetween::server {
+
+struct ServerConfig {
+  // Where to listen. Port 0 picks a free port (see Server::port()).
+  std::string host = "127.0.0.1";
+  std::uint16_t port = 7450;
+  // Ticks per second, in (0, 10000]. Tick N is evaluated for the instant start + N / tick_hz.
+  double tick_hz = 60.0;
+  // Threads a tick's batch pass runs on, the I/O thread included (≥ 1).
+  std::size_t threads = 1;
+
+  // Reload changed library files every watch_interval (SIGHUP or reload() reload regardless).
+  bool watch = false;
+  std::chrono::milliseconds watch_interval{500};
+
+  // Limits. A connection beyond max_connections gets a TooManyConnections error and is closed.
+  std::size_t max_connections = 256;
+  std::size_t max_subscriptions_per_connection = 1024;
+  // The largest message (size prefix excluded) a client may send; a larger prefix gets a
+  // MessageTooLarge error and the connection is closed before the body is read.
+  std::uint32_t max_message_bytes = 64 * 1024;
+  // Replies waiting to be written, per connection: at this many the server stops reading that
+  // client's requests until it reads its replies; at four times this many (only unsolicited
+  // notices can get there) the connection is closed.
+  std::size_t max_queued_replies = 256;
+  // A client with data waiting that accepts no byte for this long is disconnected.
+  std::chrono::milliseconds idle_timeout{10'000};
+  // A client that has not sent Hello after this long is disconnected.
+  std::chrono::milliseconds handshake_timeout{5'000};
+  // After a fatal error the server waits this long for the client to read it before closing.
+  std::chrono::milliseconds linger_timeout{1'000};
+  // Bytes handed to one socket write at most.
+  std::size_t max_write_batch_bytes = 256 * 1024;
+  // SO_SNDBUF for accepted sockets (0: the system's default). Tests make it small to provoke
+  // back-pressure quickly.
+  int socket_send_buffer_bytes = 0;
+
+  // The period of the stats log line (and of the window Pong stats cover).
+  std::chrono::milliseconds stats_interval{10'000};
+  // Handle SIGINT/SIGTERM (graceful shutdown) and SIGHUP (reload). Off for in-process tests.
+  bool handle_signals = false;
+  // Where to log (null: spdlog's default logger).
+  std::shared_ptr<spdlog::logger> logger;
+};
+
+// Counters for tests and tools; a consistent snapshot refreshed on every tick.
+struct ServerSnapshot {
+  std::uint64_t ticks = 0;          // ticks evaluated
+  std::uint64_t ticks_skipped = 0;  // ticks not evaluated because the server fell behind
+  std::uint64_t last_tick = 0;
+  std::size_t connections = 0;
+  std::size_t subscriptions = 0;
+  std::uint64_t frames_sent = 0;
+  std::uint64_t frames_dropped = 0;
+  std::uint64_t bytes_sent = 0;
+  // The largest unsent backlog (outbox bytes plus the batch being written) of any connection.
+  std::size_t max_connection_backlog_bytes = 0;
+  std::size_t clips = 0;
+  std::uint64_t reloads = 0;          // files reloaded successfully while serving
+  std::uint64_t reload_failures = 0;  // reloads refused (the old version kept serving)
+  std::uint64_t disconnects_idle = 0;  // connections closed for taking nothing
+};
+
+class Server {
+ public:
+  // Binds and listens, so port() is known when this returns. The error says what failed (bad
+  // address, port in use, bad config).
+  static Result<std::unique_ptr<Server>> create(ServerConfig config, ClipLibrary library);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  // The bound address and port ("127.0.0.1", 7450).
+  const std::string& host() const;
+  std::uint16_t port() const;
+
+  // Serves until stop() (or SIGINT/SIGTERM with handle_signals) on the calling thread, which
+  // becomes the I/O thread. Connections get a ShuttingDown error before they are closed.
+  void run();
+  // Thread-safe; run() returns soon after.
+  void stop();
+  // Thread-safe: reload changed library files now (what SIGHUP does).
+  void reload();
+
+  // Thread-safe.
+  ServerSnapshot snapshot() const;
+
+  struct Impl;
+
+ private:
+  explicit Server(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace inbetween::server

@@ -1,0 +1,224 @@
+#include "inbetween/server/clip_library.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cctype>
+#include <set>
+#include <system_error>
+
+#if INBETWEEN_SERVER_HAVE_DEMO
+#include "inbetween/demo_rig.h"
+#endif
+#if INBETWEEN_SERVER_HAVE_GLTF
+#include "inbetween/gltf_import.h"
+#endif
+
+namespace inbetween::server {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<std::string> float_names_of(const Clip& clip, const Skeleton& skeleton) {
+  std::vector<std::string> names(clip.float_count());
+  for (const Channel& channel : clip.channels()) {
+    if (channel.float_offset < 0) continue;
+    const std::string& joint = skeleton.joint_names()[channel.target.joint];
+    if (channel.target.path == TargetPath::kProperty) {
+      names[channel.float_offset] = channel.target.property;
+      continue;
+    }
+    for (int k = 0; k < channel.track.components(); ++k) {
+      names[channel.float_offset + k] = joint + "/weights/" + std::to_string(k);
+    }
+  }
+  return names;
+}
+
+}  // namespace
+
+bool is_gltf_path(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return char(std::tolower(c)); });
+  return ext == ".gltf" || ext == ".glb";
+}
+
+Result<FileStamp> stamp_of(const fs::path& path) {
+  std::error_code ec;
+  FileStamp stamp;
+  stamp.modified = fs::last_write_time(path, ec);
+  if (!ec) stamp.size = fs::file_size(path, ec);
+  if (ec) return make_error(path.string(), ": ", ec.message());
+  return stamp;
+}
+
+Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::path path,
+                                                              FileStamp stamp) {
+  auto file = std::make_shared<LibraryFile>();
+  file->path = std::move(path);
+  file->stamp = stamp;
+  file->warnings = std::move(asset.warnings);
+  auto shared_asset = std::make_shared<const Asset>(std::move(asset));
+  std::set<std::string, std::less<>> seen;
+  for (std::size_t i = 0; i < shared_asset->clips.size(); ++i) {
+    const Clip& clip = shared_asset->clips[i];
+    std::string name = shared_asset->name + "/" + clip.name();
+    if (!seen.insert(name).second) {
+      file->warnings.push_back("animation " + std::to_string(i) + " repeats the name '" +
+                               clip.name() + "'; only the first is served");
+      continue;
+    }
+    Result<std::shared_ptr<const PreparedClip>> prepared =
+        prepare_clip(clip, shared_asset->skeleton);
+    if (!prepared) {
+      return make_error("clip '", name, "' cannot be compiled: ", prepared.error().message);
+    }
+    auto entry = std::make_shared<LibraryClip>();
+    entry->name = std::move(name);
+    entry->asset = shared_asset;
+    entry->clip_index = i;
+    entry->prepared = std::move(*prepared);
+    entry->float_names = float_names_of(clip, shared_asset->skeleton);
+    file->clips.push_back(std::move(entry));
+  }
+  return std::shared_ptr<const LibraryFile>(std::move(file));
+}
+
+Result<std::shared_ptr<const LibraryFile>> load_library_file(const fs::path& path) {
+  Result<FileStamp> stamp = stamp_of(path);
+  if (!stamp) return stamp.error();
+#if INBETWEEN_SERVER_HAVE_GLTF
+  // The importer's messages start with the file name already.
+  Result<Asset> asset = gltf::load_file(path);
+  if (!asset) return asset.error();
+  Result<std::shared_ptr<const LibraryFile>> file =
+      build_library_file(std::move(*asset), path, *stamp);
+  if (!file) return make_error(path.string(), ": ", file.error().message);
+  return file;
+#else
+  return make_error(path.string(), ": this build has no glTF importer");
+#endif
+}
+
+ClipLibrary ClipLibrary::demo() {
+  ClipLibrary library;
+#if INBETWEEN_SERVER_HAVE_DEMO
+  Result<std::shared_ptr<const LibraryFile>> file =
+      build_library_file(demo::make_demo_asset(), fs::path(), FileStamp{});
+  // The demo is built by the project itself: a failure is a bug.
+  assert(file.ok());
+  std::vector<std::string> problems;
+  (void)library.replace(std::move(*file), problems);
+  assert(problems.empty());
+#endif
+  return library;
+}
+
+ClipLibrary ClipLibrary::load(std::vector<fs::path> sources, std::vector<std::string>& problems) {
+  ClipLibrary library;
+  library.sources_ = std::move(sources);
+  for (const fs::path& source : library.sources_) {
+    std::error_code ec;
+    if (!fs::exists(source, ec)) problems.push_back(source.string() + ": no such file or directory");
+  }
+  for (const fs::path& path : library.files_of_sources()) {
+    Result<std::shared_ptr<const LibraryFile>> file = load_library_file(path);
+    if (!file) {
+      problems.push_back(file.error().message);
+      if (Result<FileStamp> stamp = stamp_of(path)) library.note_failure(path, *stamp);
+      continue;
+    }
+    for (const std::string& warning : (*file)->warnings) {
+      problems.push_back(path.string() + ": " + warning);
+    }
+    (void)library.replace(std::move(*file), problems);
+  }
+  return library;
+}
+
+std::vector<fs::path> ClipLibrary::files_of_sources() const {
+  std::vector<fs::path> files;
+  for (const fs::path& source : sources_) {
+    std::error_code ec;
+    if (fs::is_directory(source, ec)) {
+      std::vector<fs::path> in_dir;
+      for (fs::directory_iterator it(source, ec), end; !ec && it != end; it.increment(ec)) {
+        if (it->is_regular_file(ec) && is_gltf_path(it->path())) in_dir.push_back(it->path());
+      }
+      std::sort(in_dir.begin(), in_dir.end());
+      files.insert(files.end(), in_dir.begin(), in_dir.end());
+    } else if (fs::exists(source, ec)) {
+      files.push_back(source);
+    }
+  }
+  return files;
+}
+
+std::vector<std::string> ClipLibrary::replace(std::shared_ptr<const LibraryFile> file,
+                                              std::vector<std::string>& problems) {
+  std::vector<std::string> changed;
+  const fs::path& path = file->path;
+  // Retire this file's previous clips; the ones the new version still has are re-added below.
+  std::set<std::string, std::less<>> previous;
+  if (auto it = files_.find(path); it != files_.end()) {
+    for (const auto& clip : it->second->clips) {
+      auto owner = owners_.find(clip->name);
+      if (owner != owners_.end() && owner->second == path) {
+        previous.insert(clip->name);
+        clips_.erase(clip->name);
+        owners_.erase(owner);
+      }
+    }
+  }
+  auto kept = std::make_shared<LibraryFile>(*file);
+  kept->clips.clear();
+  for (const auto& clip : file->clips) {
+    if (auto owner = owners_.find(clip->name); owner != owners_.end()) {
+      problems.push_back((path.empty() ? std::string("built-in asset") : path.string()) +
+                         ": clip '" + clip->name + "' is already served by " +
+                         (owner->second.empty() ? std::string("a built-in asset")
+                                                : owner->second.string()) +
+                         "; skipped");
+      continue;
+    }
+    clips_.emplace(clip->name, clip);
+    owners_.emplace(clip->name, path);
+    kept->clips.push_back(clip);
+    if (previous.count(clip->name)) changed.push_back(clip->name);
+    previous.erase(clip->name);
+  }
+  // Clips the new version no longer has.
+  changed.insert(changed.end(), previous.begin(), previous.end());
+  failed_.erase(path);
+  files_[path] = std::move(kept);
+  return changed;
+}
+
+std::shared_ptr<const LibraryClip> ClipLibrary::find(std::string_view name) const {
+  auto it = clips_.find(name);
+  return it == clips_.end() ? nullptr : it->second;
+}
+
+std::vector<std::shared_ptr<const LibraryClip>> ClipLibrary::clips() const {
+  std::vector<std::shared_ptr<const LibraryClip>> all;
+  all.reserve(clips_.size());
+  for (const auto& [name, clip] : clips_) all.push_back(clip);
+  return all;
+}
+
+std::vector<fs::path> ClipLibrary::changed_files() const {
+  std::vector<fs::path> changed;
+  for (const fs::path& path : files_of_sources()) {
+    Result<FileStamp> stamp = stamp_of(path);
+    if (!stamp) continue;  // vanished between listing and stat: nothing to load
+    if (auto it = files_.find(path); it != files_.end() && it->second->stamp == *stamp) continue;
+    if (auto it = failed_.find(path); it != failed_.end() && it->second == *stamp) continue;
+    changed.push_back(path);
+  }
+  return changed;
+}
+
+void ClipLibrary::note_failure(const fs::path& path, FileStamp stamp) { failed_[path] = stamp; }
+
+}  // namespace inbetween::server

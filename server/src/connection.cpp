@@ -1,0 +1,598 @@
+// A client connection: one reader and one writer coroutine on the I/O thread. The reader reads a
+// size prefix, refuses it against the maximum before reading the body, verifies the buffer and
+// dispatches it; the writer drains the bounded outbox with gathered writes, so a slow client
+// never blocks a producer and never makes the server buffer more than one frame per
+// subscription.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <set>
+
+#include "server_impl.h"
+
+namespace inbetween::server {
+
+namespace {
+
+using protocol::ErrorCode;
+
+constexpr float kMaxRate = 1000.0f;
+// A client name is for logs only: printable ASCII, at most this long.
+constexpr std::size_t kMaxClientName = 64;
+
+std::string printable(std::string_view text, std::size_t limit) {
+  std::string out;
+  for (char c : text.substr(0, limit)) out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  return out;
+}
+
+std::string describe(const std::error_code& ec) {
+  if (ec == asio::error::eof) return "client closed the connection";
+  if (ec == asio::error::connection_reset) return "connection reset by the client";
+  if (ec == asio::error::broken_pipe) return "client went away (broken pipe)";
+  return ec.message();
+}
+
+Message copy_of(const flatbuffers::FlatBufferBuilder& b) {
+  const auto span = b.GetBufferSpan();
+  return Message(span.begin(), span.end());
+}
+
+}  // namespace
+
+Connection::Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id)
+    : server_(server),
+      socket_(std::move(socket)),
+      id_(id),
+      writer_wake_(server.io),
+      reader_wake_(server.io) {
+  std::error_code ec;
+  const tcp::endpoint remote = socket_.remote_endpoint(ec);
+  peer_ = ec ? std::string("unknown peer")
+             : remote.address().to_string() + ":" + std::to_string(remote.port());
+}
+
+void Connection::start() {
+  connected_at_ = Clock::now();
+  last_write_progress_ = connected_at_;
+  server_.log->debug("connection {} from {}", id_, peer_);
+  auto on_exception = [self = shared_from_this()](std::exception_ptr e) {
+    if (!e) return;
+    try {
+      std::rethrow_exception(e);
+    } catch (const std::exception& ex) {
+      self->close(spdlog::level::err, std::string("internal error: ") + ex.what());
+    }
+  };
+  asio::co_spawn(server_.io, read_loop(shared_from_this()), on_exception);
+  asio::co_spawn(server_.io, write_loop(shared_from_this()), on_exception);
+}
+
+void Connection::close(spdlog::level::level_enum level, const std::string& reason) {
+  if (closed_) return;
+  closed_ = true;
+  server_.log->log(level, "connection {} ({}{}{}): {}; {} frames sent, {} dropped", id_, peer_,
+                   client_name_.empty() ? "" : ", ", client_name_, reason, frames_sent_,
+                   frames_dropped_);
+  std::error_code ec;
+  socket_.shutdown(tcp::socket::shutdown_both, ec);
+  socket_.close(ec);
+  writer_wake_.cancel();
+  reader_wake_.cancel();
+  subs_.clear();
+}
+
+void Connection::fail(ErrorCode code, const std::string& message, std::uint32_t request_id) {
+  if (closed_ || failing_) return;
+  server_.log->log(code == ErrorCode::ShuttingDown ? spdlog::level::debug : spdlog::level::warn,
+                   "connection {} ({}): {} error: {}; closing", id_, peer_,
+                   protocol::error_code_name(code), message);
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  const auto error = protocol::CreateError(b, code, b.CreateString(message), 0, true);
+  protocol::finish_envelope(b, request_id, error);
+  outbox_.push_control(copy_of(b));
+  failing_ = true;
+  linger_deadline_ = Clock::now() + server_.config.linger_timeout;
+  subs_.clear();
+  wake_writer();
+  reader_wake_.cancel();
+}
+
+void Connection::push_control(Message message) {
+  if (closed_) return;
+  outbox_.push_control(std::move(message));
+  // Only unsolicited notices can pass the reader's back-pressure limit; a client that lets this
+  // many pile up is not reading at all.
+  if (outbox_.control_count() > 4 * server_.config.max_queued_replies) {
+    close(spdlog::level::warn, "client does not read its replies (" +
+                                   std::to_string(outbox_.control_count()) + " queued)");
+    return;
+  }
+  wake_writer();
+}
+
+void Connection::put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message) {
+  if (!active()) return;
+  if (outbox_.put_frame(subscription_id, message)) {
+    ++frames_dropped_;
+    ++server_.frames_dropped;
+  }
+  wake_writer();
+}
+
+void Connection::wake_writer() { writer_wake_.cancel(); }
+
+void Connection::check_timeouts(Clock::time_point now) {
+  if (closed_) return;
+  if (failing_) {
+    if (now >= linger_deadline_) close(spdlog::level::debug, "closed after a fatal error");
+    return;
+  }
+  if (!welcomed_ && now - connected_at_ >= server_.config.handshake_timeout) {
+    fail(ErrorCode::Timeout,
+         "no Hello within " + std::to_string(server_.config.handshake_timeout.count()) + " ms",
+         0);
+    return;
+  }
+  if (writing_ && now - last_write_progress_ >= server_.config.idle_timeout) {
+    ++server_.disconnects_idle;
+    close(spdlog::level::warn,
+          "client took no data for " + std::to_string(server_.config.idle_timeout.count()) +
+              " ms with " + std::to_string(backlog_bytes()) + " bytes waiting; disconnected");
+  }
+}
+
+asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
+  (void)self;  // keeps the connection alive while the coroutine runs
+  std::error_code ec;
+  const std::uint32_t max_bytes = server_.config.max_message_bytes;
+  while (active()) {
+    read_buffer_.resize(protocol::kSizePrefixBytes);
+    co_await asio::async_read(socket_, asio::buffer(read_buffer_),
+                              asio::redirect_error(asio::use_awaitable, ec));
+    if (ec) co_return on_read_error(ec);
+    const std::uint32_t size = protocol::read_size_prefix(
+        std::span<const std::uint8_t, protocol::kSizePrefixBytes>(read_buffer_.data(),
+                                                                  protocol::kSizePrefixBytes));
+    if (size > max_bytes) {
+      fail(ErrorCode::MessageTooLarge,
+           "message of " + std::to_string(size) + " bytes exceeds the limit of " +
+               std::to_string(max_bytes) + " bytes",
+           0);
+      break;
+    }
+    if (size < protocol::kMinMessageBytes) {
+      fail(ErrorCode::MalformedMessage,
+           "message of " + std::to_string(size) + " bytes cannot hold an envelope", 0);
+      break;
+    }
+    // The prefix stays in front of the body: FlatBuffers aligns relative to the whole buffer.
+    read_buffer_.resize(protocol::kSizePrefixBytes + size);
+    co_await asio::async_read(
+        socket_, asio::buffer(read_buffer_.data() + protocol::kSizePrefixBytes, size),
+        asio::redirect_error(asio::use_awaitable, ec));
+    if (ec) co_return on_read_error(ec);
+    Result<const protocol::Envelope*> envelope = protocol::verify_envelope(read_buffer_);
+    if (!envelope) {
+      fail(ErrorCode::MalformedMessage, envelope.error().message, 0);
+      break;
+    }
+    handle(**envelope);
+    // Back-pressure on requests: stop reading while this client's replies pile up unread.
+    while (active() && outbox_.control_count() >= server_.config.max_queued_replies) {
+      reader_wake_.expires_at(Clock::time_point::max());
+      co_await reader_wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+    }
+  }
+  if (failing_ && !closed_) co_await discard_until_closed();
+}
+
+asio::awaitable<void> Connection::discard_until_closed() {
+  // After a fatal error: read and drop whatever the client still sends until it closes (or the
+  // linger deadline closes the socket). Closing with unread input would reset the connection,
+  // and the client could lose the error message.
+  std::array<std::uint8_t, 4096> scratch;
+  std::error_code ec;
+  while (!closed_) {
+    co_await socket_.async_read_some(asio::buffer(scratch),
+                                     asio::redirect_error(asio::use_awaitable, ec));
+    if (ec) break;
+  }
+  close(spdlog::level::debug, "closed after a fatal error");
+}
+
+void Connection::on_read_error(const std::error_code& ec) {
+  if (closed_) return;
+  if (failing_) {
+    close(spdlog::level::debug, "closed after a fatal error");
+    return;
+  }
+  close(spdlog::level::info, describe(ec));
+}
+
+asio::awaitable<void> Connection::write_loop(std::shared_ptr<Connection> self) {
+  (void)self;
+  std::error_code ec;
+  std::vector<asio::const_buffer> buffers;
+  while (!closed_) {
+    if (outbox_.empty()) {
+      if (failing_) {
+        // The fatal error is out: half-close, and let the reader wait for the client's close.
+        socket_.shutdown(tcp::socket::shutdown_send, ec);
+        co_return;
+      }
+      writer_wake_.expires_at(Clock::time_point::max());
+      co_await writer_wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      continue;
+    }
+    outbox_.take(in_flight_, server_.config.max_write_batch_bytes);
+    if (outbox_.control_count() < server_.config.max_queued_replies) reader_wake_.cancel();
+    buffers.clear();
+    for (const Message& message : in_flight_.messages) buffers.push_back(asio::buffer(message));
+    writing_ = true;
+    last_write_progress_ = Clock::now();
+    // write_some in a loop rather than async_write, so every bit of progress resets the idle
+    // clock: a slow reader is not a stuck one.
+    std::size_t first = 0;
+    while (first < buffers.size()) {
+      const std::size_t written = co_await socket_.async_write_some(
+          std::span<const asio::const_buffer>(buffers).subspan(first),
+          asio::redirect_error(asio::use_awaitable, ec));
+      if (ec || closed_) {
+        writing_ = false;
+        if (!closed_) close(spdlog::level::info, describe(ec));
+        co_return;
+      }
+      last_write_progress_ = Clock::now();
+      server_.bytes_sent += written;
+      std::size_t left = written;
+      while (first < buffers.size() && left >= buffers[first].size()) {
+        left -= buffers[first].size();
+        ++first;
+      }
+      if (left > 0) buffers[first] += left;
+    }
+    writing_ = false;
+    frames_sent_ += in_flight_.frames;
+    server_.frames_sent += in_flight_.frames;
+    outbox_.recycle(in_flight_);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Requests
+
+void Connection::handle(const protocol::Envelope& envelope) {
+  using protocol::Message;
+  const std::uint32_t rid = envelope.request_id();
+  const Message type = envelope.message_type();
+  if (!protocol::is_known_message(type)) {
+    send_error(ErrorCode::UnknownMessage,
+               "message type " + std::to_string(unsigned(type)) + " is not part of protocol " +
+                   std::to_string(protocol::kProtocolMajor) + "." +
+                   std::to_string(protocol::kProtocolMinor),
+               rid);
+    return;
+  }
+  if (!welcomed_ && type != Message::Hello) {
+    send_error(ErrorCode::HandshakeRequired,
+               protocol::message_name(type) + " before Hello: send Hello first", rid);
+    return;
+  }
+  switch (type) {
+    case Message::Hello: return on_hello(rid, *envelope.message_as_Hello());
+    case Message::ListClips: return on_list_clips(rid);
+    case Message::Subscribe: return on_subscribe(rid, *envelope.message_as_Subscribe());
+    case Message::ChangePlayback:
+      return on_change_playback(rid, *envelope.message_as_ChangePlayback());
+    case Message::Unsubscribe: return on_unsubscribe(rid, *envelope.message_as_Unsubscribe());
+    case Message::Ping: return on_ping(rid, *envelope.message_as_Ping());
+    default:
+      send_error(ErrorCode::UnknownMessage,
+                 protocol::message_name(type) + " is a server-to-client message", rid);
+      return;
+  }
+}
+
+void Connection::send_error(ErrorCode code, const std::string& message, std::uint32_t request_id,
+                            std::uint32_t subscription_id) {
+  server_.log->debug("connection {} ({}): {} error for request {}: {}", id_, peer_,
+                     protocol::error_code_name(code), request_id, message);
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  const auto error =
+      protocol::CreateError(b, code, b.CreateString(message), subscription_id, false);
+  protocol::finish_envelope(b, request_id, error);
+  push_control(copy_of(b));
+}
+
+void Connection::on_hello(std::uint32_t rid, const protocol::Hello& hello) {
+  if (welcomed_) {
+    send_error(ErrorCode::BadRequest, "Hello was already received on this connection", rid);
+    return;
+  }
+  const unsigned major = hello.protocol_major();
+  const unsigned minor = hello.protocol_minor();
+  if (major != protocol::kProtocolMajor) {
+    fail(ErrorCode::VersionMismatch,
+         "client speaks protocol " + std::to_string(major) + "." + std::to_string(minor) +
+             " but this server speaks " + std::to_string(protocol::kProtocolMajor) + "." +
+             std::to_string(protocol::kProtocolMinor) +
+             "; the major versions must match (update the older side)",
+         rid);
+    return;
+  }
+  welcomed_ = true;
+  client_name_ = hello.client_name() ? printable(hello.client_name()->string_view(),
+                                                 kMaxClientName)
+                                     : std::string();
+  server_.log->info("connection {} ({}): hello from '{}', protocol {}.{}", id_, peer_,
+                    client_name_, major, minor);
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  const auto welcome = protocol::CreateWelcome(
+      b, protocol::kProtocolMajor, protocol::kProtocolMinor, b.CreateString("inbetween"),
+      b.CreateString(INBETWEEN_SERVER_VERSION), server_.config.tick_hz,
+      Server::Impl::clock_ns(Clock::now()), Server::Impl::clock_ns(server_.start),
+      server_.config.max_message_bytes,
+      std::uint32_t(server_.config.max_subscriptions_per_connection));
+  protocol::finish_envelope(b, rid, welcome);
+  push_control(copy_of(b));
+}
+
+void Connection::on_list_clips(std::uint32_t rid) {
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  std::vector<flatbuffers::Offset<protocol::ClipInfo>> infos;
+  for (const auto& clip : server_.library.clips()) {
+    infos.push_back(protocol::CreateClipInfo(
+        b, b.CreateString(clip->name), clip->clip().duration(),
+        std::uint32_t(clip->skeleton().joint_count()), clip->clip().start_time(),
+        std::uint32_t(clip->clip().float_count())));
+  }
+  const auto list = protocol::CreateClipList(b, b.CreateVector(infos));
+  protocol::finish_envelope(b, rid, list);
+  push_control(copy_of(b));
+}
+
+Status Connection::resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
+                                  std::vector<std::uint32_t>& joints) {
+  const Skeleton& skeleton = clip.skeleton();
+  joints.clear();
+  if (names.empty()) {
+    for (std::size_t j = 0; j < skeleton.joint_count(); ++j) joints.push_back(std::uint32_t(j));
+    return {};
+  }
+  std::set<std::int32_t> seen;
+  for (const std::string& name : names) {
+    const std::int32_t j = skeleton.find_joint(name);
+    if (j < 0) return make_error("clip '", clip.name, "' has no joint '", name, "'");
+    if (!seen.insert(j).second) return make_error("joint '", name, "' is listed twice");
+    joints.push_back(std::uint32_t(j));
+  }
+  return {};
+}
+
+void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& request) {
+  const double tick_hz = server_.config.tick_hz;
+  if (request.clip() == nullptr || request.clip()->size() == 0) {
+    send_error(ErrorCode::BadRequest, "Subscribe needs a clip name", rid);
+    return;
+  }
+  const std::string name(request.clip()->string_view());
+  std::shared_ptr<const LibraryClip> clip = server_.library.find(name);
+  if (!clip) {
+    send_error(ErrorCode::UnknownClip,
+               "no clip named '" + printable(name, 200) + "' (" +
+                   std::to_string(server_.library.size()) + " clips served; ListClips lists them)",
+               rid);
+    return;
+  }
+  const float rate = request.rate();
+  if (!std::isfinite(rate) || std::fabs(rate) > kMaxRate) {
+    send_error(ErrorCode::BadRate,
+               "playback rate must be finite with |rate| <= 1000, got " + std::to_string(rate),
+               rid);
+    return;
+  }
+  const double send_hz = request.send_hz();
+  if (!std::isfinite(send_hz) || send_hz < 0.0 || send_hz > tick_hz) {
+    send_error(ErrorCode::BadRate,
+               "send rate must be between 0 (every tick) and the tick rate " +
+                   std::to_string(tick_hz) + " Hz, got " + std::to_string(send_hz),
+               rid);
+    return;
+  }
+  if (!std::isfinite(request.start_time())) {
+    send_error(ErrorCode::BadRequest, "start time must be finite", rid);
+    return;
+  }
+  const auto loop = request.loop_mode();
+  if (std::uint8_t(loop) > std::uint8_t(protocol::LoopMode::MAX)) {
+    send_error(ErrorCode::BadRequest, "unknown loop mode " + std::to_string(unsigned(loop)), rid);
+    return;
+  }
+  const auto space = request.space();
+  if (std::uint8_t(space) > std::uint8_t(protocol::Space::MAX)) {
+    send_error(ErrorCode::BadRequest, "unknown space " + std::to_string(unsigned(space)), rid);
+    return;
+  }
+  auto sub = std::make_unique<Subscription>();
+  if (request.joints()) {
+    for (const flatbuffers::String* joint : *request.joints()) {
+      sub->requested_joints.push_back(joint ? joint->str() : std::string());
+    }
+  }
+  if (Status status = resolve_joints(*clip, sub->requested_joints, sub->joints); !status) {
+    send_error(ErrorCode::UnknownJoint, status.error().message, rid);
+    return;
+  }
+  if (subs_.size() >= server_.config.max_subscriptions_per_connection) {
+    send_error(ErrorCode::TooManySubscriptions,
+               "this connection already has " + std::to_string(subs_.size()) +
+                   " subscriptions, the limit",
+               rid);
+    return;
+  }
+  const std::uint64_t tick = server_.next_tick;
+  sub->id = next_subscription_id_++;
+  sub->clip = clip;
+  sub->playback = Playback(tick, request.start_time(), rate, request.paused());
+  sub->schedule = SendSchedule(tick, send_hz, tick_hz);
+  sub->loop = static_cast<LoopMode>(loop);
+  sub->space = space;
+  sub->start_tick = tick;
+  sub->state.prepare(*clip->prepared);
+  server_.log->info("connection {} ({}): subscription {} to {} ({} joints, {}, {}, rate {})", id_,
+                    peer_, sub->id, clip->name, sub->joints.size(), protocol::space_name(space),
+                    protocol::loop_mode_name(loop), rate);
+  send_subscribed(*sub, protocol::SubscribedReason::Subscribed, rid);
+  subs_.emplace(sub->id, std::move(sub));
+}
+
+void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
+                                 std::uint32_t rid) {
+  const LibraryClip& clip = *sub.clip;
+  const Skeleton& skeleton = clip.skeleton();
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  std::vector<protocol::Transform> rest;
+  rest.reserve(skeleton.joint_count());
+  for (const Transform& t : skeleton.rest_pose()) rest.push_back(protocol::to_wire(t));
+  const auto names = b.CreateVectorOfStrings(
+      std::vector<std::string>(skeleton.joint_names().begin(), skeleton.joint_names().end()));
+  const auto parents = b.CreateVector(skeleton.parents().data(), skeleton.parents().size());
+  const auto rest_pose = b.CreateVectorOfStructs(rest);
+  const auto joints = b.CreateVector(sub.joints);
+  const auto float_names = b.CreateVectorOfStrings(clip.float_names);
+  const auto clip_name = b.CreateString(clip.name);
+  protocol::SubscribedBuilder s(b);
+  s.add_subscription_id(sub.id);
+  s.add_reason(reason);
+  s.add_clip(clip_name);
+  s.add_duration(clip.clip().duration());
+  s.add_start_time(clip.clip().start_time());
+  s.add_loop_mode(static_cast<protocol::LoopMode>(sub.loop));
+  s.add_space(sub.space);
+  s.add_joint_names(names);
+  s.add_parents(parents);
+  s.add_rest_pose(rest_pose);
+  s.add_joints(joints);
+  s.add_float_names(float_names);
+  s.add_send_hz(sub.schedule.send_hz(server_.config.tick_hz));
+  s.add_rate(float(sub.playback.rate()));
+  s.add_paused(sub.playback.paused());
+  s.add_tick(sub.start_tick);
+  protocol::finish_envelope(b, rid, s.Finish());
+  push_control(copy_of(b));
+}
+
+void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePlayback& change) {
+  auto it = subs_.find(change.subscription_id());
+  if (it == subs_.end()) {
+    send_error(ErrorCode::UnknownSubscription,
+               "no subscription " + std::to_string(change.subscription_id()) +
+                   " on this connection",
+               rid, change.subscription_id());
+    return;
+  }
+  if (!change.paused() && !change.seek_time() && !change.rate()) {
+    send_error(ErrorCode::BadRequest,
+               "ChangePlayback changes nothing: set paused, seek_time or rate", rid, it->first);
+    return;
+  }
+  if (change.rate() && (!std::isfinite(*change.rate()) || std::fabs(*change.rate()) > kMaxRate)) {
+    send_error(ErrorCode::BadRate,
+               "playback rate must be finite with |rate| <= 1000, got " +
+                   std::to_string(*change.rate()),
+               rid, it->first);
+    return;
+  }
+  if (change.seek_time() && !std::isfinite(*change.seek_time())) {
+    send_error(ErrorCode::BadRequest, "seek time must be finite", rid, it->first);
+    return;
+  }
+  Subscription& sub = *it->second;
+  const std::uint64_t tick = server_.next_tick;
+  const double hz = server_.config.tick_hz;
+  if (change.seek_time()) sub.playback.seek(tick, hz, *change.seek_time());
+  if (change.rate()) sub.playback.set_rate(tick, hz, *change.rate());
+  if (change.paused()) sub.playback.set_paused(tick, hz, *change.paused());
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  const auto changed = protocol::CreatePlaybackChanged(
+      b, sub.id, tick, sub.playback.time_at(tick, hz), float(sub.playback.rate()),
+      sub.playback.paused());
+  protocol::finish_envelope(b, rid, changed);
+  push_control(copy_of(b));
+}
+
+void Connection::on_unsubscribe(std::uint32_t rid, const protocol::Unsubscribe& request) {
+  auto it = subs_.find(request.subscription_id());
+  if (it == subs_.end()) {
+    send_error(ErrorCode::UnknownSubscription,
+               "no subscription " + std::to_string(request.subscription_id()) +
+                   " on this connection",
+               rid, request.subscription_id());
+    return;
+  }
+  server_.log->info("connection {} ({}): subscription {} to {} ended", id_, peer_, it->first,
+                    it->second->clip->name);
+  // No frame of it may follow the answer.
+  outbox_.discard_frame(it->first);
+  subs_.erase(it);
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  protocol::finish_envelope(b, rid, protocol::CreateUnsubscribed(b, request.subscription_id()));
+  push_control(copy_of(b));
+}
+
+void Connection::on_ping(std::uint32_t rid, const protocol::Ping& ping) {
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  const auto stats = server_.build_stats(b);
+  const auto pong = protocol::CreatePong(b, ping.client_time_ns(),
+                                         Server::Impl::clock_ns(Clock::now()), server_.last_tick,
+                                         stats);
+  protocol::finish_envelope(b, rid, pong);
+  push_control(copy_of(b));
+}
+
+void Connection::on_clips_replaced(const std::vector<std::string>& names) {
+  const std::set<std::string, std::less<>> changed(names.begin(), names.end());
+  for (auto it = subs_.begin(); it != subs_.end();) {
+    Subscription& sub = *it->second;
+    if (!changed.count(sub.clip->name)) {
+      ++it;
+      continue;
+    }
+    const std::uint32_t id = sub.id;
+    std::shared_ptr<const LibraryClip> next = server_.library.find(sub.clip->name);
+    std::vector<std::uint32_t> joints;
+    Status status = next ? resolve_joints(*next, sub.requested_joints, joints)
+                         : Status(make_error("clip '", sub.clip->name,
+                                             "' is no longer in its file after a reload"));
+    // The unsent frame was built from the old version: it must not follow the new skeleton.
+    outbox_.discard_frame(id);
+    if (!status) {
+      server_.log->info("connection {} ({}): subscription {} ended by a reload: {}", id_, peer_,
+                        id, status.error().message);
+      it = subs_.erase(it);
+      // May close the connection (and clear subs_) when the client reads nothing.
+      send_error(ErrorCode::ClipRemoved, status.error().message + "; the subscription has ended",
+                 0, id);
+      if (closed_) return;
+      continue;
+    }
+    sub.clip = std::move(next);
+    sub.joints = std::move(joints);
+    sub.state.prepare(*sub.clip->prepared);
+    sub.start_tick = server_.next_tick;
+    send_subscribed(sub, protocol::SubscribedReason::Reloaded, 0);
+    if (closed_) return;
+    ++it;
+  }
+}
+
+}  // namespace inbetween::server

@@ -1,0 +1,450 @@
+#include "inbetween/server/server.h"
+
+#include <algorithm>
+#include <cmath>
+#include <csignal>
+
+#include "server_impl.h"
+
+namespace inbetween::server {
+
+namespace {
+
+// How often housekeeping checks deadlines; timeouts are honoured to within this.
+constexpr std::chrono::milliseconds kHousekeepingPeriod{20};
+
+Status check_config(const ServerConfig& c) {
+  if (!std::isfinite(c.tick_hz) || c.tick_hz <= 0.0 || c.tick_hz > 10000.0) {
+    return make_error("tick rate must be in (0, 10000] Hz, got ", c.tick_hz);
+  }
+  if (c.threads < 1 || c.threads > 256) {
+    return make_error("threads must be in [1, 256], got ", c.threads);
+  }
+  if (c.max_connections < 1) return make_error("max_connections must be at least 1");
+  if (c.max_subscriptions_per_connection < 1) {
+    return make_error("max_subscriptions_per_connection must be at least 1");
+  }
+  if (c.max_message_bytes < 64) {
+    return make_error("max_message_bytes must be at least 64, got ", c.max_message_bytes);
+  }
+  if (c.max_queued_replies < 1) return make_error("max_queued_replies must be at least 1");
+  if (c.max_write_batch_bytes < 1) return make_error("max_write_batch_bytes must be at least 1");
+  return {};
+}
+
+}  // namespace
+
+Server::Impl::Impl(ServerConfig config_in, ClipLibrary library_in)
+    : config(std::move(config_in)),
+      log(config.logger ? config.logger : spdlog::default_logger()),
+      library(std::move(library_in)),
+      evaluator(config.threads) {}
+
+Clock::time_point Server::Impl::tick_time(std::uint64_t n) const {
+  // From the tick number, never by accumulating periods: the schedule cannot drift.
+  const double offset_ns = std::round(double(n) * 1e9 / config.tick_hz);
+  return start + std::chrono::nanoseconds(std::int64_t(offset_ns));
+}
+
+std::uint64_t Server::Impl::tick_at(Clock::time_point t) const {
+  if (t <= start) return 0;
+  const double elapsed_s = std::chrono::duration<double>(t - start).count();
+  auto n = std::uint64_t(std::floor(elapsed_s * config.tick_hz));
+  // Guard the rounding at interval edges: tick n's instant is never after t.
+  while (n > 0 && tick_time(n) > t) --n;
+  while (tick_time(n + 1) <= t) ++n;
+  return n;
+}
+
+Result<std::unique_ptr<Server>> Server::create(ServerConfig config, ClipLibrary library) {
+  if (Status status = check_config(config); !status) return status.error();
+  auto impl = std::make_unique<Impl>(std::move(config), std::move(library));
+  std::error_code ec;
+  const asio::ip::address address = asio::ip::make_address(impl->config.host, ec);
+  if (ec) {
+    return make_error("listen address '", impl->config.host,
+                      "' is not a numeric IPv4 or IPv6 address: ", ec.message());
+  }
+  const tcp::endpoint endpoint(address, impl->config.port);
+  tcp::acceptor& acceptor = impl->acceptor;
+  const std::string where = impl->config.host + ":" + std::to_string(impl->config.port);
+  if (acceptor.open(endpoint.protocol(), ec); ec) {
+    return make_error("cannot open a socket for ", where, ": ", ec.message());
+  }
+  acceptor.set_option(tcp::acceptor::reuse_address(true), ec);
+  if (acceptor.bind(endpoint, ec); ec) return make_error("cannot bind ", where, ": ", ec.message());
+  if (acceptor.listen(asio::socket_base::max_listen_connections, ec); ec) {
+    return make_error("cannot listen on ", where, ": ", ec.message());
+  }
+  const tcp::endpoint bound = acceptor.local_endpoint(ec);
+  impl->bound_host = bound.address().to_string();
+  impl->bound_port = bound.port();
+  return std::unique_ptr<Server>(new Server(std::move(impl)));
+}
+
+Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+Server::~Server() {
+  impl_->loader.stop();
+  impl_->loader.join();
+}
+
+const std::string& Server::host() const { return impl_->bound_host; }
+std::uint16_t Server::port() const { return impl_->bound_port; }
+
+void Server::run() {
+  Impl& m = *impl_;
+  m.start = Clock::now();
+  m.window_start = m.start;
+  m.log->info("serving {} clips on {}:{} at {} Hz ({} evaluation thread{})", m.library.size(),
+              m.bound_host, m.bound_port, m.config.tick_hz, m.evaluator.threads(),
+              m.evaluator.threads() == 1 ? "" : "s");
+  if (m.config.handle_signals) {
+    m.signals.add(SIGINT);
+    m.signals.add(SIGTERM);
+    m.signals.add(SIGHUP);
+    m.wait_for_signal();
+  }
+  auto log_failure = [&m](const char* what) {
+    return [&m, what](std::exception_ptr e) {
+      if (!e) return;
+      try {
+        std::rethrow_exception(e);
+      } catch (const std::exception& ex) {
+        m.log->critical("{} failed: {}", what, ex.what());
+      }
+      m.begin_shutdown();
+    };
+  };
+  asio::co_spawn(m.io, m.accept_loop(), log_failure("accept loop"));
+  asio::co_spawn(m.io, m.tick_loop(), log_failure("tick loop"));
+  asio::co_spawn(m.io, m.housekeeping_loop(), log_failure("housekeeping"));
+  m.io.run();
+  m.connections.clear();
+  m.update_snapshot();
+  m.log->info("server stopped after {} ticks; {} frames sent, {} dropped", m.ticks, m.frames_sent,
+              m.frames_dropped);
+}
+
+void Server::stop() {
+  asio::post(impl_->io, [impl = impl_.get()] { impl->begin_shutdown(); });
+}
+
+void Server::reload() {
+  asio::post(impl_->io, [impl = impl_.get()] { impl->start_reload(); });
+}
+
+ServerSnapshot Server::snapshot() const {
+  std::lock_guard lock(impl_->snapshot_mutex);
+  return impl_->snapshot;
+}
+
+void Server::Impl::wait_for_signal() {
+  signals.async_wait([this](const std::error_code& ec, int signal_number) {
+    if (ec) return;  // cancelled at shutdown
+    if (signal_number == SIGHUP) {
+      log->info("SIGHUP: reloading changed library files");
+      start_reload();
+      wait_for_signal();
+      return;
+    }
+    log->info("{}: shutting down", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+    begin_shutdown();
+  });
+}
+
+asio::awaitable<void> Server::Impl::accept_loop() {
+  while (!stopping) {
+    std::error_code ec;
+    tcp::socket socket = co_await acceptor.async_accept(asio::redirect_error(asio::use_awaitable, ec));
+    if (stopping) co_return;
+    if (ec) {
+      log->warn("accept failed: {}", ec.message());
+      // Out of file descriptors or similar: back off instead of spinning.
+      asio::steady_timer pause(io, std::chrono::milliseconds(50));
+      co_await pause.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+      continue;
+    }
+    socket.set_option(tcp::no_delay(true), ec);
+    if (config.socket_send_buffer_bytes > 0) {
+      socket.set_option(asio::socket_base::send_buffer_size(config.socket_send_buffer_bytes), ec);
+    }
+    reap_closed();
+    const std::uint64_t id = next_connection_id++;
+    auto connection = std::make_shared<Connection>(*this, std::move(socket), id);
+    const bool full = active_connections() >= config.max_connections;
+    connections.emplace(id, connection);
+    connection->start();
+    if (full) {
+      connection->fail(protocol::ErrorCode::TooManyConnections,
+                       "the server is at its limit of " + std::to_string(config.max_connections) +
+                           " connections",
+                       0);
+    }
+  }
+}
+
+asio::awaitable<void> Server::Impl::tick_loop() {
+  while (!stopping) {
+    tick_timer.expires_at(tick_time(next_tick));
+    std::error_code ec;
+    co_await tick_timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+    if (stopping) co_return;
+    const Clock::time_point woke = Clock::now();
+    // A server that fell a whole tick behind (a stalled machine) skips to the current tick
+    // rather than evaluating a burst of stale ones.
+    const std::uint64_t current = tick_at(woke);
+    if (current > next_tick) {
+      ticks_skipped += current - next_tick;
+      next_tick = current;
+    }
+    run_tick(next_tick, tick_time(next_tick), woke);
+    last_tick = next_tick;
+    ++next_tick;
+  }
+}
+
+void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
+                            Clock::time_point woke) {
+  reap_closed();
+  // Collect every subscription due on this tick.
+  due.clear();
+  for (auto& [id, connection] : connections) {
+    if (!connection->active()) continue;
+    for (auto& [sub_id, sub] : connection->subscriptions()) {
+      if (!sub->schedule.due(tick)) continue;
+      const Clip& clip = sub->clip->clip();
+      const double t = map_time(sub->playback.time_at(tick, config.tick_hz), clip.start_time(),
+                                clip.duration(), sub->loop);
+      due.push_back({connection.get(), sub.get(), t});
+    }
+  }
+  // Group instances of one clip together: they read the same compiled keys back to back.
+  std::sort(due.begin(), due.end(), [](const Due& a, const Due& b) {
+    return a.subscription->clip.get() < b.subscription->clip.get();
+  });
+  instances.resize(due.size());
+  for (std::size_t i = 0; i < due.size(); ++i) {
+    Subscription& sub = *due[i].subscription;
+    instances[i] = {sub.clip->prepared.get(), &sub.clip->skeleton(), &sub.state,
+                    due[i].clip_time_s, sub.space == protocol::Space::Model};
+  }
+  evaluator.evaluate(instances);
+
+  const std::int64_t time_ns = clock_ns(due_time);
+  flatbuffers::FlatBufferBuilder& b = frame_builder;
+  for (std::size_t i = 0; i < due.size(); ++i) {
+    Subscription& sub = *due[i].subscription;
+    const std::size_t n = sub.joints.size();
+    b.Clear();
+    flatbuffers::Offset<flatbuffers::Vector<const protocol::Transform*>> local;
+    flatbuffers::Offset<flatbuffers::Vector<const protocol::Affine*>> model;
+    if (sub.space == protocol::Space::Local) {
+      protocol::Transform* out = nullptr;
+      local = b.CreateUninitializedVectorOfStructs(n, &out);
+      const std::span<const Transform> pose = evaluator.local(i);
+      for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(pose[sub.joints[k]]);
+    } else {
+      protocol::Affine* out = nullptr;
+      model = b.CreateUninitializedVectorOfStructs(n, &out);
+      const std::span<const glm::mat4> matrices = evaluator.model(i);
+      for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(matrices[sub.joints[k]]);
+    }
+    const std::span<const float> floats = evaluator.floats(i);
+    flatbuffers::Offset<flatbuffers::Vector<float>> float_vector;
+    if (!floats.empty()) float_vector = b.CreateVector(floats.data(), floats.size());
+    const auto frame = protocol::CreatePoseFrame(b, sub.id, sub.sequence++, tick, time_ns,
+                                                 due[i].clip_time_s, local, model, float_vector);
+    protocol::finish_envelope(b, 0, frame);
+    due[i].connection->put_frame(sub.id, b.GetBufferSpan());
+  }
+
+  ++ticks;
+  const Clock::time_point done = Clock::now();
+  window.add(std::chrono::duration<double, std::micro>(done - woke).count(),
+             std::chrono::duration<double, std::micro>(woke - due_time).count());
+  update_snapshot();
+}
+
+void Server::Impl::reap_closed() {
+  std::erase_if(connections, [](const auto& entry) { return entry.second->closed(); });
+}
+
+std::size_t Server::Impl::active_connections() const {
+  return std::size_t(std::count_if(connections.begin(), connections.end(),
+                                   [](const auto& entry) { return entry.second->active(); }));
+}
+
+std::size_t Server::Impl::subscription_count() const {
+  std::size_t n = 0;
+  for (const auto& [id, connection] : connections) {
+    if (!connection->closed()) n += connection->subscriptions().size();
+  }
+  return n;
+}
+
+asio::awaitable<void> Server::Impl::housekeeping_loop() {
+  Clock::time_point next_watch = Clock::now() + config.watch_interval;
+  for (;;) {
+    housekeeping_timer.expires_after(kHousekeepingPeriod);
+    std::error_code ec;
+    co_await housekeeping_timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+    const Clock::time_point now = Clock::now();
+    for (auto& [id, connection] : connections) connection->check_timeouts(now);
+    reap_closed();
+    if (stopping) {
+      if (connections.empty()) co_return;
+      if (now >= shutdown_deadline) {
+        for (auto& [id, connection] : connections) {
+          connection->close(spdlog::level::info, "closed at shutdown");
+        }
+        connections.clear();
+        co_return;
+      }
+      continue;
+    }
+    if (now - window_start >= config.stats_interval) log_stats(now);
+    if (config.watch && now >= next_watch) {
+      next_watch = now + config.watch_interval;
+      start_reload();
+    }
+    update_snapshot();
+  }
+}
+
+void Server::Impl::begin_shutdown() {
+  if (stopping) return;
+  stopping = true;
+  shutdown_deadline = Clock::now() + config.linger_timeout + kHousekeepingPeriod * 5;
+  std::error_code ec;
+  acceptor.close(ec);
+  signals.cancel(ec);
+  tick_timer.cancel();
+  for (auto& [id, connection] : connections) {
+    if (connection->active()) {
+      connection->fail(protocol::ErrorCode::ShuttingDown, "the server is shutting down", 0);
+    }
+  }
+}
+
+void Server::Impl::start_reload() {
+  if (stopping) return;
+  if (reloading) {
+    reload_again = true;
+    return;
+  }
+  std::vector<std::filesystem::path> changed = library.changed_files();
+  if (changed.empty()) return;
+  reloading = true;
+  // Load and compile off the I/O thread; swap in on it.
+  asio::post(loader, [this, changed = std::move(changed)] {
+    auto results = std::make_shared<
+        std::vector<std::pair<std::filesystem::path, Result<std::shared_ptr<const LibraryFile>>>>>();
+    for (const auto& path : changed) results->emplace_back(path, load_library_file(path));
+    asio::post(io, [this, results] {
+      for (auto& [path, file] : *results) {
+        if (!file) {
+          ++reload_failures;
+          log->error("reload of {} failed, the previous version keeps serving: {}", path.string(),
+                     file.error().message);
+          if (Result<FileStamp> stamp = stamp_of(path)) library.note_failure(path, *stamp);
+          continue;
+        }
+        for (const std::string& warning : (*file)->warnings) {
+          log->warn("{}: {}", path.string(), warning);
+        }
+        std::vector<std::string> problems;
+        const std::size_t clip_count = (*file)->clips.size();
+        const std::vector<std::string> replaced = library.replace(std::move(*file), problems);
+        for (const std::string& problem : problems) log->warn("{}", problem);
+        ++reloads;
+        log->info("reloaded {}: {} clips, {} replaced or removed", path.string(), clip_count,
+                  replaced.size());
+        if (replaced.empty()) continue;
+        for (auto& [id, connection] : connections) {
+          if (!connection->closed()) connection->on_clips_replaced(replaced);
+        }
+      }
+      reloading = false;
+      if (reload_again) {
+        reload_again = false;
+        start_reload();
+      }
+      update_snapshot();
+    });
+  });
+}
+
+flatbuffers::Offset<protocol::ServerStats> Server::Impl::build_stats(
+    flatbuffers::FlatBufferBuilder& b) {
+  TickWindow::Summary summary = last_summary;
+  double window_s = last_window_s;
+  double bytes_per_second = last_bytes_per_second;
+  if (window_s == 0.0) {
+    // Before the first window completes, the current one so far.
+    TickWindow copy = window;
+    summary = copy.close();
+    window_s = std::chrono::duration<double>(Clock::now() - window_start).count();
+    bytes_per_second = window_s > 0.0 ? double(bytes_sent - window_start_bytes) / window_s : 0.0;
+  }
+  protocol::ServerStatsBuilder stats(b);
+  stats.add_uptime_s(std::chrono::duration<double>(Clock::now() - start).count());
+  stats.add_ticks(ticks);
+  stats.add_ticks_skipped(ticks_skipped);
+  stats.add_tick_time_p50_us(float(summary.tick_p50_us));
+  stats.add_tick_time_p99_us(float(summary.tick_p99_us));
+  stats.add_tick_time_max_us(float(summary.tick_max_us));
+  stats.add_tick_lateness_p99_us(float(summary.lateness_p99_us));
+  stats.add_connections(std::uint32_t(active_connections()));
+  stats.add_subscriptions(std::uint32_t(subscription_count()));
+  stats.add_frames_sent(frames_sent);
+  stats.add_frames_dropped(frames_dropped);
+  stats.add_bytes_sent(bytes_sent);
+  stats.add_bytes_per_second(bytes_per_second);
+  stats.add_window_s(window_s);
+  return stats.Finish();
+}
+
+void Server::Impl::log_stats(Clock::time_point now) {
+  const double window_s = std::chrono::duration<double>(now - window_start).count();
+  last_summary = window.close();
+  last_window_s = window_s;
+  last_bytes_per_second = double(bytes_sent - window_start_bytes) / window_s;
+  log->info(
+      "stats: tick p50 {:.3f} ms p99 {:.3f} ms max {:.3f} ms ({} ticks, {} skipped in all), "
+      "{} connections, {} subscriptions, frames {} sent {} dropped, {:.2f} MB/s out",
+      last_summary.tick_p50_us / 1000.0, last_summary.tick_p99_us / 1000.0,
+      last_summary.tick_max_us / 1000.0, last_summary.ticks, ticks_skipped, active_connections(),
+      subscription_count(), frames_sent - window_start_frames_sent,
+      frames_dropped - window_start_frames_dropped, last_bytes_per_second / 1e6);
+  window_start = now;
+  window_start_frames_sent = frames_sent;
+  window_start_frames_dropped = frames_dropped;
+  window_start_bytes = bytes_sent;
+}
+
+void Server::Impl::update_snapshot() {
+  ServerSnapshot s;
+  s.ticks = ticks;
+  s.ticks_skipped = ticks_skipped;
+  s.last_tick = last_tick;
+  s.connections = active_connections();
+  s.subscriptions = subscription_count();
+  s.frames_sent = frames_sent;
+  s.frames_dropped = frames_dropped;
+  s.bytes_sent = bytes_sent;
+  for (const auto& [id, connection] : connections) {
+    if (!connection->closed()) {
+      s.max_connection_backlog_bytes =
+          std::max(s.max_connection_backlog_bytes, connection->backlog_bytes());
+    }
+  }
+  s.clips = library.size();
+  s.reloads = reloads;
+  s.reload_failures = reload_failures;
+  s.disconnects_idle = disconnects_idle;
+  std::lock_guard lock(snapshot_mutex);
+  snapshot = s;
+}
+
+}  // namespace inbetween::server

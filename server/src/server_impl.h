@@ -1,0 +1,211 @@
+// Private to the server: the state behind Server, a connection and a subscription. Everything
+// here lives on the I/O thread (see server.h), so nothing here takes a lock except the snapshot.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <asio.hpp>
+#include <flatbuffers/flatbuffers.h>
+#include <spdlog/spdlog.h>
+
+#include "inbetween/protocol/wire.h"
+#include "inbetween/server/clip_library.h"
+#include "inbetween/server/outbox.h"
+#include "inbetween/server/playback.h"
+#include "inbetween/server/server.h"
+#include "inbetween/server/tick_evaluator.h"
+#include "inbetween/server/tick_stats.h"
+
+namespace inbetween::server {
+
+using asio::ip::tcp;
+using Clock = std::chrono::steady_clock;
+
+// A client's stream of one clip.
+struct Subscription {
+  std::uint32_t id = 0;
+  std::shared_ptr<const LibraryClip> clip;
+  Playback playback;
+  SendSchedule schedule;
+  LoopMode loop = LoopMode::kLoop;
+  protocol::Space space = protocol::Space::Local;
+  // The joint names the client asked for (empty: every joint), kept to re-resolve on reload.
+  std::vector<std::string> requested_joints;
+  // The skeleton index of each joint a frame carries, in frame order.
+  std::vector<std::uint32_t> joints;
+  // The sequence number of the next frame.
+  std::uint64_t sequence = 0;
+  // The tick the current (re)subscription started at.
+  std::uint64_t start_tick = 0;
+  InstanceState state;
+};
+
+class Connection : public std::enable_shared_from_this<Connection> {
+ public:
+  Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id);
+
+  // Starts the reader and writer coroutines.
+  void start();
+  // Closes at once (idempotent): logs why, closes the socket, ends every subscription. The
+  // server reaps closed connections on its next tick.
+  void close(spdlog::level::level_enum level, const std::string& reason);
+  // Sends a fatal error, stops reading requests, and closes once the client has read it (or
+  // after the linger timeout).
+  void fail(protocol::ErrorCode code, const std::string& message, std::uint32_t request_id);
+  // Queues a control message; closes the connection if its queue overflows.
+  void push_control(Message message);
+  // Queues the latest frame of a subscription (replacing an unsent one, counted as dropped).
+  void put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message);
+  void wake_writer();
+
+  // Handshake, idle and linger deadlines; called by the server's housekeeping.
+  void check_timeouts(Clock::time_point now);
+  // A reload replaced or removed these clips: move subscriptions to the new version or end them.
+  void on_clips_replaced(const std::vector<std::string>& names);
+
+  bool closed() const { return closed_; }
+  // Counts against max_connections: open and not on its way out.
+  bool active() const { return !closed_ && !failing_; }
+  bool welcomed() const { return welcomed_; }
+  std::uint64_t id() const { return id_; }
+  std::map<std::uint32_t, std::unique_ptr<Subscription>>& subscriptions() { return subs_; }
+  // Unsent bytes: the outbox and the batch being written.
+  std::size_t backlog_bytes() const { return outbox_.pending_bytes() + in_flight_.bytes; }
+
+ private:
+  asio::awaitable<void> read_loop(std::shared_ptr<Connection> self);
+  asio::awaitable<void> write_loop(std::shared_ptr<Connection> self);
+  asio::awaitable<void> discard_until_closed();
+  void on_read_error(const std::error_code& ec);
+
+  void handle(const protocol::Envelope& envelope);
+  void on_hello(std::uint32_t request_id, const protocol::Hello& hello);
+  void on_list_clips(std::uint32_t request_id);
+  void on_subscribe(std::uint32_t request_id, const protocol::Subscribe& subscribe);
+  void on_change_playback(std::uint32_t request_id, const protocol::ChangePlayback& change);
+  void on_unsubscribe(std::uint32_t request_id, const protocol::Unsubscribe& unsubscribe);
+  void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
+  void send_error(protocol::ErrorCode code, const std::string& message, std::uint32_t request_id,
+                  std::uint32_t subscription_id = 0);
+  void send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
+                       std::uint32_t request_id);
+  // Resolves requested joint names against clip's skeleton into sub.joints; the error names the
+  // first unknown or repeated joint.
+  static Status resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
+                               std::vector<std::uint32_t>& joints);
+
+  Server::Impl& server_;
+  tcp::socket socket_;
+  const std::uint64_t id_;
+  std::string peer_;
+  std::string client_name_;
+  asio::steady_timer writer_wake_;
+  asio::steady_timer reader_wake_;
+  Outbox outbox_;
+  OutboxBatch in_flight_;
+  std::vector<std::uint8_t> read_buffer_;
+  std::map<std::uint32_t, std::unique_ptr<Subscription>> subs_;
+  std::uint32_t next_subscription_id_ = 1;
+  bool welcomed_ = false;
+  bool failing_ = false;
+  bool closed_ = false;
+  bool writing_ = false;
+  Clock::time_point connected_at_;
+  Clock::time_point last_write_progress_;
+  Clock::time_point linger_deadline_;
+  std::uint64_t frames_sent_ = 0;
+  std::uint64_t frames_dropped_ = 0;
+};
+
+struct Server::Impl {
+  Impl(ServerConfig config, ClipLibrary library);
+
+  // The instant of tick n, and the tick whose interval holds t.
+  Clock::time_point tick_time(std::uint64_t n) const;
+  std::uint64_t tick_at(Clock::time_point t) const;
+  static std::int64_t clock_ns(Clock::time_point t) {
+    return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+  }
+
+  asio::awaitable<void> accept_loop();
+  asio::awaitable<void> tick_loop();
+  asio::awaitable<void> housekeeping_loop();
+  void wait_for_signal();
+  void run_tick(std::uint64_t tick, Clock::time_point due, Clock::time_point woke);
+  void reap_closed();
+  void begin_shutdown();
+  void start_reload();
+  void log_stats(Clock::time_point now);
+  void update_snapshot();
+  std::size_t active_connections() const;
+  std::size_t subscription_count() const;
+  // The Pong stats: the last complete window, or the current one before any has completed.
+  flatbuffers::Offset<protocol::ServerStats> build_stats(flatbuffers::FlatBufferBuilder& builder);
+
+  ServerConfig config;
+  std::shared_ptr<spdlog::logger> log;
+  asio::io_context io{1};
+  tcp::acceptor acceptor{io};
+  asio::signal_set signals{io};
+  asio::steady_timer tick_timer{io};
+  asio::steady_timer housekeeping_timer{io};
+  ClipLibrary library;
+  TickEvaluator evaluator;
+  asio::thread_pool loader{1};
+  std::string bound_host;
+  std::uint16_t bound_port = 0;
+
+  std::map<std::uint64_t, std::shared_ptr<Connection>> connections;
+  std::uint64_t next_connection_id = 1;
+
+  Clock::time_point start;
+  // The next tick to evaluate; requests take effect from it.
+  std::uint64_t next_tick = 0;
+  std::uint64_t last_tick = 0;
+  bool stopping = false;
+  Clock::time_point shutdown_deadline;
+  bool reloading = false;
+  bool reload_again = false;
+
+  std::uint64_t ticks = 0;
+  std::uint64_t ticks_skipped = 0;
+  std::uint64_t frames_sent = 0;
+  std::uint64_t frames_dropped = 0;
+  std::uint64_t bytes_sent = 0;
+  std::uint64_t reloads = 0;
+  std::uint64_t reload_failures = 0;
+  std::uint64_t disconnects_idle = 0;
+
+  // The stats window.
+  TickWindow window;
+  Clock::time_point window_start;
+  std::uint64_t window_start_frames_sent = 0;
+  std::uint64_t window_start_frames_dropped = 0;
+  std::uint64_t window_start_bytes = 0;
+  TickWindow::Summary last_summary;
+  double last_window_s = 0.0;
+  double last_bytes_per_second = 0.0;
+
+  mutable std::mutex snapshot_mutex;
+  ServerSnapshot snapshot;
+
+  // Scratch reused by every tick.
+  struct Due {
+    Connection* connection;
+    Subscription* subscription;
+    double clip_time_s;
+  };
+  std::vector<Due> due;
+  std::vector<TickEvaluator::Instance> instances;
+  flatbuffers::FlatBufferBuilder frame_builder{16 * 1024};
+  // Scratch for replies.
+  flatbuffers::FlatBufferBuilder reply_builder{4 * 1024};
+};
+
+}  // namespace inbetween::server
