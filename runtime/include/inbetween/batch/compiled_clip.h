@@ -8,8 +8,10 @@
 // times (the usual case: exporters bake every channel at a fixed rate) share one time grid; when
 // a grid is uniformly spaced the key index is computed, not searched. Rotation keys of linear and
 // nlerp tracks are put on one hemisphere at build time (each key negated where needed so
-// consecutive keys have a non-negative dot product), and the sign of each original key is kept so
-// results equal the reference evaluator's component for component, not just as rotations. Float
+// consecutive keys have a non-negative dot product, decided in double precision as the reference
+// decides it), and whether each key was negated is kept (in the lowest bit of its w, so at no
+// cost in bytes) so results equal the reference evaluator's component for component, not just as
+// rotations. Float
 // arrays (morph weights) are split into one lane per component. Cubic tracks store each key's
 // value with its two tangents already scaled by the key intervals.
 #pragma once
@@ -33,7 +35,7 @@ struct ClipLayout;
 // morph-weight track of 8 targets with 30 keys counts 30 keys).
 struct KeyStorage {
   std::size_t track_keys = 0;  // keys over all tracks of the source clip
-  // Bytes of sampling data: values, tangents, key times, per-key signs and lane padding (not the
+  // Bytes of sampling data: values, tangents, key times and lane padding (not the
   // small fixed-size headers).
   std::size_t bytes = 0;
   // Bytes the same keys take as raw floats: per key one time plus its value floats (plus two

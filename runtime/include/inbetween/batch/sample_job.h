@@ -23,7 +23,7 @@ namespace inbetween::batch {
 // - kSlerp: exact shortest-arc SLERP (to 5e-5 per component, keys up to 180° apart).
 // - kNlerp: normalised lerp on the shortest arc instead, a little cheaper. The rotation it gives
 //   is off SLERP's (as an angle, at the worst point of the segment) by at most 0.0012° for keys
-//   10° apart, 0.11° at 45°, 0.92° at 90°, 2.2° at 120° and 8.15° at 180°; key times are exact.
+//   10° apart, 0.11° at 45°, 0.92° at 90°, 2.23° at 120° and 8.15° at 180°; key times are exact.
 //   tests/batch checks these bounds; bench/RESULTS.md has the speed difference.
 enum class RotationBlend : std::uint8_t { kSlerp, kNlerp };
 

@@ -14,7 +14,8 @@
 
 namespace inbetween::batch {
 
-// kScalar is Highway's portable fallback (EMU128: plain C++, no intrinsics); it runs anywhere.
+// kScalar is Highway's portable fallback (plain C++, no intrinsics: one lane per vector with GCC
+// before 12.3, emulated 128-bit vectors otherwise); it runs anywhere.
 enum class SimdTarget : std::uint8_t { kScalar, kSse4, kAvx2, kAvx512, kNeon };
 
 // "scalar", "sse4", "avx2", "avx512", "neon".

@@ -36,12 +36,14 @@ class WorkerPool {
   struct Work;
 
  private:
-  void worker_main(std::size_t index);
+  void worker_main();
   void dispatch(Work& work);
 
   std::vector<std::thread> workers_;
-  std::atomic<std::uint64_t> epoch_{0};
-  std::atomic<std::size_t> busy_{0};
+  // 32-bit so that waiting on them is a plain futex wait (libstdc++ waits on other sizes through
+  // a shared proxy).
+  std::atomic<std::uint32_t> epoch_{0};
+  std::atomic<std::uint32_t> busy_{0};
   std::atomic<bool> stop_{false};
   Work* work_ = nullptr;  // published by epoch_ (release/acquire)
 };

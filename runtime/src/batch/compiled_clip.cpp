@@ -1,0 +1,452 @@
+#include "inbetween/batch/compiled_clip.h"
+
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <tuple>
+
+#include "layout.h"
+
+namespace inbetween::batch {
+
+namespace detail {
+
+namespace {
+
+// One lane of the layout, before it has a place in a block.
+struct LaneSource {
+  const Track* track = nullptr;
+  int component = 0;  // kScalar lanes: the component of the track's float array
+  LaneKind kind = LaneKind::kVec3;
+  Interpolation interpolation = Interpolation::kStep;
+  std::int32_t out_index = 0;
+  int time_id = 0;  // identical key-time arrays share an id
+};
+
+int rows_of(LaneKind kind, Interpolation interpolation) {
+  const int c = components_of(kind);
+  return interpolation == Interpolation::kCubic ? 3 * c : c;
+}
+
+bool flips_keys(LaneKind kind, Interpolation interpolation) {
+  // The reference negates the second key of a pair whose dot product is negative for SLERP and
+  // nlerp only; its cubic rotations blend the keys as stored, so they must stay as stored.
+  return kind == LaneKind::kQuat &&
+         (interpolation == Interpolation::kLinear || interpolation == Interpolation::kNlerp);
+}
+
+// Per key of a rotation track: whether the stored key is negated so that consecutive stored keys
+// have a non-negative dot product. The sign test must be the reference evaluator's to the bit
+// (reference_evaluator.cpp): it reads each key as its double-precision normalisation and negates
+// the second key of a pair when their dot product is below zero. For keys 180° apart that dot is
+// zero up to rounding, and deciding it any other way would pick the other arc; so this repeats
+// the same operations in the same order.
+std::vector<bool> hemisphere_flips(const Track& track) {
+  const std::size_t n = track.key_count();
+  auto load = [&track](std::size_t k, double* q) {
+    const std::span<const float> v = track.value(k);
+    for (int i = 0; i < 4; ++i) q[i] = v[std::size_t(i)];
+    const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int i = 0; i < 4; ++i) q[i] /= norm;
+  };
+  std::vector<bool> flipped(n, false);
+  double a[4], b[4];
+  if (n > 0) load(0, b);
+  for (std::size_t k = 0; k + 1 < n; ++k) {
+    std::copy(b, b + 4, a);
+    load(k + 1, b);
+    double dot = 0.0;
+    for (int i = 0; i < 4; ++i) dot += a[i] * b[i];
+    flipped[k + 1] = flipped[k] != (dot < 0.0);
+  }
+  return flipped;
+}
+
+// The floats of lane source `lane` at key k (clamped to its last key), row by row, into out.
+// negate: the key is stored negated, with the flag in the lowest mantissa bit of w (layout.h).
+void lane_key_rows(const LaneSource& lane, std::size_t k, bool flip, bool negate, float* out) {
+  const Track& track = *lane.track;
+  const std::size_t n = track.key_count();
+  k = std::min(k, n - 1);
+  const int c = track.components();
+  const int lane_c = components_of(lane.kind);
+  const int first = lane.kind == LaneKind::kScalar ? lane.component : 0;
+  const std::span<const float> times = track.times();
+  const std::span<const float> values = track.values();
+  for (int r = 0; r < lane_c; ++r) {
+    const float v = values[k * c + first + r];
+    out[r] = negate ? -v : v;
+  }
+  if (flip) {
+    const std::uint32_t w = (std::bit_cast<std::uint32_t>(out[3]) & ~1u) | (negate ? 1u : 0u);
+    out[3] = std::bit_cast<float>(w);
+  }
+  if (lane.interpolation != Interpolation::kCubic) return;
+  const std::span<const float> in = track.in_tangents();
+  const std::span<const float> outs = track.out_tangents();
+  // M0 starts the segment after key k; M1 ends the segment before it. The products are what the
+  // reference forms (Δt · tangent), rounded to float once.
+  const double dt_after = k + 1 < n ? double(times[k + 1]) - times[k] : 0.0;
+  const double dt_before = k > 0 ? double(times[k]) - times[k - 1] : 0.0;
+  for (int r = 0; r < lane_c; ++r) {
+    out[lane_c + r] = static_cast<float>(dt_after * outs[k * c + first + r]);
+    out[2 * lane_c + r] = static_cast<float>(dt_before * in[k * c + first + r]);
+  }
+}
+
+bool is_uniform(const std::vector<float>& times, double& step) {
+  const std::size_t n = times.size();
+  if (n < 2) return false;
+  step = (double(times.back()) - times.front()) / double(n - 1);
+  // A quarter step of slack: the computed index is then off by at most one key, and the exact
+  // comparisons against the stored times that follow fix it.
+  for (std::size_t k = 0; k < n; ++k) {
+    const double ideal = times.front() + double(k) * step;
+    if (std::abs(times[k] - ideal) > 0.25 * step) return false;
+  }
+  return step > 0.0;
+}
+
+std::atomic<std::uint64_t> next_clip_id{1};
+
+}  // namespace
+
+GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, double t) {
+  const std::vector<float>& times = grid.times;
+  const std::int32_t n = static_cast<std::int32_t>(times.size());
+  GridSample g;
+  if (n == 1 || t <= times.front()) return g;
+  if (t >= times.back()) {
+    g.k0 = g.k1 = n - 1;
+    return g;
+  }
+  // Here times[0] < t < times[n − 1]: find k with times[k] ≤ t < times[k + 1].
+  std::int32_t k;
+  if (grid.uniform) {
+    k = static_cast<std::int32_t>(std::clamp(std::floor((t - grid.start_s) * grid.inv_step), 0.0,
+                                             double(n - 2)));
+  } else {
+    k = std::clamp(cursor.load(std::memory_order_relaxed), std::int32_t{0}, n - 2);
+  }
+  // Walk a few keys from the guess (forward playback crosses at most one or two), else search.
+  constexpr int kMaxWalk = 4;
+  int walked = 0;
+  while (t < times[k] && walked < kMaxWalk) --k, ++walked;
+  while (t >= times[k + 1] && walked < kMaxWalk) ++k, ++walked;
+  if (t < times[k] || t >= times[k + 1]) {
+    k = static_cast<std::int32_t>(std::upper_bound(times.begin(), times.end(), t) -
+                                  times.begin()) - 1;
+  }
+  if (!grid.uniform) cursor.store(k, std::memory_order_relaxed);
+  const double t0 = times[k];
+  const double t1 = times[k + 1];
+  const double s = (t - t0) / (t1 - t0);
+  const double s2 = s * s;
+  const double s3 = s2 * s;
+  g.k0 = k;
+  g.k1 = k + 1;
+  g.s = static_cast<float>(s);
+  g.h00 = static_cast<float>(2.0 * s3 - 3.0 * s2 + 1.0);
+  g.h10 = static_cast<float>(s3 - 2.0 * s2 + s);
+  g.h01 = static_cast<float>(-2.0 * s3 + 3.0 * s2);
+  g.h11 = static_cast<float>(s3 - s2);
+  return g;
+}
+
+void copy_rest(const ClipLayout& layout, float* local) {
+  for (const RestRun& run : layout.rest) {
+    std::memcpy(local + run.offset, run.values, sizeof(float) * std::size_t(run.count));
+  }
+}
+
+namespace {
+
+Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleton& skeleton,
+                                                 const CompileOptions& options) {
+  auto layout = std::make_unique<ClipLayout>();
+  const std::size_t joints = skeleton.joint_count();
+  if (joints > std::size_t(std::numeric_limits<std::int32_t>::max() / kTransformFloats)) {
+    return make_error("clip '", clip.name(), "': the skeleton has too many joints (", joints, ")");
+  }
+  if (clip.float_count() > std::size_t(std::numeric_limits<std::int32_t>::max())) {
+    return make_error("clip '", clip.name(), "': too many float outputs");
+  }
+  layout->name = clip.name();
+  layout->joint_count = joints;
+  layout->float_count = clip.float_count();
+  layout->start_s = clip.start_time();
+  layout->duration_s = clip.duration();
+  layout->id = next_clip_id.fetch_add(1, std::memory_order_relaxed);
+
+  // Lanes, key-time ids and the fields each joint animates.
+  std::map<std::vector<float>, int> time_ids;
+  std::vector<LaneSource> lanes;
+  std::vector<bool> animated(joints * kTransformFloats, false);
+  constexpr std::size_t kMaxKeys = std::size_t(1) << 24;
+  const std::span<const Channel> channels = clip.channels();
+  for (std::size_t i = 0; i < channels.size(); ++i) {
+    const Channel& channel = channels[i];
+    const Track& track = channel.track;
+    const std::int32_t joint = channel.target.joint;
+    if (joint < 0 || std::size_t(joint) >= joints) {
+      return make_error("clip '", clip.name(), "' channel ", i, ": joint ", joint,
+                        " is not in the skeleton of ", joints, " joints");
+    }
+    if (track.key_count() == 0 || track.key_count() > kMaxKeys) {
+      return make_error("clip '", clip.name(), "' channel ", i, ": ", track.key_count(),
+                        " keys (1 to 2^24 supported)");
+    }
+    const std::vector<float> times(track.times().begin(), track.times().end());
+    const int time_id =
+        time_ids.emplace(times, static_cast<int>(time_ids.size())).first->second;
+    LaneSource lane;
+    lane.track = &track;
+    lane.interpolation = track.interpolation();
+    lane.time_id = time_id;
+    int field = -1;
+    switch (channel.target.path) {
+      case TargetPath::kTranslation: field = kTranslationOffset; lane.kind = LaneKind::kVec3; break;
+      case TargetPath::kScale: field = kScaleOffset; lane.kind = LaneKind::kVec3; break;
+      case TargetPath::kRotation: field = kRotationOffset; lane.kind = LaneKind::kQuat; break;
+      case TargetPath::kWeights:
+      case TargetPath::kProperty: lane.kind = LaneKind::kScalar; break;
+    }
+    const bool fits = lane.kind == LaneKind::kScalar ? track.type() == ValueType::kFloat
+                      : lane.kind == LaneKind::kQuat ? track.type() == ValueType::kQuat
+                                                     : track.type() == ValueType::kVec3;
+    if (!fits) {
+      return make_error("clip '", clip.name(), "' channel ", i, ": a ", to_string(track.type()),
+                        " track cannot drive ", to_string(channel.target.path));
+    }
+    if (lane.kind == LaneKind::kScalar) {
+      for (int c = 0; c < track.components(); ++c) {
+        lane.component = c;
+        lane.out_index = channel.float_offset + c;
+        lanes.push_back(lane);
+      }
+    } else {
+      lane.out_index = joint * kTransformFloats + field;
+      for (int c = 0; c < components_of(lane.kind); ++c) {
+        animated[std::size_t(lane.out_index + c)] = true;
+      }
+      lanes.push_back(lane);
+    }
+  }
+
+  // Group lanes by (key times, kind, interpolation); big groups share a grid, the rest get
+  // per-lane cursors.
+  using GroupKey = std::tuple<int, LaneKind, Interpolation>;
+  std::map<GroupKey, std::vector<std::size_t>> grid_groups;
+  for (std::size_t i = 0; i < lanes.size(); ++i) {
+    grid_groups[{lanes[i].time_id, lanes[i].kind, lanes[i].interpolation}].push_back(i);
+  }
+  const std::size_t min_grid = std::size_t(std::clamp(options.min_grid_tracks, 1, kLanes));
+  std::map<std::pair<LaneKind, Interpolation>, std::vector<std::size_t>> free_groups;
+  std::map<int, int> grid_of_time;  // time id → grid index
+  std::vector<std::pair<int, std::vector<std::size_t>>> grid_lane_lists;  // (grid, lanes)
+  std::vector<const std::vector<float>*> times_of_id(time_ids.size());
+  for (const auto& [times, id] : time_ids) times_of_id[std::size_t(id)] = &times;
+  for (auto& [key, members] : grid_groups) {
+    const auto [time_id, kind, interpolation] = key;
+    if (members.size() < min_grid) {
+      auto& list = free_groups[{kind, interpolation}];
+      list.insert(list.end(), members.begin(), members.end());
+      continue;
+    }
+    auto [it, added] = grid_of_time.emplace(time_id, static_cast<int>(layout->grids.size()));
+    if (added) {
+      Grid grid;
+      grid.times = *times_of_id[std::size_t(time_id)];
+      double step = 0.0;
+      grid.uniform = is_uniform(grid.times, step);
+      grid.start_s = grid.times.front();
+      grid.inv_step = grid.uniform ? 1.0 / step : 0.0;
+      layout->grids.push_back(std::move(grid));
+    }
+    grid_lane_lists.emplace_back(it->second, members);
+  }
+  std::stable_sort(grid_lane_lists.begin(), grid_lane_lists.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+
+  // Blocks: lanes in output order within a grid group (stores then walk memory forward), by key
+  // count then output order in free groups (so lanes of a block pad little).
+  struct PendingBlock {
+    Block block;
+    std::vector<std::size_t> members;
+  };
+  std::vector<PendingBlock> pending;
+  auto add_blocks = [&](std::vector<std::size_t> members, TimeSource source, int grid) {
+    for (std::size_t first = 0; first < members.size(); first += kLanes) {
+      PendingBlock p;
+      const std::size_t count = std::min<std::size_t>(kLanes, members.size() - first);
+      p.members.assign(members.begin() + std::ptrdiff_t(first),
+                       members.begin() + std::ptrdiff_t(first + count));
+      const LaneSource& lane0 = lanes[p.members.front()];
+      Block& b = p.block;
+      b.kind = lane0.kind;
+      b.interpolation = lane0.interpolation;
+      b.time_source = source;
+      b.grid = grid;
+      b.lane_count = static_cast<std::uint8_t>(count);
+      b.rows = rows_of(b.kind, b.interpolation);
+      std::size_t max_keys = 1;
+      for (std::size_t m : p.members) max_keys = std::max(max_keys, lanes[m].track->key_count());
+      b.key_count = static_cast<std::int32_t>(max_keys);
+      b.search_step =
+          max_keys > 1 ? static_cast<std::int32_t>(std::bit_floor(max_keys - 1)) : 0;
+      for (int l = 0; l < kLanes; ++l) {
+        const bool valid = std::size_t(l) < count;
+        b.out_index[l] = valid ? lanes[p.members[std::size_t(l)]].out_index : 0;
+        b.lane_keys[l] = valid ? static_cast<std::int32_t>(
+                                     lanes[p.members[std::size_t(l)]].track->key_count())
+                               : 1;
+      }
+      pending.push_back(std::move(p));
+    }
+  };
+  for (auto& [grid, members] : grid_lane_lists) {
+    std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
+      return std::tie(lanes[a].kind, lanes[a].interpolation, lanes[a].out_index) <
+             std::tie(lanes[b].kind, lanes[b].interpolation, lanes[b].out_index);
+    });
+    add_blocks(members, TimeSource::kGrid, grid);
+  }
+  for (auto& [key, members] : free_groups) {
+    std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
+      return std::make_pair(lanes[a].track->key_count(), lanes[a].out_index) <
+             std::make_pair(lanes[b].track->key_count(), lanes[b].out_index);
+    });
+    add_blocks(members, TimeSource::kFree, -1);
+  }
+
+  // One aligned arena for every block's keys (and free blocks' times).
+  std::size_t arena_floats = 0;
+  for (const PendingBlock& p : pending) {
+    const std::size_t keys = std::size_t(p.block.key_count);
+    arena_floats += keys * std::size_t(p.block.rows) * kLanes;
+    if (p.block.time_source == TimeSource::kFree) arena_floats += keys * kLanes;
+  }
+  layout->arena_floats = arena_floats;
+  if (arena_floats > 0) {
+    layout->arena.reset(static_cast<float*>(
+        ::operator new[](arena_floats * sizeof(float), std::align_val_t(kAlignment))));
+    std::fill_n(layout->arena.get(), arena_floats, 0.0f);
+  }
+
+  // Fill: keys row by row, lane by lane; padding lanes hold zeros (the identity rotation for
+  // quaternions, so no lane ever normalises a zero vector).
+  float* cursor = layout->arena.get();
+  std::size_t lane_cursors = 0;
+  std::vector<float> rows(12);
+  for (std::size_t bi = 0; bi < pending.size(); ++bi) {
+    PendingBlock& p = pending[bi];
+    Block& b = p.block;
+    const std::size_t keys = std::size_t(b.key_count);
+    const std::size_t stride = std::size_t(b.rows) * kLanes;
+    float* key_data = cursor;
+    cursor += keys * stride;
+    const bool flip = flips_keys(b.kind, b.interpolation);
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      if (l >= p.members.size()) {
+        if (b.kind == LaneKind::kQuat) {
+          for (std::size_t k = 0; k < keys; ++k) key_data[k * stride + 3 * kLanes + l] = 1.0f;
+        }
+        continue;
+      }
+      const LaneSource& lane = lanes[p.members[l]];
+      const std::vector<bool> negated =
+          flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
+      const std::size_t n = lane.track->key_count();
+      for (std::size_t k = 0; k < keys; ++k) {
+        const bool neg = flip && negated[std::min(k, n - 1)];
+        lane_key_rows(lane, k, flip, neg, rows.data());
+        for (int r = 0; r < b.rows; ++r) {
+          key_data[k * stride + std::size_t(r) * kLanes + l] = rows[std::size_t(r)];
+        }
+      }
+    }
+    b.keys = key_data;
+    if (b.time_source == TimeSource::kFree) {
+      float* times = cursor;
+      cursor += keys * kLanes;
+      for (std::size_t l = 0; l < p.members.size(); ++l) {
+        const std::span<const float> lane_times = lanes[p.members[l]].track->times();
+        for (std::size_t k = 0; k < keys; ++k) {
+          times[k * kLanes + l] = lane_times[std::min(k, lane_times.size() - 1)];
+        }
+      }
+      b.times = times;
+      b.cursor_offset = static_cast<std::int32_t>(lane_cursors);
+      lane_cursors += kLanes;
+    }
+  }
+  for (const PendingBlock& p : pending) layout->blocks.push_back(p.block);
+  layout->lane_cursor_count = lane_cursors;
+
+  // Rest-pose runs: maximal stretches of floats that no channel writes.
+  const std::span<const Transform> rest = skeleton.rest_pose();
+  std::vector<float> rest_floats(joints * kTransformFloats);
+  for (std::size_t j = 0; j < joints; ++j) {
+    const Transform& t = rest[j];
+    float* f = rest_floats.data() + j * kTransformFloats;
+    f[0] = t.translation.x, f[1] = t.translation.y, f[2] = t.translation.z;
+    f[3] = t.rotation.x, f[4] = t.rotation.y, f[5] = t.rotation.z, f[6] = t.rotation.w;
+    f[7] = t.scale.x, f[8] = t.scale.y, f[9] = t.scale.z;
+  }
+  for (std::size_t i = 0; i < animated.size();) {
+    if (animated[i]) {
+      ++i;
+      continue;
+    }
+    RestRun run;
+    run.offset = static_cast<std::int32_t>(i);
+    while (i < animated.size() && !animated[i] && run.count < kTransformFloats) {
+      run.values[run.count++] = rest_floats[i++];
+    }
+    layout->rest.push_back(run);
+  }
+
+  // Storage: what the sampler reads, against the same keys as raw floats.
+  KeyStorage& storage = layout->storage;
+  for (const Channel& channel : channels) {
+    const Track& track = channel.track;
+    const std::size_t per_value = track.interpolation() == Interpolation::kCubic ? 3 : 1;
+    storage.track_keys += track.key_count();
+    storage.raw_float_bytes +=
+        track.key_count() * sizeof(float) * (1 + per_value * std::size_t(track.components()));
+  }
+  storage.bytes = arena_floats * sizeof(float);
+  for (const Grid& grid : layout->grids) storage.bytes += grid.times.size() * sizeof(float);
+  return layout;
+}
+
+}  // namespace
+
+}  // namespace detail
+
+CompiledClip::CompiledClip(std::unique_ptr<const detail::ClipLayout> layout)
+    : layout_(std::move(layout)) {}
+CompiledClip::~CompiledClip() = default;
+
+Result<std::shared_ptr<const CompiledClip>> CompiledClip::compile(const Clip& clip,
+                                                                  const Skeleton& skeleton,
+                                                                  const CompileOptions& options) {
+  Result<std::unique_ptr<detail::ClipLayout>> layout =
+      detail::build_layout(clip, skeleton, options);
+  if (!layout) return layout.error();
+  return std::shared_ptr<const CompiledClip>(new CompiledClip(std::move(*layout)));
+}
+
+const std::string& CompiledClip::name() const { return layout_->name; }
+std::size_t CompiledClip::joint_count() const { return layout_->joint_count; }
+std::size_t CompiledClip::float_count() const { return layout_->float_count; }
+float CompiledClip::start_time() const { return layout_->start_s; }
+float CompiledClip::duration() const { return layout_->duration_s; }
+KeyStorage CompiledClip::storage() const { return layout_->storage; }
+std::uint64_t CompiledClip::id() const { return layout_->id; }
+
+}  // namespace inbetween::batch

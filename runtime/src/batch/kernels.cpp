@@ -1,0 +1,546 @@
+// The SIMD kernels of the batch evaluator, compiled once per instruction set by Highway.
+//
+// Why Highway (1.0.3, a Debian package we already depend on) and not a dispatch of our own:
+// it detects what the CPU *and the OS* support (AVX-512 needs the OS to save its registers,
+// which __builtin_cpu_supports does not check), compiles this one file for SSE4, AVX2, AVX-512,
+// NEON and a portable fallback with the right per-function target attributes, and its ops map
+// one to one onto the intrinsics we would write by hand, so the kernels read as plain vector math
+// and run unchanged on an ARM64 machine. We use its targets but not its global dispatch state:
+// the table at the end maps each compiled target to its kernels, so a test can force any target
+// without touching Highway's process-wide choice.
+//
+// Only the output stores use raw intrinsics (extracting one 128-bit block straight to memory,
+// which Highway 1.0.3 has no op for); every other target takes the portable path.
+
+// Every target Highway can reach here, the portable fallback included (our scalar fallback:
+// HWY_SCALAR, one lane per vector, when the compiler is older than GCC 12.3, for which Highway
+// 1.0.3 marks its 128-bit emulation EMU128 broken; EMU128 otherwise), except SSSE3 (SSE4 supersedes it on every x86-64 that has either) and SVE, whose
+// sizeless vectors cannot live in the arrays this file uses.
+#ifndef HWY_COMPILE_ALL_ATTAINABLE
+#define HWY_COMPILE_ALL_ATTAINABLE
+#endif
+#ifndef HWY_DISABLED_TARGETS
+#define HWY_DISABLED_TARGETS (HWY_SSSE3 | HWY_SVE | HWY_SVE2 | HWY_SVE_256 | HWY_SVE2_128)
+#endif
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "kernels.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+
+#include <hwy/highway.h>
+
+#include <cstring>
+
+#include "layout.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace inbetween::batch::detail::HWY_NAMESPACE {
+namespace {
+
+namespace hn = hwy::HWY_NAMESPACE;
+
+// At most one block (16 lanes) per vector; AVX2 runs a block as 2 groups, 128-bit targets as 4.
+using D = hn::CappedTag<float, kLanes>;
+using V = hn::Vec<D>;
+using DI = hn::RebindToSigned<D>;
+using VI = hn::Vec<DI>;
+using DU = hn::RebindToUnsigned<D>;
+using VU = hn::Vec<DU>;
+using M = hn::Mask<D>;
+using MI = hn::Mask<DI>;
+
+// ---------------------------------------------------------------------------------------------
+// Math
+
+// 1 / √x for x near 1 (squared norms of blended unit quaternions, ≥ 0.5). On x86 the hardware
+// estimate (relative error ≤ 2⁻¹² for SSE/AVX, 2⁻¹⁴ for AVX-512) plus one Newton step is good to
+// about 1e-7; elsewhere the estimate may be coarser, so take the exact quotient.
+HWY_INLINE V InvSqrt(D d, V x) {
+#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128 && HWY_TARGET != HWY_SCALAR
+  const V r = hn::ApproximateReciprocalSqrt(x);
+  const V half_x = hn::Mul(x, hn::Set(d, 0.5f));
+  return hn::Mul(r, hn::NegMulAdd(half_x, hn::Mul(r, r), hn::Set(d, 1.5f)));
+#else
+  return hn::Div(hn::Set(d, 1.0f), hn::Sqrt(x));
+#endif
+}
+
+// SLERP weights without trigonometric calls or a division.
+//
+// For unit quaternions a, b with d = a·b ∈ [0, 1] (the build put consecutive keys on one
+// hemisphere) and θ = acos d ∈ [0, π/2], SLERP is (sin((1−s)θ) a + sin(sθ) b) / sin θ. The result
+// is normalised afterwards anyway, so only the ratio of the two weights matters, and dividing both
+// by θ gives weights (1−s)·S((1−s)²θ²) and s·S(s²θ²) with S(w) = sin(√w)/√w, which is smooth in w.
+// θ² comes from the half-angle identity acos d = 2 asin √((1−d)/2): with y = 2 − 2d ∈ [0, 2],
+// θ² = y · A(y)² where A(y) = asin(√(y/4)) / √(y/4). A and S are polynomials fitted with
+// mpmath.chebyfit (near-minimax): A to 1.4e-7 on y ∈ [0, 2], S to 4.3e-9 on w ∈ [0, (π/2)²].
+// Both errors change the weight ratio by less than float rounding does, so the result is SLERP
+// to float precision for any angle up to keys 180° apart (θ = π/2), and exactly lerp at θ = 0.
+HWY_INLINE void SlerpWeights(D d, V dot, V s, V one_minus_s, V& wa, V& wb) {
+  const V y = hn::Max(hn::NegMulAdd(hn::Set(d, 2.0f), dot, hn::Set(d, 2.0f)), hn::Zero(d));
+  V a = hn::Set(d, 2.440230559e-05f);
+  a = hn::MulAdd(a, y, hn::Set(d, -5.234688665e-05f));
+  a = hn::MulAdd(a, y, hn::Set(d, 2.349799324e-04f));
+  a = hn::MulAdd(a, y, hn::Set(d, 6.094810114e-04f));
+  a = hn::MulAdd(a, y, hn::Set(d, 4.718215974e-03f));
+  a = hn::MulAdd(a, y, hn::Set(d, 4.166273817e-02f));
+  a = hn::MulAdd(a, y, hn::Set(d, 1.000000081e+00f));
+  const V theta2 = hn::Mul(y, hn::Mul(a, a));
+  const V u = hn::Mul(hn::Mul(s, s), theta2);
+  const V v = hn::Mul(hn::Mul(one_minus_s, one_minus_s), theta2);
+  auto sinc = [d](V w) {
+    V p = hn::Set(d, 2.605092958e-06f);
+    p = hn::MulAdd(p, w, hn::Set(d, -1.980901107e-04f));
+    p = hn::MulAdd(p, w, hn::Set(d, 8.333050087e-03f));
+    p = hn::MulAdd(p, w, hn::Set(d, -1.666665794e-01f));
+    return hn::MulAdd(p, w, hn::Set(d, 9.999999957e-01f));
+  };
+  wa = hn::Mul(one_minus_s, sinc(v));
+  wb = hn::Mul(s, sinc(u));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Key access: rows of the two keys around the time, for one group of lanes.
+
+// Grid blocks: every lane is at the same key, so rows are aligned loads.
+struct GridRows {
+  const float* a;  // key k0, row 0, first lane of the group
+  const float* b;  // key k1
+  HWY_INLINE V A(D d, int row) const { return hn::Load(d, a + row * kLanes); }
+  HWY_INLINE V B(D d, int row) const { return hn::Load(d, b + row * kLanes); }
+};
+
+// Free blocks: each lane at its own key, so rows are gathers.
+struct FreeRows {
+  const float* keys;
+  VI ia;  // (k0 · rows) · kLanes + lane
+  VI ib;
+  HWY_INLINE V A(D d, int row) const { return hn::GatherIndex(d, keys + row * kLanes, ia); }
+  HWY_INLINE V B(D d, int row) const { return hn::GatherIndex(d, keys + row * kLanes, ib); }
+};
+
+// Where in the segment each lane is: s, 1 − s and the Hermite basis (cubic blocks only).
+struct Param {
+  V s, one_minus_s;
+  V h00, h10, h01, h11;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Stores: lane l of a group writes its C floats to base + index[l], for lanes [0, count).
+
+#if HWY_TARGET != HWY_SCALAR
+// Transposes 4×4 within every 128-bit block: row vectors x, y, z, w in, and c[i] holds, in block g,
+// the four rows of lane 4g + i.
+HWY_INLINE void Transpose4(D d, V x, V y, V z, V w, V* c) {
+  const hn::Repartition<double, D> d64;
+  const V t0 = hn::InterleaveLower(d, x, y);  // x0 y0 x1 y1
+  const V t1 = hn::InterleaveLower(d, z, w);  // z0 w0 z1 w1
+  const V t2 = hn::InterleaveUpper(d, x, y);  // x2 y2 x3 y3
+  const V t3 = hn::InterleaveUpper(d, z, w);  // z2 w2 z3 w3
+  c[0] = hn::BitCast(d, hn::InterleaveLower(d64, hn::BitCast(d64, t0), hn::BitCast(d64, t1)));
+  c[1] = hn::BitCast(d, hn::InterleaveUpper(d64, hn::BitCast(d64, t0), hn::BitCast(d64, t1)));
+  c[2] = hn::BitCast(d, hn::InterleaveLower(d64, hn::BitCast(d64, t2), hn::BitCast(d64, t3)));
+  c[3] = hn::BitCast(d, hn::InterleaveUpper(d64, hn::BitCast(d64, t2), hn::BitCast(d64, t3)));
+}
+#endif
+
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL || HWY_TARGET == HWY_AVX2 || \
+    HWY_TARGET == HWY_SSE4
+template <int C>
+HWY_INLINE void StoreQuad(float* dst, __m128 q) {
+  if constexpr (C == 4) {
+    _mm_storeu_ps(dst, q);
+  } else {
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+    _mm_mask_storeu_ps(dst, 0x7, q);
+#else
+    _mm_storel_pi(reinterpret_cast<__m64*>(dst), q);
+    _mm_store_ss(dst + 2, _mm_movehl_ps(q, q));
+#endif
+  }
+}
+#endif
+
+template <int C>
+HWY_INLINE void StoreTransposed(D d, const V* c, const std::int32_t* index, std::size_t count,
+                                float* base) {
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+  (void)d;
+  for (int i = 0; i < 4; ++i) {
+    const __m512 r = c[i].raw;
+    const std::size_t l = std::size_t(i);
+    if (l < count) StoreQuad<C>(base + index[l], _mm512_castps512_ps128(r));
+    if (l + 4 < count) StoreQuad<C>(base + index[l + 4], _mm512_extractf32x4_ps(r, 1));
+    if (l + 8 < count) StoreQuad<C>(base + index[l + 8], _mm512_extractf32x4_ps(r, 2));
+    if (l + 12 < count) StoreQuad<C>(base + index[l + 12], _mm512_extractf32x4_ps(r, 3));
+  }
+#elif HWY_TARGET == HWY_AVX2
+  (void)d;
+  for (int i = 0; i < 4; ++i) {
+    const __m256 r = c[i].raw;
+    const std::size_t l = std::size_t(i);
+    if (l < count) StoreQuad<C>(base + index[l], _mm256_castps256_ps128(r));
+    if (l + 4 < count) StoreQuad<C>(base + index[l + 4], _mm256_extractf128_ps(r, 1));
+  }
+#elif HWY_TARGET == HWY_SSE4
+  (void)d;
+  for (int i = 0; i < 4; ++i) {
+    if (std::size_t(i) < count) StoreQuad<C>(base + index[i], c[i].raw);
+  }
+#elif HWY_TARGET != HWY_SCALAR
+  alignas(64) float tmp[kLanes];
+  const std::size_t n = hn::Lanes(d);
+  for (int i = 0; i < 4; ++i) {
+    hn::Store(c[i], d, tmp);
+    for (std::size_t g = 0; 4 * g + std::size_t(i) < std::min(count, n); ++g) {
+      std::memcpy(base + index[4 * g + std::size_t(i)], tmp + 4 * g, C * sizeof(float));
+    }
+  }
+#endif
+}
+
+template <int C>
+HWY_INLINE void StoreLanes(D d, const V* v, const std::int32_t* index, std::size_t count,
+                           float* base) {
+#if HWY_TARGET == HWY_SCALAR
+  (void)d;
+  (void)count;  // one lane, always valid
+  for (int r = 0; r < C; ++r) base[index[0] + r] = hn::GetLane(v[r]);
+#else
+  if constexpr (C == 1) {
+    alignas(64) float tmp[kLanes];
+    hn::Store(v[0], d, tmp);
+    for (std::size_t l = 0; l < count; ++l) base[index[l]] = tmp[l];
+  } else {
+    V c[4];
+    Transpose4(d, v[0], v[1], v[2], C == 4 ? v[3] : v[2], c);
+    StoreTransposed<C>(d, c, index, count, base);
+  }
+#endif
+}
+
+// ---------------------------------------------------------------------------------------------
+// Interpolation of one group of lanes: rows in, C result rows out.
+
+template <int C, class Rows>
+HWY_INLINE void Interpolate(D d, Interpolation interpolation, const Rows& rows, const Param& p,
+                            V* out) {
+  switch (interpolation) {
+    case Interpolation::kStep:
+      for (int r = 0; r < C; ++r) out[r] = rows.A(d, r);
+      return;
+    case Interpolation::kLinear:
+    case Interpolation::kNlerp:  // kNlerp exists for rotations only
+      for (int r = 0; r < C; ++r) {
+        out[r] = hn::MulAdd(rows.A(d, r), p.one_minus_s, hn::Mul(rows.B(d, r), p.s));
+      }
+      return;
+    case Interpolation::kCubic:
+      for (int r = 0; r < C; ++r) {
+        const V p0 = rows.A(d, r);
+        const V m0 = rows.A(d, C + r);
+        const V p1 = rows.B(d, r);
+        const V m1 = rows.B(d, 2 * C + r);
+        out[r] = hn::MulAdd(p.h00, p0, hn::MulAdd(p.h10, m0, hn::MulAdd(p.h01, p1,
+                                                                        hn::Mul(p.h11, m1))));
+      }
+      return;
+  }
+}
+
+// Rotations. SLERP and nlerp keys were put on one hemisphere at build time; the result is then
+// negated where the segment's first key was, so it equals the reference's component for
+// component. That flag is the lowest mantissa bit of the key's w (see compiled_clip.cpp), so
+// shifting w's bits left by 31 gives the sign bit to apply.
+template <class Rows>
+HWY_INLINE void InterpolateQuat(D d, Interpolation interpolation, bool slerp, const Rows& rows,
+                                const Param& p, V* out) {
+  const DU du;
+  if (interpolation == Interpolation::kStep) {
+    for (int r = 0; r < 4; ++r) out[r] = rows.A(d, r);
+    return;
+  }
+  V q[4];
+  VU sign_bits = hn::Zero(du);
+  if (interpolation == Interpolation::kCubic) {
+    Interpolate<4>(d, interpolation, rows, p, q);
+  } else {
+    V a[4], b[4];
+    for (int r = 0; r < 4; ++r) a[r] = rows.A(d, r), b[r] = rows.B(d, r);
+    sign_bits = hn::ShiftLeft<31>(hn::BitCast(du, a[3]));
+    V wa = p.one_minus_s, wb = p.s;
+    if (slerp) {
+      V dot = hn::Mul(a[0], b[0]);
+      dot = hn::MulAdd(a[1], b[1], dot);
+      dot = hn::MulAdd(a[2], b[2], dot);
+      dot = hn::MulAdd(a[3], b[3], dot);
+      SlerpWeights(d, dot, p.s, p.one_minus_s, wa, wb);
+    }
+    for (int r = 0; r < 4; ++r) q[r] = hn::MulAdd(a[r], wa, hn::Mul(b[r], wb));
+  }
+  V norm2 = hn::Mul(q[0], q[0]);
+  norm2 = hn::MulAdd(q[1], q[1], norm2);
+  norm2 = hn::MulAdd(q[2], q[2], norm2);
+  norm2 = hn::MulAdd(q[3], q[3], norm2);
+  const V scale = hn::Xor(InvSqrt(d, norm2), hn::BitCast(d, sign_bits));
+  for (int r = 0; r < 4; ++r) out[r] = hn::Mul(q[r], scale);
+}
+
+template <class Rows>
+HWY_INLINE void EvaluateGroup(D d, const Block& b, const Rows& rows, const Param& p, bool slerp,
+                              std::size_t h, const InstanceRun& run) {
+  const std::size_t count = std::min(hn::Lanes(d), std::size_t(b.lane_count) - h);
+  V out[4];
+  switch (b.kind) {
+    case LaneKind::kVec3:
+      Interpolate<3>(d, b.interpolation, rows, p, out);
+      StoreLanes<3>(d, out, b.out_index + h, count, run.local);
+      return;
+    case LaneKind::kQuat:
+      InterpolateQuat(d, b.interpolation, slerp, rows, p, out);
+      StoreLanes<4>(d, out, b.out_index + h, count, run.local);
+      return;
+    case LaneKind::kScalar:
+      Interpolate<1>(d, b.interpolation, rows, p, out);
+      StoreLanes<1>(d, out, b.out_index + h, count, run.floats);
+      return;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Blocks
+
+void GridBlock(const Block& b, const GridSample& g, const InstanceRun& run) {
+  const D d;
+  const std::size_t n = hn::Lanes(d);
+  const std::size_t key_floats = std::size_t(b.rows) * kLanes;
+  const float* ka = b.keys + std::size_t(g.k0) * key_floats;
+  const float* kb = b.keys + std::size_t(g.k1) * key_floats;
+  Param p;
+  p.s = hn::Set(d, g.s);
+  p.one_minus_s = hn::Set(d, 1.0f - g.s);
+  p.h00 = hn::Set(d, g.h00);
+  p.h10 = hn::Set(d, g.h10);
+  p.h01 = hn::Set(d, g.h01);
+  p.h11 = hn::Set(d, g.h11);
+  const bool slerp = b.interpolation == Interpolation::kLinear &&
+                     run.rotation_blend == RotationBlend::kSlerp;
+  for (std::size_t h = 0; h < b.lane_count; h += n) {
+    const GridRows rows{ka + h, kb + h};
+    EvaluateGroup(d, b, rows, p, slerp, h, run);
+  }
+}
+
+void FreeBlock(const Block& b, const InstanceRun& run) {
+  const D d;
+  const DI di;
+  const std::size_t n = hn::Lanes(d);
+  const V t_hi = hn::Set(d, run.time_hi);
+  const V t_lo = hn::Set(d, run.time_lo);
+  // Whether the instance time is at or after key time tk, exactly: t_hi − tk is exact when the
+  // two are close (Sterbenz), so the sign of (t_hi − tk) + t_lo is the sign of t − tk.
+  auto at_or_after = [&](V tk) { return hn::Ge(hn::Add(hn::Sub(t_hi, tk), t_lo), hn::Zero(d)); };
+  const VI one = hn::Set(di, 1);
+  const VI zero = hn::Zero(di);
+  const VI key_stride = hn::Set(di, b.rows * kLanes);
+  std::int32_t* cursors = run.lane_cursors + b.cursor_offset;
+  const bool slerp = b.interpolation == Interpolation::kLinear &&
+                     run.rotation_blend == RotationBlend::kSlerp;
+  for (std::size_t h = 0; h < b.lane_count; h += n) {
+    const VI lane = hn::Iota(di, std::int32_t(h));
+    const VI last = hn::Sub(hn::LoadU(di, b.lane_keys + h), one);
+    auto time_at = [&](VI key) {
+      return hn::GatherIndex(d, b.times, hn::Add(hn::ShiftLeft<4>(key), lane));  // key · kLanes
+    };
+    // The cursor is only a hint: any value is clamped and checked.
+    VI k = hn::Min(hn::Max(hn::LoadU(di, cursors + h), zero), last);
+    VI kn = hn::Min(hn::Add(k, one), last);
+    V tk = time_at(k);
+    V tn = time_at(kn);
+    auto in_segment = [&]() {
+      const M after_k = hn::Or(at_or_after(tk), hn::RebindMask(d, hn::Eq(k, zero)));
+      const M before_n = hn::Or(hn::Not(at_or_after(tn)), hn::RebindMask(d, hn::Eq(k, last)));
+      return hn::And(after_k, before_n);
+    };
+    if (!hn::AllTrue(d, in_segment())) {
+      // Forward playback: step over the one key just crossed.
+      const M advance = hn::AndNot(hn::RebindMask(d, hn::Eq(k, last)), at_or_after(tn));
+      const MI advance_i = hn::RebindMask(di, advance);
+      k = hn::IfThenElse(advance_i, kn, k);
+      tk = hn::IfThenElse(advance, tn, tk);
+      kn = hn::Min(hn::Add(k, one), last);
+      tn = time_at(kn);
+      if (!hn::AllTrue(d, in_segment())) {
+        // A seek: per lane, the last key at or before the time (key 0 before the first key),
+        // by a branch-free binary search over the block's key count.
+        k = zero;
+        for (std::int32_t step = b.search_step; step > 0; step >>= 1) {
+          const VI candidate = hn::Add(k, hn::Set(di, step));
+          const MI valid = hn::Not(hn::Gt(candidate, last));
+          const V tc = time_at(hn::Min(candidate, last));
+          k = hn::IfThenElse(hn::And(valid, hn::RebindMask(di, at_or_after(tc))), candidate, k);
+        }
+        kn = hn::Min(hn::Add(k, one), last);
+        tk = time_at(k);
+        tn = time_at(kn);
+      }
+    }
+    hn::StoreU(k, di, cursors + h);
+
+    // s = (t − tk) / (tn − tk), 0 before the first key and at the last key (kn = k).
+    const M at_end = hn::RebindMask(d, hn::Eq(k, last));
+    const V dt = hn::IfThenElse(at_end, hn::Set(d, 1.0f), hn::Sub(tn, tk));
+    const V delta = hn::Add(hn::Sub(t_hi, tk), t_lo);
+    Param p;
+    p.s = hn::IfThenZeroElse(at_end, hn::Max(hn::Div(delta, dt), hn::Zero(d)));
+    p.one_minus_s = hn::Sub(hn::Set(d, 1.0f), p.s);
+    if (b.interpolation == Interpolation::kCubic) {
+      const V s2 = hn::Mul(p.s, p.s);
+      const V s3 = hn::Mul(s2, p.s);
+      const V two = hn::Set(d, 2.0f);
+      const V three = hn::Set(d, 3.0f);
+      p.h01 = hn::Mul(s2, hn::NegMulAdd(two, p.s, three));    // 3s² − 2s³
+      p.h00 = hn::Sub(hn::Set(d, 1.0f), p.h01);               // 2s³ − 3s² + 1
+      p.h11 = hn::Sub(s3, s2);                                // s³ − s²
+      p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);               // s³ − 2s² + s
+    } else {
+      p.h00 = p.h10 = p.h01 = p.h11 = hn::Zero(d);
+    }
+    const FreeRows rows{b.keys, hn::Add(hn::Mul(k, key_stride), lane),
+                        hn::Add(hn::Mul(kn, key_stride), lane)};
+    EvaluateGroup(d, b, rows, p, slerp, h, run);
+  }
+}
+
+void SampleBlocks(const ClipLayout& layout, std::size_t first, std::size_t last,
+                  const InstanceRun& run) {
+  std::int32_t cached_grid = -1;
+  GridSample sample;
+  for (std::size_t i = first; i < last; ++i) {
+    const Block& b = layout.blocks[i];
+    if (b.time_source == TimeSource::kGrid) {
+      if (b.grid != cached_grid) {
+        sample = sample_grid(layout.grids[std::size_t(b.grid)],
+                             run.grid_cursors[b.grid], run.time_s);
+        cached_grid = b.grid;
+      }
+      GridBlock(b, sample, run);
+    } else {
+      FreeBlock(b, run);
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Local to model, one joint at a time (each needs its parent's result), four floats per column.
+
+#if HWY_TARGET == HWY_SCALAR
+// One lane per vector: the plain product, as pose.cpp computes it.
+void LocalToModel(const Skeleton& skeleton, const Transform* local, glm::mat4* model) {
+  const std::span<const std::int32_t> parents = skeleton.parents();
+  for (const std::int32_t j : skeleton.evaluation_order()) {
+    const glm::mat4 m = to_matrix(local[j]);
+    const std::int32_t parent = parents[std::size_t(j)];
+    model[j] = parent == kNoParent ? m : model[parent] * m;
+  }
+}
+#else
+void LocalToModel(const Skeleton& skeleton, const Transform* local, glm::mat4* model) {
+  const hn::FixedTag<float, 4> d4;
+  const std::span<const std::int32_t> parents = skeleton.parents();
+  for (const std::int32_t j : skeleton.evaluation_order()) {
+    const Transform& t = local[j];
+    const float x = t.rotation.x, y = t.rotation.y, z = t.rotation.z, w = t.rotation.w;
+    // The rotation matrix of a unit quaternion (as glm::mat3_cast), columns scaled by the scale.
+    const float xx = x * x, yy = y * y, zz = z * z;
+    const float xy = x * y, xz = x * z, yz = y * z;
+    const float wx = w * x, wy = w * y, wz = w * z;
+    alignas(16) const float c0[4] = {(1.0f - 2.0f * (yy + zz)) * t.scale.x,
+                                     2.0f * (xy + wz) * t.scale.x, 2.0f * (xz - wy) * t.scale.x,
+                                     0.0f};
+    alignas(16) const float c1[4] = {2.0f * (xy - wz) * t.scale.y,
+                                     (1.0f - 2.0f * (xx + zz)) * t.scale.y,
+                                     2.0f * (yz + wx) * t.scale.y, 0.0f};
+    alignas(16) const float c2[4] = {2.0f * (xz + wy) * t.scale.z, 2.0f * (yz - wx) * t.scale.z,
+                                     (1.0f - 2.0f * (xx + yy)) * t.scale.z, 0.0f};
+    float* out = &model[j][0][0];
+    const std::int32_t parent = parents[std::size_t(j)];
+    if (parent == kNoParent) {
+      hn::StoreU(hn::Load(d4, c0), d4, out);
+      hn::StoreU(hn::Load(d4, c1), d4, out + 4);
+      hn::StoreU(hn::Load(d4, c2), d4, out + 8);
+      out[12] = t.translation.x, out[13] = t.translation.y, out[14] = t.translation.z;
+      out[15] = 1.0f;
+      continue;
+    }
+    const float* pm = &model[parent][0][0];
+    const auto p0 = hn::LoadU(d4, pm), p1 = hn::LoadU(d4, pm + 4), p2 = hn::LoadU(d4, pm + 8),
+               p3 = hn::LoadU(d4, pm + 12);
+    auto column = [&](const float* c) {
+      return hn::MulAdd(p0, hn::Set(d4, c[0]),
+                        hn::MulAdd(p1, hn::Set(d4, c[1]), hn::Mul(p2, hn::Set(d4, c[2]))));
+    };
+    hn::StoreU(column(c0), d4, out);
+    hn::StoreU(column(c1), d4, out + 4);
+    hn::StoreU(column(c2), d4, out + 8);
+    const auto c3 = hn::MulAdd(p0, hn::Set(d4, t.translation.x),
+                               hn::MulAdd(p1, hn::Set(d4, t.translation.y),
+                                          hn::MulAdd(p2, hn::Set(d4, t.translation.z), p3)));
+    hn::StoreU(c3, d4, out + 12);
+  }
+}
+#endif
+
+}  // namespace
+
+extern const KernelTable kKernels;
+const KernelTable kKernels = {&SampleBlocks, &LocalToModel};
+
+}  // namespace inbetween::batch::detail::HWY_NAMESPACE
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace inbetween::batch::detail {
+
+const KernelTable* kernels_for(SimdTarget target) {
+  std::int64_t bit = 0;
+  const KernelTable* table = nullptr;
+  switch (target) {
+    case SimdTarget::kScalar:
+#if HWY_TARGETS & HWY_EMU128
+      bit = HWY_EMU128, table = &N_EMU128::kKernels;
+#elif HWY_TARGETS & HWY_SCALAR
+      bit = HWY_SCALAR, table = &N_SCALAR::kKernels;
+#endif
+      break;
+    case SimdTarget::kSse4:
+#if HWY_TARGETS & HWY_SSE4
+      bit = HWY_SSE4, table = &N_SSE4::kKernels;
+#endif
+      break;
+    case SimdTarget::kAvx2:
+#if HWY_TARGETS & HWY_AVX2
+      bit = HWY_AVX2, table = &N_AVX2::kKernels;
+#endif
+      break;
+    case SimdTarget::kAvx512:
+#if HWY_TARGETS & HWY_AVX3
+      bit = HWY_AVX3, table = &N_AVX3::kKernels;
+#endif
+      break;
+    case SimdTarget::kNeon:
+#if HWY_TARGETS & HWY_NEON
+      bit = HWY_NEON, table = &N_NEON::kKernels;
+#endif
+      break;
+  }
+  if (table == nullptr) return nullptr;
+  // The portable fallback runs anywhere; the others need the CPU (and OS) to support them.
+  if (bit != HWY_EMU128 && bit != HWY_SCALAR && (hwy::SupportedTargets() & bit) == 0) {
+    return nullptr;
+  }
+  return table;
+}
+
+}  // namespace inbetween::batch::detail
+#endif  // HWY_ONCE

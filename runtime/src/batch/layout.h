@@ -1,0 +1,167 @@
+// The compiled sampling layout behind CompiledClip (private to the batch module).
+//
+// A clip's tracks become lanes: a vec3 track (translation, scale) is one lane of 3 rows, a
+// rotation one lane of 4 rows, and every component of a float array (morph weights, properties)
+// one lane of 1 row. Lanes of one kind, interpolation and time source are grouped into blocks
+// of kLanes. A block's keys are stored key after key, row after row, lane after lane:
+//   keys[(key · rows + row) · kLanes + lane]
+// so one aligned load gives a row of up to 16 lanes at one key. Cubic blocks have 3 × components
+// rows per key: the value, then M0 = Δt_after · out-tangent (start tangent of the segment the key
+// begins), then M1 = Δt_before · in-tangent (end tangent of the segment the key ends).
+//
+// Rotation keys of kLinear and kNlerp blocks are put on one hemisphere: key k is stored negated
+// when needed so that stored keys k and k + 1 have a non-negative dot product, decided in double
+// precision exactly as the reference decides its per-pair negation (which matters for keys 180°
+// apart, where float rounding could decide the other way). Whether a stored key is negated is
+// kept in the lowest mantissa bit of its w (at most one unit in the last place of w, about 6e-8):
+// the kernel reads it for free with the key and negates the result back, so results equal the
+// reference's component for component, and no extra byte is stored.
+//
+// Time sources:
+// - kGrid: every lane shares one array of key times (a Grid). The key index and the segment
+//   parameter are computed once per instance and grid, in double precision exactly like the
+//   reference evaluator, then broadcast.
+// - kFree: each lane has its own key times, stored lane-interleaved like the values
+//   (times[key · kLanes + lane]), padded past a lane's last key by repeating it; each lane has a
+//   cursor in the SamplingContext. Lanes are sorted by key count so padding stays small.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <new>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "inbetween/batch/sample_job.h"
+#include "inbetween/batch/sampling_context.h"
+#include "inbetween/batch/simd_target.h"
+#include "inbetween/clip.h"
+#include "inbetween/math.h"
+#include "inbetween/skeleton.h"
+#include "inbetween/track.h"
+
+namespace inbetween::batch::detail {
+
+// The layout's lane count: the widest float vector (AVX-512). Narrower targets run a block as
+// 2 (AVX2) or 4 (SSE4, NEON, scalar) groups of lanes.
+inline constexpr int kLanes = 16;
+inline constexpr std::size_t kAlignment = 64;
+
+// A Transform as floats: translation at 0, rotation (x, y, z, w) at 3, scale at 7.
+inline constexpr int kTransformFloats = 10;
+inline constexpr int kTranslationOffset = 0;
+inline constexpr int kRotationOffset = 3;
+inline constexpr int kScaleOffset = 7;
+
+enum class LaneKind : std::uint8_t { kVec3, kQuat, kScalar };
+enum class TimeSource : std::uint8_t { kGrid, kFree };
+
+inline int components_of(LaneKind kind) {
+  return kind == LaneKind::kVec3 ? 3 : kind == LaneKind::kQuat ? 4 : 1;
+}
+
+// Key times shared by many lanes.
+struct Grid {
+  std::vector<float> times;  // strictly increasing
+  bool uniform = false;      // spacing within a quarter step of start + k · step
+  double start_s = 0.0;
+  double inv_step = 0.0;     // uniform grids: 1 / step, in keys per second
+};
+
+struct alignas(kAlignment) Block {
+  // Where lane l writes: for kVec3 and kQuat an index into the Transform array seen as floats
+  // (joint · 10 + field offset), for kScalar an index into the float output.
+  std::int32_t out_index[kLanes];
+  // kFree: each lane's key count (padding lanes: 1).
+  std::int32_t lane_keys[kLanes];
+
+  LaneKind kind = LaneKind::kVec3;
+  Interpolation interpolation = Interpolation::kStep;
+  TimeSource time_source = TimeSource::kGrid;
+  std::uint8_t lane_count = 0;  // valid lanes, 1..kLanes, lanes [0, lane_count)
+  std::int32_t rows = 0;        // floats per lane per key
+  std::int32_t key_count = 0;   // keys stored per lane (kFree: the largest lane key count)
+  std::int32_t grid = -1;       // kGrid: index into ClipLayout::grids
+  std::int32_t cursor_offset = 0;  // kFree: this block's first lane cursor in the context
+  std::int32_t search_step = 0;    // kFree: the largest power of two ≤ key_count − 1 (0: one key)
+  // Into the layout's arena, 64-byte aligned.
+  const float* keys = nullptr;
+  const float* times = nullptr;  // kFree only
+};
+
+// Fields of one joint that no channel animates, copied from the rest pose each run.
+struct RestRun {
+  std::int32_t offset = 0;  // into the Transform array seen as floats
+  std::int32_t count = 0;   // 1..10
+  float values[kTransformFloats] = {};
+};
+
+struct AlignedFree {
+  void operator()(float* p) const { ::operator delete[](p, std::align_val_t(kAlignment)); }
+};
+
+struct ClipLayout {
+  std::string name;
+  std::size_t joint_count = 0;
+  std::size_t float_count = 0;
+  float start_s = 0.0f;
+  float duration_s = 0.0f;
+  std::uint64_t id = 0;
+  KeyStorage storage;
+
+  std::vector<Grid> grids;
+  std::vector<Block> blocks;  // grid blocks first, ordered by grid; then free blocks
+  std::vector<RestRun> rest;
+  std::size_t lane_cursor_count = 0;  // kFree lanes (16 per free block)
+  std::unique_ptr<float[], AlignedFree> arena;
+  std::size_t arena_floats = 0;
+};
+
+// The segment of a grid at one time, shared by all its blocks.
+struct GridSample {
+  std::int32_t k0 = 0;  // key at or before the time
+  std::int32_t k1 = 0;  // the next key (k0 itself when the time is at or past the last key)
+  float s = 0.0f;       // segment parameter in [0, 1)
+  float h00 = 1.0f, h10 = 0.0f, h01 = 0.0f, h11 = 0.0f;  // Hermite basis at s
+};
+
+// What the kernels need about one instance.
+struct InstanceRun {
+  double time_s = 0.0;   // mapped onto the clip's time line
+  float time_hi = 0.0f;  // time_s ≈ time_hi + time_lo, for exact comparisons in float
+  float time_lo = 0.0f;
+  float* local = nullptr;   // Transform array as floats
+  float* floats = nullptr;  // float outputs
+  std::int32_t* lane_cursors = nullptr;
+  std::atomic<std::int32_t>* grid_cursors = nullptr;
+  RotationBlend rotation_blend = RotationBlend::kSlerp;
+};
+
+// Computes a grid's segment at run.time_s (scalar, double precision, as the reference does).
+GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, double time_s);
+
+// One SIMD target's kernels.
+struct KernelTable {
+  // Samples blocks [first, last) of layout for one instance.
+  void (*sample_blocks)(const ClipLayout& layout, std::size_t first, std::size_t last,
+                        const InstanceRun& run);
+  // model[j] = model[parent] · to_matrix(local[j]) in evaluation order.
+  void (*local_to_model)(const Skeleton& skeleton, const Transform* local, glm::mat4* model);
+};
+
+// The kernels of the active target (simd_target.cpp).
+const KernelTable& active_kernels();
+// The kernels of one target, or null when it is not compiled in or the CPU cannot run it
+// (kernels.cpp).
+const KernelTable* kernels_for(SimdTarget target);
+
+// Prepares the per-instance values for a run and copies the rest-pose fields.
+InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance& instance,
+                           RotationBlend blend);
+void copy_rest(const ClipLayout& layout, float* local);
+
+}  // namespace inbetween::batch::detail

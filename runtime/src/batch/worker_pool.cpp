@@ -1,0 +1,167 @@
+#include "inbetween/batch/worker_pool.h"
+
+#include <algorithm>
+#include <cassert>
+#include <chrono>
+
+#include "layout.h"
+
+namespace inbetween::batch {
+
+// One run's work, cut into chunks of "units" handed out through next_chunk. For a SampleJob an
+// instance is 1 + blocks units (unit 0 copies its rest-pose fields, unit 1 + b samples block b),
+// so a big instance spreads over every thread; for a LocalToModelJob an instance is one unit.
+struct WorkerPool::Work {
+  const SampleJob* sample = nullptr;
+  const LocalToModelJob* model = nullptr;
+  std::size_t total_units = 0;
+  std::size_t chunk_units = 1;
+  std::atomic<std::size_t> next_chunk{0};
+};
+
+namespace {
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#elif defined(__aarch64__)
+  asm volatile("yield");
+#endif
+}
+
+// How long a thread spins for the next run (or for the workers to finish) before it sleeps:
+// back-to-back runs, as in a tick that samples then converts, then pay no wake-up latency.
+constexpr auto kSpin = std::chrono::microseconds(50);
+
+std::size_t units_of(const SampleInstance& instance) {
+  return 1 + instance.clip->layout().blocks.size();
+}
+
+void process(WorkerPool::Work& work) {
+  const detail::KernelTable& kernels = detail::active_kernels();
+  // Chunks come in increasing order, so the scan for a chunk's first instance never goes back.
+  std::size_t instance = 0;
+  std::size_t instance_first = 0;  // the instance's first unit
+  for (;;) {
+    const std::size_t chunk = work.next_chunk.fetch_add(1, std::memory_order_relaxed);
+    const std::size_t begin = chunk * work.chunk_units;
+    if (begin >= work.total_units) return;
+    const std::size_t end = std::min(begin + work.chunk_units, work.total_units);
+    if (work.model != nullptr) {
+      for (std::size_t i = begin; i < end; ++i) {
+        const ModelInstance& m = work.model->instances[i];
+        kernels.local_to_model(*m.skeleton, m.local.data(), m.model.data());
+      }
+      continue;
+    }
+    const std::span<const SampleInstance> instances = work.sample->instances;
+    while (instance_first + units_of(instances[instance]) <= begin) {
+      instance_first += units_of(instances[instance]);
+      ++instance;
+    }
+    std::size_t unit = begin;
+    while (unit < end) {
+      const SampleInstance& si = instances[instance];
+      const detail::ClipLayout& layout = si.clip->layout();
+      const std::size_t units = 1 + layout.blocks.size();
+      std::size_t lo = unit - instance_first;
+      const std::size_t hi = std::min(end - instance_first, units);
+      const detail::InstanceRun run =
+          detail::begin_instance(layout, si, work.sample->rotation_blend);
+      if (lo == 0) {
+        detail::copy_rest(layout, run.local);
+        lo = 1;
+      }
+      if (lo < hi) kernels.sample_blocks(layout, lo - 1, hi - 1, run);
+      unit = instance_first + hi;
+      if (hi == units) {
+        instance_first += units;
+        ++instance;
+      }
+    }
+  }
+}
+
+}  // namespace
+
+WorkerPool::WorkerPool(std::size_t threads) {
+  assert(threads >= 1);
+  workers_.reserve(threads - 1);
+  for (std::size_t i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_main(); });
+}
+
+WorkerPool::~WorkerPool() {
+  stop_.store(true, std::memory_order_relaxed);
+  epoch_.fetch_add(1, std::memory_order_release);
+  epoch_.notify_all();
+  for (std::thread& worker : workers_) worker.join();
+}
+
+void WorkerPool::worker_main() {
+  std::uint32_t seen = 0;
+  for (;;) {
+    std::uint32_t epoch = epoch_.load(std::memory_order_acquire);
+    if (epoch == seen) {
+      const auto until = std::chrono::steady_clock::now() + kSpin;
+      for (int i = 0; epoch == seen; ++i) {
+        cpu_relax();
+        epoch = epoch_.load(std::memory_order_acquire);
+        if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) break;
+      }
+      while (epoch == seen) {
+        epoch_.wait(seen, std::memory_order_acquire);
+        epoch = epoch_.load(std::memory_order_acquire);
+      }
+    }
+    seen = epoch;
+    if (stop_.load(std::memory_order_relaxed)) return;
+    process(*work_);
+    if (busy_.fetch_sub(1, std::memory_order_acq_rel) == 1) busy_.notify_one();
+  }
+}
+
+void WorkerPool::dispatch(Work& work) {
+  if (workers_.empty()) {
+    process(work);
+    return;
+  }
+  work_ = &work;
+  busy_.store(static_cast<std::uint32_t>(workers_.size()), std::memory_order_relaxed);
+  epoch_.fetch_add(1, std::memory_order_release);
+  epoch_.notify_all();
+  process(work);
+  std::uint32_t busy = busy_.load(std::memory_order_acquire);
+  const auto until = std::chrono::steady_clock::now() + kSpin;
+  for (int i = 0; busy != 0; ++i) {
+    cpu_relax();
+    busy = busy_.load(std::memory_order_acquire);
+    if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) break;
+  }
+  while (busy != 0) {
+    busy_.wait(busy, std::memory_order_acquire);
+    busy = busy_.load(std::memory_order_acquire);
+  }
+  work_ = nullptr;
+}
+
+void WorkerPool::run(const SampleJob& job) {
+  assert(job.validate().ok());
+  Work work;
+  work.sample = &job;
+  for (const SampleInstance& instance : job.instances) work.total_units += units_of(instance);
+  // About 16 chunks per thread: enough to even out a thread that gets less CPU, few enough that
+  // handing them out costs nothing next to sampling them.
+  work.chunk_units = std::max<std::size_t>(8, work.total_units / (16 * thread_count()) + 1);
+  dispatch(work);
+}
+
+void WorkerPool::run(const LocalToModelJob& job) {
+  assert(job.validate().ok());
+  Work work;
+  work.model = &job;
+  work.total_units = job.instances.size();
+  work.chunk_units = std::max<std::size_t>(1, work.total_units / (16 * thread_count()) + 1);
+  dispatch(work);
+}
+
+}  // namespace inbetween::batch

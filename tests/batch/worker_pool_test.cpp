@@ -1,0 +1,109 @@
+// WorkerPool: a run on any number of threads gives exactly what the same job gives on one
+// thread, for many small instances and for one big instance split across threads.
+#include "inbetween/batch/worker_pool.h"
+
+#include <cstring>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "batch_test_support.h"
+#include "random_clip.h"
+
+namespace inbetween::batch {
+namespace {
+
+using testing::Rng;
+
+struct Instances {
+  std::vector<SamplingContext> contexts;
+  std::vector<std::vector<Transform>> locals;
+  std::vector<std::vector<float>> floats;
+  std::vector<SampleInstance> list;
+};
+
+Instances make_instances(const std::vector<std::shared_ptr<const CompiledClip>>& clips, int count,
+                         Rng& rng) {
+  Instances in;
+  in.contexts.reserve(std::size_t(count));
+  for (int i = 0; i < count; ++i) {
+    const CompiledClip& c = *clips[std::size_t(i) % clips.size()];
+    in.contexts.emplace_back(c);
+    in.locals.emplace_back(c.joint_count());
+    in.floats.emplace_back(c.float_count());
+  }
+  for (int i = 0; i < count; ++i) {
+    in.list.push_back({clips[std::size_t(i) % clips.size()].get(), &in.contexts[std::size_t(i)],
+                       double(testing::uniform(rng, -2.0f, 5.0f)), LoopMode::kLoop,
+                       in.locals[std::size_t(i)], in.floats[std::size_t(i)]});
+  }
+  return in;
+}
+
+bool same_bits(const Instances& a, const Instances& b) {
+  for (std::size_t i = 0; i < a.locals.size(); ++i) {
+    if (std::memcmp(a.locals[i].data(), b.locals[i].data(),
+                    a.locals[i].size() * sizeof(Transform)) != 0 ||
+        a.floats[i] != b.floats[i]) {
+      return false;
+    }
+  }
+  return true;
+}
+
+class WorkerPoolTest : public testing::EveryTarget {};
+INBETWEEN_EVERY_TARGET(WorkerPoolTest);
+
+TEST_P(WorkerPoolTest, RunsEqualOneThreadForSmallAndBigInstances) {
+  Rng rng(17);
+  for (const int joints : {8, 3000}) {
+    testing::RandomClipOptions options;
+    options.min_joints = joints / 2;
+    options.max_joints = joints;
+    std::vector<testing::RandomAsset> assets;
+    std::vector<std::shared_ptr<const CompiledClip>> clips;
+    for (int c = 0; c < 3; ++c) {
+      assets.push_back(testing::random_asset(rng, options));
+      clips.push_back(*CompiledClip::compile(assets.back().clip, assets.back().skeleton));
+    }
+    const int count = joints > 100 ? 3 : 200;
+    for (const std::size_t threads : {1u, 2u, 3u}) {
+      WorkerPool pool(threads);
+      EXPECT_EQ(pool.thread_count(), threads);
+      Rng times_a(5), times_b(5);
+      Instances serial = make_instances(clips, count, times_a);
+      Instances parallel = make_instances(clips, count, times_b);
+      for (int run = 0; run < 5; ++run) {
+        for (std::size_t i = 0; i < serial.list.size(); ++i) {
+          serial.list[i].time_s += 0.05;
+          parallel.list[i].time_s += 0.05;
+        }
+        const SampleJob serial_job{serial.list};
+        const SampleJob parallel_job{parallel.list};
+        ASSERT_TRUE(parallel_job.validate().ok());
+        serial_job.run();
+        pool.run(parallel_job);
+        ASSERT_TRUE(same_bits(serial, parallel)) << threads << " threads, run " << run;
+      }
+      // And the pool's result is the reference's, not merely self-consistent.
+      for (std::size_t i = 0; i < parallel.list.size(); ++i) {
+        const testing::RandomAsset& asset = assets[i % assets.size()];
+        Pose pose;
+        reference::sample_clip(asset.clip, asset.skeleton, parallel.list[i].time_s,
+                               LoopMode::kLoop, pose);
+        ASSERT_EQ(testing::compare_pose(pose, parallel.locals[i], parallel.floats[i],
+                                        "instance " + std::to_string(i)),
+                  0);
+      }
+    }
+  }
+}
+
+TEST(WorkerPool, AnEmptyJobReturnsAtOnce) {
+  WorkerPool pool(2);
+  pool.run(SampleJob{});
+  pool.run(LocalToModelJob{});
+}
+
+}  // namespace
+}  // namespace inbetween::batch
