@@ -186,7 +186,7 @@ Track catmull_rom(const ClipBuilder& clip, std::string_view joint, TargetPath pa
 
 // Bézier keys with "auto" handles, as an animation editor places them: each key's two handles
 // lie on the line through it parallel to the chord between its neighbours (so the curve is C1),
-// at half the adjacent segment's length in value per unit of the chord's slope. The first and
+// each reaching kHandle × the adjacent segment's duration along that chord's slope. The first and
 // last keys get flat handles, so the motion eases out of and into rest.
 template <class T>
 Track bezier(const ClipBuilder& clip, std::string_view joint, TargetPath path,
