@@ -1,0 +1,182 @@
+// `inbetween client list --server HOST:PORT`
+//   One clip per line: name, a tab, duration in seconds, a tab, joint count.
+// `inbetween client watch CLIP --server HOST:PORT [--count N] [--json]`
+//   Subscribes to CLIP (local space, every joint) and prints frames. With --json one object per
+//   line, {"clip": NAME, "sequence": N, "clip_time": T, "joints": [{"name": NAME, "translation":
+//   [x,y,z], "rotation": [x,y,z,w], "scale": [x,y,z]}, …]}, joints in skeleton order; without it a
+//   compact human-readable line per frame.
+//
+// Other files may add subcommands to `client` (record, replay, …): each looks the `client`
+// command up and creates it when it is not there yet, so registration order does not matter.
+#include <charconv>
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "command_registry.h"
+#include "inbetween/client/client.h"
+
+namespace inbetween::tools {
+namespace {
+
+[[noreturn]] void fail(const std::string& message) {
+  std::fprintf(stderr, "inbetween client: %s\n", message.c_str());
+  throw CLI::RuntimeError(1);
+}
+
+// The shortest text that reads back as f ("0.1" for 0.1f, "4" for 4.0f).
+std::string float_text(float f) {
+  char text[32];
+  const auto written = std::to_chars(text, text + sizeof text, f);
+  return std::string(text, written.ptr);
+}
+
+// The double whose shortest form is float_text(f), so nlohmann-json prints "0.1", not
+// "0.10000000149011612".
+double tidy(float f) { return std::strtod(float_text(f).c_str(), nullptr); }
+
+CLI::App* client_command(CLI::App& app) {
+  for (CLI::App* sub : app.get_subcommands({})) {
+    if (sub->get_name() == "client") return sub;
+  }
+  CLI::App* client = app.add_subcommand("client", "Talk to a running pose server");
+  client->require_subcommand(1);
+  return client;
+}
+
+client::Client connect_or_fail(const std::string& server, double timeout_s) {
+  client::ClientOptions options;
+  options.client_name = "inbetween-client-cli";
+  options.connect_timeout = client::Duration(std::int64_t(timeout_s * 1000.0));
+  options.request_timeout = options.connect_timeout;
+  Result<client::Client> connected = client::Client::connect(server, options);
+  if (!connected) fail(connected.error().message);
+  return std::move(*connected);
+}
+
+struct ListOptions {
+  std::string server = "127.0.0.1:7450";
+  double timeout_s = 5.0;
+};
+
+void run_list(const ListOptions& options) {
+  client::Client client = connect_or_fail(options.server, options.timeout_s);
+  Result<std::vector<client::ClipInfo>> clips = client.list_clips();
+  if (!clips) fail(clips.error().message);
+  for (const client::ClipInfo& clip : *clips) {
+    std::printf("%s\t%s\t%u\n", clip.name.c_str(), float_text(float(clip.duration_s)).c_str(),
+                clip.joint_count);
+  }
+}
+
+struct WatchOptions {
+  std::string clip;
+  std::string server = "127.0.0.1:7450";
+  std::uint64_t count = 0;
+  bool json = false;
+  std::string loop = "loop";
+  float rate = 1.0f;
+  double timeout_s = 5.0;
+};
+
+nlohmann::ordered_json frame_json(const client::Frame& frame) {
+  const client::SubscriptionInfo& sub = *frame.subscription;
+  nlohmann::ordered_json joints = nlohmann::ordered_json::array();
+  for (std::size_t k = 0; k < frame.local.size(); ++k) {
+    const Transform& t = frame.local[k];
+    nlohmann::ordered_json joint;
+    joint["name"] = sub.skeleton.joint_names()[sub.joints[k]];
+    joint["translation"] = {tidy(t.translation.x), tidy(t.translation.y), tidy(t.translation.z)};
+    joint["rotation"] = {tidy(t.rotation.x), tidy(t.rotation.y), tidy(t.rotation.z),
+                         tidy(t.rotation.w)};
+    joint["scale"] = {tidy(t.scale.x), tidy(t.scale.y), tidy(t.scale.z)};
+    joints.push_back(std::move(joint));
+  }
+  nlohmann::ordered_json out;
+  out["clip"] = sub.clip;
+  out["sequence"] = frame.sequence;
+  out["clip_time"] = frame.clip_time_s;
+  out["joints"] = std::move(joints);
+  return out;
+}
+
+std::string frame_line(const client::Frame& frame) {
+  const client::SubscriptionInfo& sub = *frame.subscription;
+  char line[256];
+  std::snprintf(line, sizeof line, "%s  seq %llu  tick %llu  clip %.3f s  %zu joints",
+                sub.clip.c_str(), static_cast<unsigned long long>(frame.sequence),
+                static_cast<unsigned long long>(frame.tick), frame.clip_time_s,
+                frame.local.size());
+  std::string text = line;
+  if (!frame.local.empty()) {
+    const Transform& root = frame.local.front();
+    std::snprintf(line, sizeof line, "  %s t(%.3f, %.3f, %.3f) r(%.3f, %.3f, %.3f, %.3f)",
+                  sub.skeleton.joint_names()[sub.joints.front()].c_str(), root.translation.x,
+                  root.translation.y, root.translation.z, root.rotation.x, root.rotation.y,
+                  root.rotation.z, root.rotation.w);
+    text += line;
+  }
+  return text;
+}
+
+void run_watch(const WatchOptions& options) {
+  Result<LoopMode> loop = parse_loop_mode(options.loop);
+  if (!loop) fail(loop.error().message);
+  client::Client client = connect_or_fail(options.server, options.timeout_s);
+  client::SubscribeOptions subscribe;
+  subscribe.clip = options.clip;
+  subscribe.loop = *loop;
+  subscribe.rate = options.rate;
+  subscribe.space = client::Space::kLocal;
+  Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
+  if (!sub) fail(sub.error().message);
+  const auto frame_timeout = client::Duration(std::int64_t(options.timeout_s * 1000.0));
+  for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
+    Result<client::Frame> frame = client.next_frame(frame_timeout);
+    if (!frame) fail(frame.error().message);
+    if (options.json) {
+      std::cout << frame_json(*frame).dump(-1, ' ', false,
+                                           nlohmann::ordered_json::error_handler_t::replace)
+                << '\n';
+    } else {
+      std::cout << frame_line(*frame) << '\n';
+    }
+    std::cout.flush();
+  }
+  // Polite, not required: the server ends the subscription when the connection closes anyway.
+  (void)client.unsubscribe((*sub)->id);
+}
+
+const CommandRegistration registration([](CLI::App& app) {
+  CLI::App* client = client_command(app);
+
+  auto list = std::make_shared<ListOptions>();
+  CLI::App* list_cmd = client->add_subcommand("list", "List the clips a server serves");
+  list_cmd->add_option("--server", list->server, "HOST:PORT of the server")->capture_default_str();
+  list_cmd->add_option("--timeout", list->timeout_s, "Seconds to wait for the server")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  list_cmd->callback([list] { run_list(*list); });
+
+  auto watch = std::make_shared<WatchOptions>();
+  CLI::App* watch_cmd = client->add_subcommand("watch", "Subscribe to a clip and print its frames");
+  watch_cmd->add_option("clip", watch->clip, "Clip name, as `client list` prints it")->required();
+  watch_cmd->add_option("--server", watch->server, "HOST:PORT of the server")
+      ->capture_default_str();
+  watch_cmd->add_option("--count", watch->count, "Frames to print (0: until interrupted)")
+      ->capture_default_str();
+  watch_cmd->add_flag("--json", watch->json, "One JSON object per frame and line");
+  watch_cmd->add_option("--loop", watch->loop, "clamp, loop or pingpong")->capture_default_str();
+  watch_cmd->add_option("--rate", watch->rate, "Playback rate")->capture_default_str();
+  watch_cmd->add_option("--timeout", watch->timeout_s,
+                        "Seconds to wait for the server and for each frame")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  watch_cmd->callback([watch] { run_watch(*watch); });
+});
+
+}  // namespace
+}  // namespace inbetween::tools
