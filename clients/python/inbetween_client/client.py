@@ -110,7 +110,9 @@ class Frame:
 
 
 def _transform(t) -> Tuple[tuple, tuple, tuple]:
-    tr, r, s = t.Translation(), t.Rotation(), t.Scale()
+    tr = t.Translation(g.Vec3.Vec3())
+    r = t.Rotation(g.Quat.Quat())
+    s = t.Scale(g.Vec3.Vec3())
     return ((tr.X(), tr.Y(), tr.Z()), (r.X(), r.Y(), r.Z(), r.W()), (s.X(), s.Y(), s.Z()))
 
 

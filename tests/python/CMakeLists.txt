@@ -1,0 +1,13 @@
+# The Python client's tests run the system interpreter (Debian's python3-flatbuffers lives in its
+# dist-packages) against the real `inbetween serve`.
+find_program(SYSTEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(SYSTEM_PYTHON3)
+  add_test(NAME python_client
+           COMMAND ${SYSTEM_PYTHON3} -m unittest -v test_client
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(python_client PROPERTIES
+    TIMEOUT 120
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;INBETWEEN_BIN=$<TARGET_FILE:inbetween>;PYTHONDONTWRITEBYTECODE=1")
+else()
+  message(WARNING "no /usr/bin/python3: the Python client tests are not run")
+endif()
