@@ -1,0 +1,197 @@
+// `inbetween sample FILE [--animation NAME|INDEX] [--times T1,T2,…] [--loop clamp|loop|pingpong]`
+//
+// Samples one animation of a glTF file with the scalar reference evaluator and prints one JSON
+// object to stdout — the contract other tools rely on:
+//   {"animation": NAME, "duration": SECONDS,
+//    "samples": [{"time": T, "channels": [{"node": INDEX, "name": NODE_NAME,
+//                 "path": "translation"|"rotation"|"scale"|"weights", "value": [numbers]}]}]}
+// - One channel entry per animated channel, in the file's channel order; rotations are [x, y, z, w]
+//   (glTF order); weights have one value per morph target. node is the glTF node index.
+// - duration is the clip's time line length, [min(0, first key), last key], as glTF viewers use.
+// - Times are seconds on the file's own time line, any real number (write negative ones as
+//   --times=-1,0.5 or --times -1,0.5), printed back exactly as given. Each is mapped onto the clip
+//   by --loop (default clamp: every channel holds its first/last key outside its range). Without
+//   --times, 30 uniform times over the clip's time line, both ends included, rounded to float.
+// - Values are float results printed in the shortest form that reads back as the same float.
+// Errors go to stderr with exit code 1, and then nothing is printed to stdout.
+#include <CLI/CLI.hpp>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "command_registry.h"
+#include "inbetween/gltf_import.h"
+#include "inbetween/reference_evaluator.h"
+
+namespace inbetween::tools {
+
+namespace {
+
+constexpr int kDefaultSampleCount = 30;
+
+struct SampleArguments {
+  std::string file;
+  std::string animation;
+  std::string times;
+  bool times_given = false;  // --times was on the command line (an empty list is an error)
+  std::string loop = "clamp";
+};
+
+[[noreturn]] void fail(const std::string& message) {
+  std::fprintf(stderr, "inbetween sample: %s\n", message.c_str());
+  throw CLI::RuntimeError(1);
+}
+
+// "T1,T2,…": every item a finite decimal number, surrounding spaces allowed.
+Result<std::vector<double>> parse_times(std::string_view text) {
+  std::vector<double> times;
+  std::size_t start = 0;
+  for (std::size_t item = 0;; ++item) {
+    const std::size_t comma = std::min(text.find(',', start), text.size());
+    std::string_view token = text.substr(start, comma - start);
+    while (!token.empty() && token.front() == ' ') token.remove_prefix(1);
+    while (!token.empty() && token.back() == ' ') token.remove_suffix(1);
+    const std::string shown(token);
+    if (!token.empty() && token.front() == '+') token.remove_prefix(1);
+    double value = 0.0;
+    const auto result = std::from_chars(token.data(), token.data() + token.size(), value);
+    if (token.empty()) {
+      return make_error("bad --times '", text, "': time ", item + 1, " is empty");
+    }
+    if (result.ec != std::errc() || result.ptr != token.data() + token.size() ||
+        !std::isfinite(value)) {
+      return make_error("bad --times '", text, "': time ", item + 1, " ('", shown,
+                        "') is not a finite number");
+    }
+    times.push_back(value);
+    if (comma == text.size()) break;
+    start = comma + 1;
+  }
+  return times;
+}
+
+// A clip by name first, then by index ("0", "1", …).
+Result<std::size_t> find_clip(const Asset& asset, const std::string& selector) {
+  for (std::size_t i = 0; i < asset.clips.size(); ++i) {
+    if (asset.clips[i].name() == selector) return i;
+  }
+  std::size_t index = 0;
+  const auto result = std::from_chars(selector.data(), selector.data() + selector.size(), index);
+  if (result.ec == std::errc() && result.ptr == selector.data() + selector.size() &&
+      index < asset.clips.size()) {
+    return index;
+  }
+  std::string names;
+  for (std::size_t i = 0; i < asset.clips.size(); ++i) {
+    names += (i ? ", '" : "'") + asset.clips[i].name() + "'";
+  }
+  return make_error("no animation '", selector, "' in ", asset.name, " (it has ",
+                    asset.clips.size(), ": ", names.empty() ? std::string("none") : names, ")");
+}
+
+// The double whose shortest decimal form is the shortest decimal form of f, so that the JSON
+// (printed by nlohmann-json with the shortest round-trip form of a double) shows "0.1" for 0.1f
+// and still reads back as f.
+double shortest_float(float f) {
+  char text[32];
+  const auto written = std::to_chars(text, text + sizeof text, f);
+  double d = f;
+  std::from_chars(text, written.ptr, d);
+  return d;
+}
+
+void run_sample(const SampleArguments& args) {
+  Result<LoopMode> loop = parse_loop_mode(args.loop);
+  if (!loop) fail(loop.error().message);
+
+  std::vector<double> times;
+  if (args.times_given) {
+    Result<std::vector<double>> parsed = parse_times(args.times);
+    if (!parsed) fail(parsed.error().message);
+    times = std::move(*parsed);
+  }
+
+  Result<Asset> asset = gltf::load_file(args.file);
+  if (!asset) fail(asset.error().message);
+  if (asset->clips.empty()) fail(args.file + " has no animations");
+  std::size_t clip_index = 0;
+  if (!args.animation.empty()) {
+    Result<std::size_t> found = find_clip(*asset, args.animation);
+    if (!found) fail(found.error().message);
+    clip_index = *found;
+  }
+  const Clip& clip = asset->clips[clip_index];
+  const Skeleton& skeleton = asset->skeleton;
+
+  // Default times are on the clip's float time line: rounded to float, so that the printed time
+  // (shortest float form) is exactly the time sampled and the last one is the clip's end.
+  const bool default_times = times.empty();
+  if (default_times) {
+    const double start = clip.start_time(), end = clip.end_time();
+    for (int i = 0; i < kDefaultSampleCount; ++i) {
+      const double t = i == kDefaultSampleCount - 1
+                           ? end
+                           : start + (end - start) * i / (kDefaultSampleCount - 1);
+      times.push_back(static_cast<float>(t));
+    }
+  }
+
+  nlohmann::ordered_json samples = nlohmann::ordered_json::array();
+  std::vector<double> value;
+  for (const double time_s : times) {
+    const double clip_time = map_time(time_s, clip.start_time(), clip.duration(), *loop);
+    nlohmann::ordered_json channels = nlohmann::ordered_json::array();
+    for (const Channel& channel : clip.channels()) {
+      value.resize(std::size_t(channel.track.components()));
+      reference::sample_track(channel.track, clip_time, value);
+      nlohmann::ordered_json numbers = nlohmann::ordered_json::array();
+      for (const double v : value) numbers.push_back(shortest_float(static_cast<float>(v)));
+      nlohmann::ordered_json entry;
+      entry["node"] = channel.target.joint;
+      entry["name"] = skeleton.joint_names()[std::size_t(channel.target.joint)];
+      entry["path"] = to_string(channel.target.path);
+      entry["value"] = std::move(numbers);
+      channels.push_back(std::move(entry));
+    }
+    nlohmann::ordered_json sample;
+    sample["time"] = default_times ? shortest_float(static_cast<float>(time_s)) : time_s;
+    sample["channels"] = std::move(channels);
+    samples.push_back(std::move(sample));
+  }
+
+  nlohmann::ordered_json out;
+  out["animation"] = clip.name();
+  out["duration"] = shortest_float(clip.duration());
+  out["samples"] = std::move(samples);
+  // Names come from the file; replace invalid UTF-8 rather than fail after all the work.
+  std::cout << out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) << '\n';
+  std::cout.flush();
+}
+
+const CommandRegistration kSampleRegistration([](CLI::App& app) {
+  auto args = std::make_shared<SampleArguments>();
+  CLI::App* command = app.add_subcommand(
+      "sample", "Sample an animation of a glTF file (.gltf/.glb) and print the values as JSON");
+  command->add_option("FILE", args->file, "The .gltf or .glb file")->required();
+  command->add_option("--animation", args->animation,
+                      "Animation name or index (default: the first)");
+  CLI::Option* times =
+      command->add_option("--times", args->times,
+                          "Comma-separated times in seconds on the file's time line, e.g. "
+                          "--times=-1,0.5 (default: 30 uniform times over the clip)");
+  command->add_option("--loop", args->loop, "Time mapping: clamp (default), loop or pingpong");
+  command->callback([args, times] {
+    args->times_given = times->count() > 0;
+    run_sample(*args);
+  });
+});
+
+}  // namespace
+
+}  // namespace inbetween::tools
