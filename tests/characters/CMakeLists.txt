@@ -1,3 +1,3 @@
 file(GLOB characters_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 inbetween_add_test(characters_tests SOURCES ${characters_test_sources}
-                   LIBS inbetween::characters)
+                   LIBS inbetween::characters inbetween::server inbetween::demo inbetween::asio)

@@ -110,8 +110,23 @@ TEST(InterpolationBuffer, FramesOlderThanPlayoutAreLate) {
   buffer.push(frame(2, 0.2));
   std::vector<Transform> out(kJoints);
   (void)buffer.sample(0.15, out);
-  buffer.push(frame(1, 0.1));  // its time has been played already
+  buffer.push(frame(1, 0.1));  // its time has been played, but it brackets 0.16 better than 0.0
   EXPECT_EQ(buffer.stats().frames_late, 1u);
+  ASSERT_EQ(buffer.sample(0.16, out), PlayoutState::kInterpolating);
+  expect_pose(out, 0.16, 2e-5f);
+  buffer.push(frame(0, 0.05));  // older than the left bracket (0.1): useless
+  EXPECT_EQ(buffer.stats().frames_late, 2u);
+  EXPECT_EQ(buffer.size(), 2u);
+}
+
+TEST(InterpolationBuffer, AfterAStallLateFramesBracketThePlayoutTime) {
+  InterpolationBuffer buffer(kJoints);
+  std::vector<Transform> out(kJoints);
+  buffer.push(frame(0, 0.0));
+  EXPECT_EQ(buffer.sample(0.3, out), PlayoutState::kDry);  // stalled: 0.1…0.4 arrive late
+  for (int n = 1; n <= 4; ++n) buffer.push(frame(n, n * 0.1));
+  ASSERT_EQ(buffer.sample(0.35, out), PlayoutState::kInterpolating);
+  expect_pose(out, 0.35, 2e-5f);  // between 0.3 and 0.4, not across the stall from 0.0
 }
 
 TEST(InterpolationBuffer, WaitingBeforeOldestShowsOldest) {

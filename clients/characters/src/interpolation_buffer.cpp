@@ -55,8 +55,10 @@ void InterpolationBuffer::push(const Snapshot& snapshot) {
     any_sequence_ = true;
   }
   if (snapshot.server_time_s <= last_playout_s_) {
+    // Its time has been played already, but after a stall it may still be the best left bracket
+    // for the next playout time; only a frame older than the current left bracket is useless.
     ++stats_.frames_late;
-    return;
+    if (!frames_.empty() && snapshot.server_time_s <= frames_.front().server_time_s) return;
   }
   auto at = std::lower_bound(
       frames_.begin(), frames_.end(), snapshot.server_time_s,

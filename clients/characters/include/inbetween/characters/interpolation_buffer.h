@@ -59,7 +59,7 @@ const char* to_string(PlayoutState state);
 
 struct PlayoutStats {
   std::uint64_t frames_received = 0;
-  std::uint64_t frames_late = 0;      // arrived after their time was played: ignored
+  std::uint64_t frames_late = 0;      // arrived after their time was played
   std::uint64_t frames_lost = 0;      // sequence gaps
   std::uint64_t samples = 0;          // sample() calls with a frame to show
   std::uint64_t dry_samples = 0;      // of which the buffer was dry
@@ -71,8 +71,10 @@ class InterpolationBuffer {
   // joint_count: transforms per snapshot; capacity: frames kept (older ones are discarded).
   InterpolationBuffer(std::size_t joint_count, std::size_t capacity = 64);
 
-  // Adds a frame. Frames may arrive out of order; duplicates and frames older than the last
-  // playout time are counted and ignored. snapshot.joints.size() must equal joint_count.
+  // Adds a frame. Frames may arrive out of order; duplicates are ignored. A frame older than the
+  // last playout time is counted as late, and kept only when it is newer than every frame still
+  // buffered before that time (after a stall it then brackets the next playout time better).
+  // snapshot.joints.size() must equal joint_count.
   void push(const Snapshot& snapshot);
 
   // Writes the pose at playout_time_s (server time line) into out (joint_count transforms) and
