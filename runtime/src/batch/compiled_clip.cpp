@@ -145,11 +145,12 @@ GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, doub
   const double t0 = times[k];
   const double t1 = times[k + 1];
   const double s = (t - t0) / (t1 - t0);
-  const double s2 = s * s;
-  const double s3 = s2 * s;
   g.k0 = k;
   g.k1 = k + 1;
   g.s = static_cast<float>(s);
+  if (!grid.cubic) return g;
+  const double s2 = s * s;
+  const double s3 = s2 * s;
   g.h00 = static_cast<float>(2.0 * s3 - 3.0 * s2 + 1.0);
   g.h10 = static_cast<float>(s3 - 2.0 * s2 + s);
   g.h01 = static_cast<float>(-2.0 * s3 + 3.0 * s2);
@@ -305,20 +306,34 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
                                      lanes[p.members[std::size_t(l)]].track->key_count())
                                : 1;
       }
+      const std::int32_t stride = b.kind == LaneKind::kScalar ? 1 : kTransformFloats;
+      b.strided = true;
+      for (std::size_t l = 1; l < count; ++l) {
+        b.strided = b.strided && b.out_index[l] == b.out_index[0] + std::int32_t(l) * stride;
+      }
       pending.push_back(std::move(p));
     }
   };
+  // Within a group, translations before scales (their field offset in the Transform), then by
+  // joint: a block of consecutive joints' translations writes at a fixed stride (Block::strided).
+  auto output_order = [&](std::size_t i) {
+    const LaneSource& lane = lanes[i];
+    const std::int32_t field = lane.kind == LaneKind::kScalar ? 0 : lane.out_index % kTransformFloats;
+    return std::make_pair(field, lane.out_index);
+  };
   for (auto& [grid, members] : grid_lane_lists) {
+    if (lanes[members.front()].interpolation == Interpolation::kCubic) {
+      layout->grids[std::size_t(grid)].cubic = true;
+    }
     std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
-      return std::tie(lanes[a].kind, lanes[a].interpolation, lanes[a].out_index) <
-             std::tie(lanes[b].kind, lanes[b].interpolation, lanes[b].out_index);
+      return output_order(a) < output_order(b);
     });
     add_blocks(members, TimeSource::kGrid, grid);
   }
   for (auto& [key, members] : free_groups) {
     std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
-      return std::make_pair(lanes[a].track->key_count(), lanes[a].out_index) <
-             std::make_pair(lanes[b].track->key_count(), lanes[b].out_index);
+      return std::make_pair(lanes[a].track->key_count(), output_order(a)) <
+             std::make_pair(lanes[b].track->key_count(), output_order(b));
     });
     add_blocks(members, TimeSource::kFree, -1);
   }
@@ -385,6 +400,17 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
     }
   }
   for (const PendingBlock& p : pending) layout->blocks.push_back(p.block);
+  std::vector<Block>& blocks = layout->blocks;
+  for (std::size_t i = blocks.size(); i-- > 0;) {
+    if (i + 1 < blocks.size()) {
+      const Block& a = blocks[i];
+      const Block& b = blocks[i + 1];
+      if (a.kind == b.kind && a.interpolation == b.interpolation &&
+          a.time_source == b.time_source && a.grid == b.grid && a.strided == b.strided) {
+        blocks[i].run_length = b.run_length + 1;
+      }
+    }
+  }
   layout->lane_cursor_count = lane_cursors;
 
   // Rest-pose runs: maximal stretches of floats that no channel writes.

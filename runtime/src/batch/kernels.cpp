@@ -126,7 +126,31 @@ struct Param {
 };
 
 // ---------------------------------------------------------------------------------------------
+// What one block kernel is specialised on, so that no per-lane-group branch is left in it.
+
+template <LaneKind K, Interpolation I, bool kSlerp, bool kStrided>
+struct Traits {
+  static constexpr LaneKind kKind = K;
+  static constexpr int kComponents = K == LaneKind::kVec3 ? 3 : K == LaneKind::kQuat ? 4 : 1;
+  // kStep, kLinear (kNlerp tracks too: they blend with lerp weights) or kCubic.
+  static constexpr Interpolation kInterpolation = I;
+  // Rotations: SLERP weights (else nlerp).
+  static constexpr bool kSlerpWeights = kSlerp;
+  // Lane l writes at out_index[0] + l · stride (Block::strided): no per-lane index load.
+  static constexpr bool kStridedOut = kStrided;
+  static constexpr int kStride = K == LaneKind::kScalar ? 1 : kTransformFloats;
+};
+
+// ---------------------------------------------------------------------------------------------
 // Stores: lane l of a group writes its C floats to base + index[l], for lanes [0, count).
+
+// Where lane l writes. `first` is base + index[0], read once up front: the intrinsic stores may
+// alias anything, so an index read between them would be reloaded after every store.
+template <int kStride, bool kStrided>
+HWY_INLINE float* Destination(float* first, float* base, const std::int32_t* index,
+                              std::size_t l) {
+  return kStrided ? first + kStride * l : base + index[l];
+}
 
 #if HWY_TARGET != HWY_SCALAR
 // Transposes 4×4 within every 128-bit block: row vectors x, y, z, w in, and c[i] holds, in block g,
@@ -161,60 +185,71 @@ HWY_INLINE void StoreQuad(float* dst, __m128 q) {
 }
 #endif
 
-template <int C>
+// c from Transpose4; lanes 4g + i of the group get block g of c[i].
+template <int C, int kStride, bool kStrided, bool kFull>
 HWY_INLINE void StoreTransposed(D d, const V* c, const std::int32_t* index, std::size_t count,
                                 float* base) {
+  float* const first = base + index[0];
+  auto dst = [&](std::size_t l) { return Destination<kStride, kStrided>(first, base, index, l); };
+  auto valid = [&](std::size_t l) { return kFull || l < count; };
 #if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
   (void)d;
-  for (int i = 0; i < 4; ++i) {
+  for (std::size_t i = 0; i < 4; ++i) {
     const __m512 r = c[i].raw;
-    const std::size_t l = std::size_t(i);
-    if (l < count) StoreQuad<C>(base + index[l], _mm512_castps512_ps128(r));
-    if (l + 4 < count) StoreQuad<C>(base + index[l + 4], _mm512_extractf32x4_ps(r, 1));
-    if (l + 8 < count) StoreQuad<C>(base + index[l + 8], _mm512_extractf32x4_ps(r, 2));
-    if (l + 12 < count) StoreQuad<C>(base + index[l + 12], _mm512_extractf32x4_ps(r, 3));
+    if (valid(i)) StoreQuad<C>(dst(i), _mm512_castps512_ps128(r));
+    if (valid(i + 4)) StoreQuad<C>(dst(i + 4), _mm512_extractf32x4_ps(r, 1));
+    if (valid(i + 8)) StoreQuad<C>(dst(i + 8), _mm512_extractf32x4_ps(r, 2));
+    if (valid(i + 12)) StoreQuad<C>(dst(i + 12), _mm512_extractf32x4_ps(r, 3));
   }
 #elif HWY_TARGET == HWY_AVX2
   (void)d;
-  for (int i = 0; i < 4; ++i) {
+  for (std::size_t i = 0; i < 4; ++i) {
     const __m256 r = c[i].raw;
-    const std::size_t l = std::size_t(i);
-    if (l < count) StoreQuad<C>(base + index[l], _mm256_castps256_ps128(r));
-    if (l + 4 < count) StoreQuad<C>(base + index[l + 4], _mm256_extractf128_ps(r, 1));
+    if (valid(i)) StoreQuad<C>(dst(i), _mm256_castps256_ps128(r));
+    if (valid(i + 4)) StoreQuad<C>(dst(i + 4), _mm256_extractf128_ps(r, 1));
   }
 #elif HWY_TARGET == HWY_SSE4
   (void)d;
-  for (int i = 0; i < 4; ++i) {
-    if (std::size_t(i) < count) StoreQuad<C>(base + index[i], c[i].raw);
+  for (std::size_t i = 0; i < 4; ++i) {
+    if (valid(i)) StoreQuad<C>(dst(i), c[i].raw);
   }
 #elif HWY_TARGET != HWY_SCALAR
-  alignas(64) float tmp[kLanes];
+  alignas(64) float tmp[kLanes] = {};  // zeroed: GCC cannot see Store fill it
   const std::size_t n = hn::Lanes(d);
-  for (int i = 0; i < 4; ++i) {
+  for (std::size_t i = 0; i < 4; ++i) {
     hn::Store(c[i], d, tmp);
-    for (std::size_t g = 0; 4 * g + std::size_t(i) < std::min(count, n); ++g) {
-      std::memcpy(base + index[4 * g + std::size_t(i)], tmp + 4 * g, C * sizeof(float));
+    for (std::size_t g = 0; 4 * g + i < n; ++g) {
+      if (valid(4 * g + i)) std::memcpy(dst(4 * g + i), tmp + 4 * g, C * sizeof(float));
     }
   }
+#else
+  (void)d, (void)c, (void)count, (void)dst, (void)valid;
 #endif
 }
 
-template <int C>
+template <class T, bool kFull>
 HWY_INLINE void StoreLanes(D d, const V* v, const std::int32_t* index, std::size_t count,
                            float* base) {
+  constexpr int C = T::kComponents;
 #if HWY_TARGET == HWY_SCALAR
-  (void)d;
-  (void)count;  // one lane, always valid
+  (void)d, (void)count;  // one lane, always valid
   for (int r = 0; r < C; ++r) base[index[0] + r] = hn::GetLane(v[r]);
 #else
   if constexpr (C == 1) {
-    alignas(64) float tmp[kLanes];
-    hn::Store(v[0], d, tmp);
-    for (std::size_t l = 0; l < count; ++l) base[index[l]] = tmp[l];
+    if constexpr (T::kStridedOut && kFull) {
+      hn::StoreU(v[0], d, base + index[0]);  // contiguous floats
+    } else {
+      alignas(64) float tmp[kLanes] = {};  // zeroed: GCC cannot see Store fill it
+      hn::Store(v[0], d, tmp);
+      float* const first = base + index[0];
+      for (std::size_t l = 0; l < count; ++l) {
+        *Destination<T::kStride, T::kStridedOut>(first, base, index, l) = tmp[l];
+      }
+    }
   } else {
     V c[4];
     Transpose4(d, v[0], v[1], v[2], C == 4 ? v[3] : v[2], c);
-    StoreTransposed<C>(d, c, index, count, base);
+    StoreTransposed<C, T::kStride, T::kStridedOut, kFull>(d, c, index, count, base);
   }
 #endif
 }
@@ -222,119 +257,122 @@ HWY_INLINE void StoreLanes(D d, const V* v, const std::int32_t* index, std::size
 // ---------------------------------------------------------------------------------------------
 // Interpolation of one group of lanes: rows in, C result rows out.
 
-template <int C, class Rows>
-HWY_INLINE void Interpolate(D d, Interpolation interpolation, const Rows& rows, const Param& p,
-                            V* out) {
-  switch (interpolation) {
-    case Interpolation::kStep:
-      for (int r = 0; r < C; ++r) out[r] = rows.A(d, r);
-      return;
-    case Interpolation::kLinear:
-    case Interpolation::kNlerp:  // kNlerp exists for rotations only
-      for (int r = 0; r < C; ++r) {
-        out[r] = hn::MulAdd(rows.A(d, r), p.one_minus_s, hn::Mul(rows.B(d, r), p.s));
-      }
-      return;
-    case Interpolation::kCubic:
-      for (int r = 0; r < C; ++r) {
-        const V p0 = rows.A(d, r);
-        const V m0 = rows.A(d, C + r);
-        const V p1 = rows.B(d, r);
-        const V m1 = rows.B(d, 2 * C + r);
-        out[r] = hn::MulAdd(p.h00, p0, hn::MulAdd(p.h10, m0, hn::MulAdd(p.h01, p1,
-                                                                        hn::Mul(p.h11, m1))));
-      }
-      return;
+template <int C, Interpolation I, class Rows>
+HWY_INLINE void Interpolate(D d, const Rows& rows, const Param& p, V* out) {
+  if constexpr (I == Interpolation::kStep) {
+    for (int r = 0; r < C; ++r) out[r] = rows.A(d, r);
+  } else if constexpr (I == Interpolation::kCubic) {
+    for (int r = 0; r < C; ++r) {
+      const V p0 = rows.A(d, r);
+      const V m0 = rows.A(d, C + r);
+      const V p1 = rows.B(d, r);
+      const V m1 = rows.B(d, 2 * C + r);
+      out[r] = hn::MulAdd(p.h00, p0, hn::MulAdd(p.h10, m0, hn::MulAdd(p.h01, p1,
+                                                                      hn::Mul(p.h11, m1))));
+    }
+  } else {
+    for (int r = 0; r < C; ++r) {
+      out[r] = hn::MulAdd(rows.A(d, r), p.one_minus_s, hn::Mul(rows.B(d, r), p.s));
+    }
   }
 }
 
 // Rotations. SLERP and nlerp keys were put on one hemisphere at build time; the result is then
 // negated where the segment's first key was, so it equals the reference's component for
-// component. That flag is the lowest mantissa bit of the key's w (see compiled_clip.cpp), so
-// shifting w's bits left by 31 gives the sign bit to apply.
-template <class Rows>
-HWY_INLINE void InterpolateQuat(D d, Interpolation interpolation, bool slerp, const Rows& rows,
-                                const Param& p, V* out) {
-  const DU du;
-  if (interpolation == Interpolation::kStep) {
+// component. That flag is the lowest mantissa bit of the key's w (see layout.h), so shifting
+// w's bits left by 31 gives the sign bit to apply.
+template <Interpolation I, bool kSlerp, class Rows>
+HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
+  if constexpr (I == Interpolation::kStep) {
     for (int r = 0; r < 4; ++r) out[r] = rows.A(d, r);
     return;
-  }
-  V q[4];
-  VU sign_bits = hn::Zero(du);
-  if (interpolation == Interpolation::kCubic) {
-    Interpolate<4>(d, interpolation, rows, p, q);
   } else {
-    V a[4], b[4];
-    for (int r = 0; r < 4; ++r) a[r] = rows.A(d, r), b[r] = rows.B(d, r);
-    sign_bits = hn::ShiftLeft<31>(hn::BitCast(du, a[3]));
-    V wa = p.one_minus_s, wb = p.s;
-    if (slerp) {
-      V dot = hn::Mul(a[0], b[0]);
-      dot = hn::MulAdd(a[1], b[1], dot);
-      dot = hn::MulAdd(a[2], b[2], dot);
-      dot = hn::MulAdd(a[3], b[3], dot);
-      SlerpWeights(d, dot, p.s, p.one_minus_s, wa, wb);
+    const DU du;
+    V q[4];
+    VU sign_bits = hn::Zero(du);
+    if constexpr (I == Interpolation::kCubic) {
+      Interpolate<4, I>(d, rows, p, q);
+    } else {
+      V a[4], b[4];
+      for (int r = 0; r < 4; ++r) a[r] = rows.A(d, r), b[r] = rows.B(d, r);
+      sign_bits = hn::ShiftLeft<31>(hn::BitCast(du, a[3]));
+      V wa = p.one_minus_s, wb = p.s;
+      if constexpr (kSlerp) {
+        V dot = hn::Mul(a[0], b[0]);
+        dot = hn::MulAdd(a[1], b[1], dot);
+        dot = hn::MulAdd(a[2], b[2], dot);
+        dot = hn::MulAdd(a[3], b[3], dot);
+        SlerpWeights(d, dot, p.s, p.one_minus_s, wa, wb);
+      }
+      for (int r = 0; r < 4; ++r) q[r] = hn::MulAdd(a[r], wa, hn::Mul(b[r], wb));
     }
-    for (int r = 0; r < 4; ++r) q[r] = hn::MulAdd(a[r], wa, hn::Mul(b[r], wb));
+    V norm2 = hn::Mul(q[0], q[0]);
+    norm2 = hn::MulAdd(q[1], q[1], norm2);
+    norm2 = hn::MulAdd(q[2], q[2], norm2);
+    norm2 = hn::MulAdd(q[3], q[3], norm2);
+    const V scale = hn::Xor(InvSqrt(d, norm2), hn::BitCast(d, sign_bits));
+    for (int r = 0; r < 4; ++r) out[r] = hn::Mul(q[r], scale);
   }
-  V norm2 = hn::Mul(q[0], q[0]);
-  norm2 = hn::MulAdd(q[1], q[1], norm2);
-  norm2 = hn::MulAdd(q[2], q[2], norm2);
-  norm2 = hn::MulAdd(q[3], q[3], norm2);
-  const V scale = hn::Xor(InvSqrt(d, norm2), hn::BitCast(d, sign_bits));
-  for (int r = 0; r < 4; ++r) out[r] = hn::Mul(q[r], scale);
 }
 
-template <class Rows>
-HWY_INLINE void EvaluateGroup(D d, const Block& b, const Rows& rows, const Param& p, bool slerp,
-                              std::size_t h, const InstanceRun& run) {
-  const std::size_t count = std::min(hn::Lanes(d), std::size_t(b.lane_count) - h);
+template <class T, bool kFull, class Rows>
+HWY_INLINE void EvaluateGroup(D d, const std::int32_t* out_index, std::size_t count,
+                              const Rows& rows, const Param& p, float* base) {
   V out[4];
-  switch (b.kind) {
-    case LaneKind::kVec3:
-      Interpolate<3>(d, b.interpolation, rows, p, out);
-      StoreLanes<3>(d, out, b.out_index + h, count, run.local);
-      return;
-    case LaneKind::kQuat:
-      InterpolateQuat(d, b.interpolation, slerp, rows, p, out);
-      StoreLanes<4>(d, out, b.out_index + h, count, run.local);
-      return;
-    case LaneKind::kScalar:
-      Interpolate<1>(d, b.interpolation, rows, p, out);
-      StoreLanes<1>(d, out, b.out_index + h, count, run.floats);
-      return;
+  if constexpr (T::kKind == LaneKind::kQuat) {
+    InterpolateQuat<T::kInterpolation, T::kSlerpWeights>(d, rows, p, out);
+  } else {
+    Interpolate<T::kComponents, T::kInterpolation>(d, rows, p, out);
   }
+  StoreLanes<T, kFull>(d, out, out_index, count, base);
+}
+
+template <class T>
+HWY_INLINE float* OutputOf(const InstanceRun& run) {
+  return T::kKind == LaneKind::kScalar ? run.floats : run.local;
 }
 
 // ---------------------------------------------------------------------------------------------
-// Blocks
+// Blocks. Each kernel samples a run of consecutive blocks with the same traits (and grid), so
+// that its constants are set up once for all of them.
 
-void GridBlock(const Block& b, const GridSample& g, const InstanceRun& run) {
+template <class T>
+void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
+                const InstanceRun& run) {
   const D d;
   const std::size_t n = hn::Lanes(d);
-  const std::size_t key_floats = std::size_t(b.rows) * kLanes;
-  const float* ka = b.keys + std::size_t(g.k0) * key_floats;
-  const float* kb = b.keys + std::size_t(g.k1) * key_floats;
+  float* const base = OutputOf<T>(run);
   Param p;
   p.s = hn::Set(d, g.s);
   p.one_minus_s = hn::Set(d, 1.0f - g.s);
-  p.h00 = hn::Set(d, g.h00);
-  p.h10 = hn::Set(d, g.h10);
-  p.h01 = hn::Set(d, g.h01);
-  p.h11 = hn::Set(d, g.h11);
-  const bool slerp = b.interpolation == Interpolation::kLinear &&
-                     run.rotation_blend == RotationBlend::kSlerp;
-  for (std::size_t h = 0; h < b.lane_count; h += n) {
-    const GridRows rows{ka + h, kb + h};
-    EvaluateGroup(d, b, rows, p, slerp, h, run);
+  if constexpr (T::kInterpolation == Interpolation::kCubic) {
+    p.h00 = hn::Set(d, g.h00);
+    p.h10 = hn::Set(d, g.h10);
+    p.h01 = hn::Set(d, g.h01);
+    p.h11 = hn::Set(d, g.h11);
+  }
+  for (std::size_t i = 0; i < count; ++i) {
+    const Block& b = blocks[i];
+    const std::size_t key_floats = std::size_t(b.rows) * kLanes;
+    const float* const ka = b.keys + std::size_t(g.k0) * key_floats;
+    const float* const kb = b.keys + std::size_t(g.k1) * key_floats;
+    const std::size_t lanes = b.lane_count;
+    std::size_t h = 0;
+    for (; h + n <= lanes; h += n) {
+      EvaluateGroup<T, true>(d, b.out_index + h, n, GridRows{ka + h, kb + h}, p, base);
+    }
+    if (h < lanes) {
+      EvaluateGroup<T, false>(d, b.out_index + h, lanes - h, GridRows{ka + h, kb + h}, p, base);
+    }
   }
 }
 
-void FreeBlock(const Block& b, const InstanceRun& run) {
-  const D d;
+// For lanes [h, h + N) of a per-track-cursor block: each lane's key k (last key at or before the
+// time, 0 before the first), the next key kn (k at the last key) and the segment parameter.
+template <Interpolation I>
+HWY_INLINE void FindSegments(D d, const Block& b, const InstanceRun& run, std::size_t h, VI& k_out,
+                             VI& kn_out, Param& p) {
   const DI di;
-  const std::size_t n = hn::Lanes(d);
   const V t_hi = hn::Set(d, run.time_hi);
   const V t_lo = hn::Set(d, run.time_lo);
   // Whether the instance time is at or after key time tk, exactly: t_hi − tk is exact when the
@@ -342,92 +380,161 @@ void FreeBlock(const Block& b, const InstanceRun& run) {
   auto at_or_after = [&](V tk) { return hn::Ge(hn::Add(hn::Sub(t_hi, tk), t_lo), hn::Zero(d)); };
   const VI one = hn::Set(di, 1);
   const VI zero = hn::Zero(di);
-  const VI key_stride = hn::Set(di, b.rows * kLanes);
   std::int32_t* cursors = run.lane_cursors + b.cursor_offset;
-  const bool slerp = b.interpolation == Interpolation::kLinear &&
-                     run.rotation_blend == RotationBlend::kSlerp;
-  for (std::size_t h = 0; h < b.lane_count; h += n) {
-    const VI lane = hn::Iota(di, std::int32_t(h));
-    const VI last = hn::Sub(hn::LoadU(di, b.lane_keys + h), one);
-    auto time_at = [&](VI key) {
-      return hn::GatherIndex(d, b.times, hn::Add(hn::ShiftLeft<4>(key), lane));  // key · kLanes
-    };
-    // The cursor is only a hint: any value is clamped and checked.
-    VI k = hn::Min(hn::Max(hn::LoadU(di, cursors + h), zero), last);
-    VI kn = hn::Min(hn::Add(k, one), last);
-    V tk = time_at(k);
-    V tn = time_at(kn);
-    auto in_segment = [&]() {
-      const M after_k = hn::Or(at_or_after(tk), hn::RebindMask(d, hn::Eq(k, zero)));
-      const M before_n = hn::Or(hn::Not(at_or_after(tn)), hn::RebindMask(d, hn::Eq(k, last)));
-      return hn::And(after_k, before_n);
-    };
+  const VI lane = hn::Iota(di, std::int32_t(h));
+  const VI last = hn::Sub(hn::LoadU(di, b.lane_keys + h), one);
+  auto time_at = [&](VI key) {
+    return hn::GatherIndex(d, b.times, hn::Add(hn::ShiftLeft<4>(key), lane));  // key · kLanes
+  };
+  // The cursor is only a hint: any value is clamped and checked.
+  VI k = hn::Min(hn::Max(hn::LoadU(di, cursors + h), zero), last);
+  VI kn = hn::Min(hn::Add(k, one), last);
+  V tk = time_at(k);
+  V tn = time_at(kn);
+  auto in_segment = [&]() {
+    const M after_k = hn::Or(at_or_after(tk), hn::RebindMask(d, hn::Eq(k, zero)));
+    const M before_n = hn::Or(hn::Not(at_or_after(tn)), hn::RebindMask(d, hn::Eq(k, last)));
+    return hn::And(after_k, before_n);
+  };
+  if (!hn::AllTrue(d, in_segment())) {
+    // Forward playback: step over the one key just crossed.
+    const M advance = hn::AndNot(hn::RebindMask(d, hn::Eq(k, last)), at_or_after(tn));
+    k = hn::IfThenElse(hn::RebindMask(di, advance), kn, k);
+    tk = hn::IfThenElse(advance, tn, tk);
+    kn = hn::Min(hn::Add(k, one), last);
+    tn = time_at(kn);
     if (!hn::AllTrue(d, in_segment())) {
-      // Forward playback: step over the one key just crossed.
-      const M advance = hn::AndNot(hn::RebindMask(d, hn::Eq(k, last)), at_or_after(tn));
-      const MI advance_i = hn::RebindMask(di, advance);
-      k = hn::IfThenElse(advance_i, kn, k);
-      tk = hn::IfThenElse(advance, tn, tk);
-      kn = hn::Min(hn::Add(k, one), last);
-      tn = time_at(kn);
-      if (!hn::AllTrue(d, in_segment())) {
-        // A seek: per lane, the last key at or before the time (key 0 before the first key),
-        // by a branch-free binary search over the block's key count.
-        k = zero;
-        for (std::int32_t step = b.search_step; step > 0; step >>= 1) {
-          const VI candidate = hn::Add(k, hn::Set(di, step));
-          const MI valid = hn::Not(hn::Gt(candidate, last));
-          const V tc = time_at(hn::Min(candidate, last));
-          k = hn::IfThenElse(hn::And(valid, hn::RebindMask(di, at_or_after(tc))), candidate, k);
-        }
-        kn = hn::Min(hn::Add(k, one), last);
-        tk = time_at(k);
-        tn = time_at(kn);
+      // A seek: per lane, the last key at or before the time (key 0 before the first key), by a
+      // branch-free binary search over the block's key count.
+      k = zero;
+      for (std::int32_t step = b.search_step; step > 0; step >>= 1) {
+        const VI candidate = hn::Add(k, hn::Set(di, step));
+        const MI valid = hn::Not(hn::Gt(candidate, last));
+        const V tc = time_at(hn::Min(candidate, last));
+        k = hn::IfThenElse(hn::And(valid, hn::RebindMask(di, at_or_after(tc))), candidate, k);
       }
+      kn = hn::Min(hn::Add(k, one), last);
+      tk = time_at(k);
+      tn = time_at(kn);
     }
-    hn::StoreU(k, di, cursors + h);
+  }
+  hn::StoreU(k, di, cursors + h);
 
-    // s = (t − tk) / (tn − tk), 0 before the first key and at the last key (kn = k).
-    const M at_end = hn::RebindMask(d, hn::Eq(k, last));
-    const V dt = hn::IfThenElse(at_end, hn::Set(d, 1.0f), hn::Sub(tn, tk));
-    const V delta = hn::Add(hn::Sub(t_hi, tk), t_lo);
-    Param p;
-    p.s = hn::IfThenZeroElse(at_end, hn::Max(hn::Div(delta, dt), hn::Zero(d)));
-    p.one_minus_s = hn::Sub(hn::Set(d, 1.0f), p.s);
-    if (b.interpolation == Interpolation::kCubic) {
-      const V s2 = hn::Mul(p.s, p.s);
-      const V s3 = hn::Mul(s2, p.s);
-      const V two = hn::Set(d, 2.0f);
-      const V three = hn::Set(d, 3.0f);
-      p.h01 = hn::Mul(s2, hn::NegMulAdd(two, p.s, three));    // 3s² − 2s³
-      p.h00 = hn::Sub(hn::Set(d, 1.0f), p.h01);               // 2s³ − 3s² + 1
-      p.h11 = hn::Sub(s3, s2);                                // s³ − s²
-      p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);               // s³ − 2s² + s
-    } else {
-      p.h00 = p.h10 = p.h01 = p.h11 = hn::Zero(d);
-    }
-    const FreeRows rows{b.keys, hn::Add(hn::Mul(k, key_stride), lane),
-                        hn::Add(hn::Mul(kn, key_stride), lane)};
-    EvaluateGroup(d, b, rows, p, slerp, h, run);
+  // s = (t − tk) / (tn − tk); 0 before the first key and at the last key (where kn = k).
+  const M at_end = hn::RebindMask(d, hn::Eq(k, last));
+  const V dt = hn::IfThenElse(at_end, hn::Set(d, 1.0f), hn::Sub(tn, tk));
+  const V delta = hn::Add(hn::Sub(t_hi, tk), t_lo);
+  p.s = hn::IfThenZeroElse(at_end, hn::Max(hn::Div(delta, dt), hn::Zero(d)));
+  p.one_minus_s = hn::Sub(hn::Set(d, 1.0f), p.s);
+  if constexpr (I == Interpolation::kCubic) {
+    const V s2 = hn::Mul(p.s, p.s);
+    const V s3 = hn::Mul(s2, p.s);
+    p.h01 = hn::Mul(s2, hn::NegMulAdd(hn::Set(d, 2.0f), p.s, hn::Set(d, 3.0f)));  // 3s² − 2s³
+    p.h00 = hn::Sub(hn::Set(d, 1.0f), p.h01);                                     // 2s³ − 3s² + 1
+    p.h11 = hn::Sub(s3, s2);                                                      // s³ − s²
+    p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);                                     // s³ − 2s² + s
+  }
+  k_out = k;
+  kn_out = kn;
+}
+
+template <class T>
+void FreeBlocks(const Block* blocks, std::size_t count, const InstanceRun& run) {
+  const D d;
+  const DI di;
+  const std::size_t n = hn::Lanes(d);
+  float* const base = OutputOf<T>(run);
+  for (std::size_t i = 0; i < count; ++i) {
+    const Block& b = blocks[i];
+    const VI key_stride = hn::Set(di, b.rows * kLanes);
+    const std::size_t lanes = b.lane_count;
+    auto group = [&](std::size_t h, auto full) {
+      VI k, kn;
+      Param p;
+      FindSegments<T::kInterpolation>(d, b, run, h, k, kn, p);
+      const VI lane = hn::Iota(di, std::int32_t(h));
+      const FreeRows rows{b.keys, hn::Add(hn::Mul(k, key_stride), lane),
+                          hn::Add(hn::Mul(kn, key_stride), lane)};
+      EvaluateGroup<T, decltype(full)::value>(d, b.out_index + h, std::min(n, lanes - h), rows, p,
+                                              base);
+    };
+    std::size_t h = 0;
+    for (; h + n <= lanes; h += n) group(h, std::true_type{});
+    if (h < lanes) group(h, std::false_type{});
   }
 }
+
+// Calls F::Run<Traits<…>>(b, args…) for the block's kind, interpolation and output layout.
+template <class F, LaneKind K, Interpolation I, bool S, class... Args>
+HWY_INLINE void DispatchStride(const Block& b, const Args&... args) {
+  if (b.strided) {
+    F::template Run<Traits<K, I, S, true>>(args...);
+  } else {
+    F::template Run<Traits<K, I, S, false>>(args...);
+  }
+}
+
+template <class F, LaneKind K, class... Args>
+HWY_INLINE void DispatchInterpolation(const Block& b, bool slerp, const Args&... args) {
+  switch (b.interpolation) {
+    case Interpolation::kStep:
+      return DispatchStride<F, K, Interpolation::kStep, false>(b, args...);
+    case Interpolation::kCubic:
+      return DispatchStride<F, K, Interpolation::kCubic, false>(b, args...);
+    case Interpolation::kLinear:
+    case Interpolation::kNlerp:
+      if constexpr (K == LaneKind::kQuat) {
+        if (slerp) return DispatchStride<F, K, Interpolation::kLinear, true>(b, args...);
+      }
+      return DispatchStride<F, K, Interpolation::kLinear, false>(b, args...);
+  }
+}
+
+template <class F, class... Args>
+HWY_INLINE void Dispatch(const Block& b, const InstanceRun& run, const Args&... args) {
+  const bool slerp = b.interpolation == Interpolation::kLinear &&
+                     run.rotation_blend == RotationBlend::kSlerp;
+  switch (b.kind) {
+    case LaneKind::kVec3:
+      return DispatchInterpolation<F, LaneKind::kVec3>(b, false, args..., run);
+    case LaneKind::kQuat:
+      return DispatchInterpolation<F, LaneKind::kQuat>(b, slerp, args..., run);
+    case LaneKind::kScalar:
+      return DispatchInterpolation<F, LaneKind::kScalar>(b, false, args..., run);
+  }
+}
+
+struct GridKernel {
+  template <class T>
+  static void Run(const Block* b, std::size_t count, const GridSample& g, const InstanceRun& run) {
+    GridBlocks<T>(b, count, g, run);
+  }
+};
+struct FreeKernel {
+  template <class T>
+  static void Run(const Block* b, std::size_t count, const InstanceRun& run) {
+    FreeBlocks<T>(b, count, run);
+  }
+};
 
 void SampleBlocks(const ClipLayout& layout, std::size_t first, std::size_t last,
                   const InstanceRun& run) {
   std::int32_t cached_grid = -1;
   GridSample sample;
-  for (std::size_t i = first; i < last; ++i) {
+  for (std::size_t i = first; i < last;) {
     const Block& b = layout.blocks[i];
+    const std::size_t count = std::min(std::size_t(b.run_length), last - i);
     if (b.time_source == TimeSource::kGrid) {
       if (b.grid != cached_grid) {
-        sample = sample_grid(layout.grids[std::size_t(b.grid)],
-                             run.grid_cursors[b.grid], run.time_s);
+        sample = sample_grid(layout.grids[std::size_t(b.grid)], run.grid_cursors[b.grid],
+                             run.time_s);
         cached_grid = b.grid;
       }
-      GridBlock(b, sample, run);
+      Dispatch<GridKernel>(b, run, &b, count, sample);
     } else {
-      FreeBlock(b, run);
+      Dispatch<FreeKernel>(b, run, &b, count);
     }
+    i += count;
   }
 }
 

@@ -70,6 +70,7 @@ struct Grid {
   bool uniform = false;      // spacing within a quarter step of start + k · step
   double start_s = 0.0;
   double inv_step = 0.0;     // uniform grids: 1 / step, in keys per second
+  bool cubic = false;        // some block on this grid is cubic (needs the Hermite basis)
 };
 
 struct alignas(kAlignment) Block {
@@ -83,6 +84,12 @@ struct alignas(kAlignment) Block {
   Interpolation interpolation = Interpolation::kStep;
   TimeSource time_source = TimeSource::kGrid;
   std::uint8_t lane_count = 0;  // valid lanes, 1..kLanes, lanes [0, lane_count)
+  // Lane l writes at out_index[0] + l · stride (stride 10 for transforms: consecutive joints;
+  // 1 for floats: consecutive floats), so the kernel needs no per-lane index.
+  bool strided = false;
+  // Blocks from this one on (itself included) that have the same kind, interpolation, time
+  // source, grid and `strided`: one kernel call samples them all.
+  std::int32_t run_length = 1;
   std::int32_t rows = 0;        // floats per lane per key
   std::int32_t key_count = 0;   // keys stored per lane (kFree: the largest lane key count)
   std::int32_t grid = -1;       // kGrid: index into ClipLayout::grids

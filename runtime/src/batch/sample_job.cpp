@@ -12,8 +12,14 @@ namespace detail {
 InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance& instance,
                            RotationBlend blend) {
   InstanceRun run;
-  // The reference's own time mapping, in double precision.
-  run.time_s = map_time(instance.time_s, layout.start_s, layout.duration_s, instance.loop);
+  // The reference's own time mapping, in double precision. Inside the clip every mode maps a
+  // time to start + (time − start), which is what map_time computes there too (fmod returns its
+  // argument unchanged when it is below the divisor), so that case skips the call.
+  const double start = layout.start_s;
+  const double local = instance.time_s - start;
+  run.time_s = local >= 0.0 && local < double(layout.duration_s)
+                   ? start + local
+                   : map_time(instance.time_s, start, layout.duration_s, instance.loop);
   run.time_hi = static_cast<float>(run.time_s);
   run.time_lo = static_cast<float>(run.time_s - double(run.time_hi));
   run.local = reinterpret_cast<float*>(instance.local.data());
