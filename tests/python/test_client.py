@@ -66,6 +66,17 @@ class PythonClientTest(unittest.TestCase):
         names = [line.split("\t")[0] for line in python.splitlines()]
         self.assertEqual(names, ["DemoRig/idle", "DemoRig/walk", "DemoRig/wave"])
 
+    def test_watch_json_matches_the_cpp_client(self):
+        # A new subscription's first frames show clip times 0, 1/60, … whoever asks, so the two
+        # clients must print the same lines.
+        args = ["watch", "DemoRig/walk", "--server", self.server.address, "--count", "2",
+                "--json"]
+        cpp = run("client", *args)
+        python = subprocess.run([sys.executable, "-m", "inbetween_client", *args], check=True,
+                                capture_output=True, text=True, timeout=60).stdout
+        self.assertEqual(python, cpp)
+        self.assertEqual(len(python.splitlines()), 2)
+
     def test_frames_equal_the_reference_sampled_from_the_file(self):
         with Client(self.server.address) as client:
             self.assertEqual(client.welcome["protocol_major"], 1)

@@ -41,12 +41,15 @@ def main(argv=None) -> int:
             sub = client.subscribe(args.clip)
             for frame in client.frames(args.count):
                 if args.json:
+                    # float32 values printed by their shortest text, as the C++ client does.
+                    def f32(values):
+                        return [float(_format_float(v)) for v in values]
                     print(json.dumps({
                         "clip": sub.clip, "sequence": frame.sequence,
                         "clip_time": frame.clip_time,
-                        "joints": [{"name": j.name, "translation": list(j.translation),
-                                    "rotation": list(j.rotation), "scale": list(j.scale)}
-                                   for j in frame.joints]}), flush=True)
+                        "joints": [{"name": j.name, "translation": f32(j.translation),
+                                    "rotation": f32(j.rotation), "scale": f32(j.scale)}
+                                   for j in frame.joints]}, separators=(",", ":")), flush=True)
                 else:
                     root = frame.joints[0] if frame.joints else None
                     where = (f" {root.name} t=({root.translation[0]:.3f}, "
