@@ -9,6 +9,7 @@
 // INBETWEEN_SIMD_TARGET=scalar|sse4|avx2|avx512 says otherwise (the label names it).
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -251,8 +252,9 @@ void BM_ServerFrame(benchmark::State& state) {
   state.SetItemsProcessed(std::int64_t(state.iterations()) * kCharacters * kJoints);
   state.counters["frames_per_s"] =
       benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+  // (iterations / 60) per second, inverted: 60 · seconds per frame, the fraction of a 60 Hz frame.
   state.counters["budget_60hz"] = benchmark::Counter(
-      double(state.iterations()) * 60.0,
+      double(state.iterations()) / 60.0,
       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   label(state, a);
 }
@@ -327,7 +329,12 @@ void BM_CopyKeysFloor(benchmark::State& state) {
   state.SetItemsProcessed(std::int64_t(state.iterations()) * joints);
 }
 
+// With --benchmark_repetitions=N the aggregates include the minimum too: on a machine shared with
+// other work the fastest repetition is the one least disturbed by it.
+double min_of(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
+
 void joints_and_access(benchmark::internal::Benchmark* b) {
+  b->ComputeStatistics("min", min_of);
   b->ArgNames({"joints", "access"});
   for (int joints : {64, 1024, 8192}) {
     for (int access : {0, 1}) b->Args({joints, access});
@@ -339,21 +346,38 @@ BENCHMARK(BM_ReferenceTRS)->Apply(joints_and_access);
 BENCHMARK(BM_SampleTRSNlerp)->Apply(joints_and_access);
 BENCHMARK(BM_SampleTRSNonUniform)->Apply(joints_and_access);
 BENCHMARK(BM_SampleTRSInstances)
+    ->ComputeStatistics("min", min_of)
     ->ArgNames({"joints", "access", "instances"})
     ->Args({64, 0, 256})
     ->Args({64, 1, 256});
 BENCHMARK(BM_SampleTRSThreads)
+    ->ComputeStatistics("min", min_of)
     ->ArgNames({"joints", "access", "threads"})
     ->Args({8192, 0, 1})
     ->Args({8192, 0, 2})
     ->Args({8192, 1, 1})
     ->Args({8192, 1, 2})
     ->UseRealTime();
-BENCHMARK(BM_ServerFrame)->ArgNames({"threads"})->Arg(1)->Arg(2)->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_ReferenceServerFrame)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_LocalToModel)->ArgNames({"joints"})->Arg(64)->Arg(1024);
-BENCHMARK(BM_ReferenceLocalToModel)->ArgNames({"joints"})->Arg(64)->Arg(1024);
-BENCHMARK(BM_CopyKeysFloor)->ArgNames({"joints"})->Arg(64)->Arg(1024)->Arg(8192);
+BENCHMARK(BM_ServerFrame)
+    ->ComputeStatistics("min", min_of)
+    ->ArgNames({"threads"})
+    ->Arg(1)
+    ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ReferenceServerFrame)->ComputeStatistics("min", min_of)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_LocalToModel)->ComputeStatistics("min", min_of)->ArgNames({"joints"})->Arg(64)->Arg(1024);
+BENCHMARK(BM_ReferenceLocalToModel)
+    ->ComputeStatistics("min", min_of)
+    ->ArgNames({"joints"})
+    ->Arg(64)
+    ->Arg(1024);
+BENCHMARK(BM_CopyKeysFloor)
+    ->ComputeStatistics("min", min_of)
+    ->ArgNames({"joints"})
+    ->Arg(64)
+    ->Arg(1024)
+    ->Arg(8192);
 
 }  // namespace
 }  // namespace inbetween::batch

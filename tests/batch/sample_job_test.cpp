@@ -301,6 +301,40 @@ TEST_P(SampleJobTest, OneJobSamplesInstancesOfDifferentClips) {
   }
 }
 
+TEST_P(SampleJobTest, AContextMovesBetweenClipsWithoutPrepare) {
+  // One context, prepared for a big clip, then used for two smaller clips in turn: each run sees
+  // the context belonged to another clip and drops its cursors and cached keys (per-track
+  // cursors only: every track has its own key times here).
+  Rng rng(41);
+  testing::RandomClipOptions big_options;
+  big_options.min_joints = big_options.max_joints = 30;
+  big_options.channel_chance = 1.0;
+  testing::RandomClipOptions small_options;
+  small_options.min_joints = small_options.max_joints = 6;
+  small_options.channel_chance = 1.0;
+  CompileOptions per_track;
+  per_track.min_grid_tracks = 16;
+  const testing::RandomAsset big = testing::random_asset(rng, big_options);
+  const testing::RandomAsset a = testing::random_asset(rng, small_options);
+  const testing::RandomAsset b = testing::random_asset(rng, small_options);
+  auto big_clip = *CompiledClip::compile(big.clip, big.skeleton, per_track);
+  auto a_clip = *CompiledClip::compile(a.clip, a.skeleton, per_track);
+  auto b_clip = *CompiledClip::compile(b.clip, b.skeleton, per_track);
+  SamplingContext context(*big_clip);
+  ASSERT_TRUE(context.fits(*a_clip) && context.fits(*b_clip));
+  std::vector<Transform> local(6);
+  std::vector<float> floats(std::max(a_clip->float_count(), b_clip->float_count()));
+  Pose pose;
+  for (int i = 0; i < 40; ++i) {
+    const testing::RandomAsset& asset = i % 2 ? b : a;
+    const CompiledClip& clip = i % 2 ? *b_clip : *a_clip;
+    const double t = 0.05 * i;
+    sample(clip, context, t, LoopMode::kLoop, local, std::span<float>(floats).first(clip.float_count()));
+    reference::sample_clip(asset.clip, asset.skeleton, t, LoopMode::kLoop, pose);
+    ASSERT_EQ(compare_pose(pose, local, floats, "run " + std::to_string(i)), 0);
+  }
+}
+
 TEST(SampleJobValidate, NamesTheInstanceAndTheProblem) {
   Rng rng(1);
   testing::RandomClipOptions options;

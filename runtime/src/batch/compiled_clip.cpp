@@ -338,12 +338,20 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
     add_blocks(members, TimeSource::kFree, -1);
   }
 
-  // One aligned arena for every block's keys (and free blocks' times).
+  // One aligned arena for every block's keys. Grid blocks: key_count × rows × kLanes floats.
+  // Free blocks: each lane's own keys as records [time, rows…], lane after lane, no padding.
+  auto free_floats = [&](const PendingBlock& p) {
+    std::size_t floats = 0;
+    for (std::size_t m : p.members) floats += lanes[m].track->key_count() * std::size_t(1 + p.block.rows);
+    return floats;
+  };
   std::size_t arena_floats = 0;
   for (const PendingBlock& p : pending) {
-    const std::size_t keys = std::size_t(p.block.key_count);
-    arena_floats += keys * std::size_t(p.block.rows) * kLanes;
-    if (p.block.time_source == TimeSource::kFree) arena_floats += keys * kLanes;
+    // Rounded up to whole cache lines so every block starts 64-byte aligned.
+    const std::size_t floats = p.block.time_source == TimeSource::kGrid
+                                   ? std::size_t(p.block.key_count) * std::size_t(p.block.rows) * kLanes
+                                   : (free_floats(p) + kLanes - 1) / kLanes * kLanes;
+    arena_floats += floats;
   }
   layout->arena_floats = arena_floats;
   if (arena_floats > 0) {
@@ -352,52 +360,62 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
     std::fill_n(layout->arena.get(), arena_floats, 0.0f);
   }
 
-  // Fill: keys row by row, lane by lane; padding lanes hold zeros (the identity rotation for
-  // quaternions, so no lane ever normalises a zero vector).
+  // Fill. Grid blocks: row by row, lane by lane; padding lanes hold zeros (the identity rotation
+  // for quaternions, so no lane ever normalises a zero vector). Free blocks: padding lanes read
+  // lane 0's first key.
   float* cursor = layout->arena.get();
   std::size_t lane_cursors = 0;
+  std::size_t segment_floats = 0;
   std::vector<float> rows(12);
   for (std::size_t bi = 0; bi < pending.size(); ++bi) {
     PendingBlock& p = pending[bi];
     Block& b = p.block;
     const std::size_t keys = std::size_t(b.key_count);
-    const std::size_t stride = std::size_t(b.rows) * kLanes;
-    float* key_data = cursor;
-    cursor += keys * stride;
     const bool flip = flips_keys(b.kind, b.interpolation);
-    for (std::size_t l = 0; l < kLanes; ++l) {
-      if (l >= p.members.size()) {
-        if (b.kind == LaneKind::kQuat) {
-          for (std::size_t k = 0; k < keys; ++k) key_data[k * stride + 3 * kLanes + l] = 1.0f;
+    b.keys = cursor;
+    if (b.time_source == TimeSource::kGrid) {
+      const std::size_t stride = std::size_t(b.rows) * kLanes;
+      for (std::size_t l = 0; l < kLanes; ++l) {
+        if (l >= p.members.size()) {
+          if (b.kind == LaneKind::kQuat) {
+            for (std::size_t k = 0; k < keys; ++k) cursor[k * stride + 3 * kLanes + l] = 1.0f;
+          }
+          continue;
         }
-        continue;
+        const LaneSource& lane = lanes[p.members[l]];
+        const std::vector<bool> negated =
+            flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
+        for (std::size_t k = 0; k < keys; ++k) {
+          lane_key_rows(lane, k, flip, flip && negated[k], rows.data());
+          for (int r = 0; r < b.rows; ++r) {
+            cursor[k * stride + std::size_t(r) * kLanes + l] = rows[std::size_t(r)];
+          }
+        }
       }
+      cursor += keys * stride;
+      continue;
+    }
+    const std::size_t record = std::size_t(1 + b.rows);
+    std::size_t offset = 0;
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      b.lane_base[l] = static_cast<std::int32_t>(l < p.members.size() ? offset : 0);
+      if (l >= p.members.size()) continue;
       const LaneSource& lane = lanes[p.members[l]];
       const std::vector<bool> negated =
           flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
-      const std::size_t n = lane.track->key_count();
-      for (std::size_t k = 0; k < keys; ++k) {
-        const bool neg = flip && negated[std::min(k, n - 1)];
-        lane_key_rows(lane, k, flip, neg, rows.data());
-        for (int r = 0; r < b.rows; ++r) {
-          key_data[k * stride + std::size_t(r) * kLanes + l] = rows[std::size_t(r)];
-        }
+      const std::span<const float> lane_times = lane.track->times();
+      for (std::size_t k = 0; k < lane_times.size(); ++k) {
+        lane_key_rows(lane, k, flip, flip && negated[k], rows.data());
+        cursor[offset] = lane_times[k];
+        std::copy_n(rows.data(), b.rows, cursor + offset + 1);
+        offset += record;
       }
     }
-    b.keys = key_data;
-    if (b.time_source == TimeSource::kFree) {
-      float* times = cursor;
-      cursor += keys * kLanes;
-      for (std::size_t l = 0; l < p.members.size(); ++l) {
-        const std::span<const float> lane_times = lanes[p.members[l]].track->times();
-        for (std::size_t k = 0; k < keys; ++k) {
-          times[k * kLanes + l] = lane_times[std::min(k, lane_times.size() - 1)];
-        }
-      }
-      b.times = times;
-      b.cursor_offset = static_cast<std::int32_t>(lane_cursors);
-      lane_cursors += kLanes;
-    }
+    cursor += (offset + kLanes - 1) / kLanes * kLanes;
+    b.cursor_offset = static_cast<std::int32_t>(lane_cursors);
+    lane_cursors += kLanes;
+    b.segment_offset = static_cast<std::int32_t>(segment_floats);
+    segment_floats += std::size_t(kLanes) * (2 + 2 * std::size_t(b.rows));
   }
   for (const PendingBlock& p : pending) layout->blocks.push_back(p.block);
   std::vector<Block>& blocks = layout->blocks;
@@ -412,6 +430,7 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
     }
   }
   layout->lane_cursor_count = lane_cursors;
+  layout->segment_floats = segment_floats;
 
   // Rest-pose runs: maximal stretches of floats that no channel writes.
   const std::span<const Transform> rest = skeleton.rest_pose();

@@ -65,6 +65,18 @@ HWY_INLINE V InvSqrt(D d, V x) {
 #endif
 }
 
+// 1 / x for key intervals x > 0. On x86 the hardware estimate (≤ 2⁻¹² or 2⁻¹⁴ relative) plus one
+// Newton step is good to about 1e-7 and costs a few cycles, where a division of 16 floats costs
+// ten or more; elsewhere the exact quotient.
+HWY_INLINE V Reciprocal(D d, V x) {
+#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128 && HWY_TARGET != HWY_SCALAR
+  const V r = hn::ApproximateReciprocal(x);
+  return hn::Mul(r, hn::NegMulAdd(x, r, hn::Set(d, 2.0f)));
+#else
+  return hn::Div(hn::Set(d, 1.0f), x);
+#endif
+}
+
 // SLERP weights without trigonometric calls or a division.
 //
 // For unit quaternions a, b with d = a·b ∈ [0, 1] (the build put consecutive keys on one
@@ -102,21 +114,13 @@ HWY_INLINE void SlerpWeights(D d, V dot, V s, V one_minus_s, V& wa, V& wb) {
 // ---------------------------------------------------------------------------------------------
 // Key access: rows of the two keys around the time, for one group of lanes.
 
-// Grid blocks: every lane is at the same key, so rows are aligned loads.
+// Grid blocks (and the segments cached for free blocks): every lane's row at one place, so rows
+// are aligned loads.
 struct GridRows {
   const float* a;  // key k0, row 0, first lane of the group
   const float* b;  // key k1
   HWY_INLINE V A(D d, int row) const { return hn::Load(d, a + row * kLanes); }
   HWY_INLINE V B(D d, int row) const { return hn::Load(d, b + row * kLanes); }
-};
-
-// Free blocks: each lane at its own key, so rows are gathers.
-struct FreeRows {
-  const float* keys;
-  VI ia;  // (k0 · rows) · kLanes + lane
-  VI ib;
-  HWY_INLINE V A(D d, int row) const { return hn::GatherIndex(d, keys + row * kLanes, ia); }
-  HWY_INLINE V B(D d, int row) const { return hn::GatherIndex(d, keys + row * kLanes, ib); }
 };
 
 // Where in the segment each lane is: s, 1 − s and the Hermite basis (cubic blocks only).
@@ -367,12 +371,18 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
   }
 }
 
-// For lanes [h, h + N) of a per-track-cursor block: each lane's key k (last key at or before the
-// time, 0 before the first), the next key kn (k at the last key) and the segment parameter.
-template <Interpolation I>
-HWY_INLINE void FindSegments(D d, const Block& b, const InstanceRun& run, std::size_t h, VI& k_out,
-                             VI& kn_out, Param& p) {
+// Per-track-cursor blocks. For lanes [h, h + N) the context holds each lane's key k (−1: nothing
+// cached yet), the times of k and of the next key kn (k itself at the last key), and both keys'
+// rows, laid out [t0][t1][rows of k][rows of kn], each row kLanes floats. A frame whose time is
+// still in every lane's cached segment reads nothing from the clip; otherwise lanes step forward
+// over the keys they crossed (a gather of key times per step) or, on a seek, search, and only the
+// new keys are gathered.
+template <class T, bool kFull>
+HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size_t h,
+                          float* base) {
   const DI di;
+  constexpr int kRows = T::kInterpolation == Interpolation::kCubic ? 3 * T::kComponents
+                                                                     : T::kComponents;
   const V t_hi = hn::Set(d, run.time_hi);
   const V t_lo = hn::Set(d, run.time_lo);
   // Whether the instance time is at or after key time tk, exactly: t_hi − tk is exact when the
@@ -380,53 +390,92 @@ HWY_INLINE void FindSegments(D d, const Block& b, const InstanceRun& run, std::s
   auto at_or_after = [&](V tk) { return hn::Ge(hn::Add(hn::Sub(t_hi, tk), t_lo), hn::Zero(d)); };
   const VI one = hn::Set(di, 1);
   const VI zero = hn::Zero(di);
-  std::int32_t* cursors = run.lane_cursors + b.cursor_offset;
-  const VI lane = hn::Iota(di, std::int32_t(h));
+  std::int32_t* const cursors = run.lane_cursors + b.cursor_offset + h;
+  float* const segment = run.segments + b.segment_offset + h;
+  float* const cached_t0 = segment;
+  float* const cached_t1 = segment + kLanes;
+  float* const cached_a = segment + 2 * kLanes;
+  float* const cached_b = cached_a + kRows * kLanes;
+  const VI lane_base = hn::LoadU(di, b.lane_base + h);
   const VI last = hn::Sub(hn::LoadU(di, b.lane_keys + h), one);
-  auto time_at = [&](VI key) {
-    return hn::GatherIndex(d, b.times, hn::Add(hn::ShiftLeft<4>(key), lane));  // key · kLanes
-  };
-  // The cursor is only a hint: any value is clamped and checked.
-  VI k = hn::Min(hn::Max(hn::LoadU(di, cursors + h), zero), last);
-  VI kn = hn::Min(hn::Add(k, one), last);
-  V tk = time_at(k);
-  V tn = time_at(kn);
-  auto in_segment = [&]() {
-    const M after_k = hn::Or(at_or_after(tk), hn::RebindMask(d, hn::Eq(k, zero)));
-    const M before_n = hn::Or(hn::Not(at_or_after(tn)), hn::RebindMask(d, hn::Eq(k, last)));
+  const VI record = hn::Set(di, 1 + kRows);
+  auto record_of = [&](VI key) { return hn::Add(hn::Mul(key, record), lane_base); };
+  auto time_at = [&](VI key) { return hn::GatherIndex(d, b.keys, record_of(key)); };
+
+  const VI k0 = hn::LoadU(di, cursors);
+  V t0 = hn::Load(d, cached_t0);
+  V t1 = hn::Load(d, cached_t1);
+  const MI cached = hn::Gt(k0, hn::Set(di, -1));
+  VI k = hn::Max(k0, zero);
+  auto in_segment = [&](VI key, V tk, V tn) {
+    const M after_k = hn::Or(at_or_after(tk), hn::RebindMask(d, hn::Eq(key, zero)));
+    const M before_n = hn::Or(hn::Not(at_or_after(tn)), hn::RebindMask(d, hn::Eq(key, last)));
     return hn::And(after_k, before_n);
   };
-  if (!hn::AllTrue(d, in_segment())) {
-    // Forward playback: step over the one key just crossed.
-    const M advance = hn::AndNot(hn::RebindMask(d, hn::Eq(k, last)), at_or_after(tn));
-    k = hn::IfThenElse(hn::RebindMask(di, advance), kn, k);
-    tk = hn::IfThenElse(advance, tn, tk);
-    kn = hn::Min(hn::Add(k, one), last);
-    tn = time_at(kn);
-    if (!hn::AllTrue(d, in_segment())) {
-      // A seek: per lane, the last key at or before the time (key 0 before the first key), by a
-      // branch-free binary search over the block's key count.
+  const M valid = hn::And(hn::RebindMask(d, cached), in_segment(k, t0, t1));
+  if (!hn::AllTrue(d, valid)) {
+    // Forward playback: at 60 Hz a lane crosses zero, one or (rarely) two keys: take up to two
+    // steps without a loop, gathering the key time after the next (and the one after that only
+    // when some lane takes two steps).
+    const VI k2 = hn::Min(hn::Add(k, hn::Set(di, 2)), last);
+    const V t2 = time_at(k2);
+    const MI step1 = hn::And(hn::Lt(k, last), hn::RebindMask(di, at_or_after(t1)));
+    const MI step2 = hn::And(step1, hn::And(hn::Lt(hn::Add(k, one), last),
+                                            hn::RebindMask(di, at_or_after(t2))));
+    const M step1f = hn::RebindMask(d, step1);
+    const M step2f = hn::RebindMask(d, step2);
+    V t3 = t2;
+    if (!hn::AllFalse(d, step2f)) t3 = time_at(hn::Min(hn::Add(k, hn::Set(di, 3)), last));
+    k = hn::Add(k, hn::Add(hn::IfThenElseZero(step1, one), hn::IfThenElseZero(step2, one)));
+    t0 = hn::IfThenElse(step2f, t2, hn::IfThenElse(step1f, t1, t0));
+    t1 = hn::IfThenElse(step2f, t3, hn::IfThenElse(step1f, t2, t1));
+    VI kn = hn::Min(hn::Add(k, one), last);
+    if (!hn::AllTrue(d, hn::And(hn::RebindMask(d, cached), in_segment(k, t0, t1)))) {
+      // A seek (or nothing cached yet, or more than two keys crossed): per lane, the last key at
+      // or before the time (key 0 before the first key), by a branch-free binary search.
       k = zero;
       for (std::int32_t step = b.search_step; step > 0; step >>= 1) {
         const VI candidate = hn::Add(k, hn::Set(di, step));
-        const MI valid = hn::Not(hn::Gt(candidate, last));
+        const MI fits = hn::Not(hn::Gt(candidate, last));
         const V tc = time_at(hn::Min(candidate, last));
-        k = hn::IfThenElse(hn::And(valid, hn::RebindMask(di, at_or_after(tc))), candidate, k);
+        k = hn::IfThenElse(hn::And(fits, hn::RebindMask(di, at_or_after(tc))), candidate, k);
       }
       kn = hn::Min(hn::Add(k, one), last);
-      tk = time_at(k);
-      tn = time_at(kn);
+      t0 = time_at(k);
+      t1 = time_at(kn);
     }
+    // New keys for the lanes that moved: the next key from the clip, the current one from the
+    // cache when a lane moved by exactly one key.
+    const M moved = hn::Not(valid);
+    const M shifted = hn::And(moved, hn::RebindMask(d, hn::And(cached, hn::Eq(k, hn::Add(k0, one)))));
+    const M reload_a = hn::AndNot(shifted, moved);
+    const bool any_reload_a = !hn::AllFalse(d, reload_a);
+    const VI ia = record_of(k);
+    const VI ib = record_of(kn);
+    for (int r = 0; r < kRows; ++r) {
+      const V old_a = hn::Load(d, cached_a + r * kLanes);
+      const V old_b = hn::Load(d, cached_b + r * kLanes);
+      V a = hn::IfThenElse(shifted, old_b, old_a);
+      if (any_reload_a) {
+        a = hn::IfThenElse(reload_a, hn::GatherIndex(d, b.keys + 1 + r, ia), a);
+      }
+      const V nb = hn::IfThenElse(moved, hn::GatherIndex(d, b.keys + 1 + r, ib), old_b);
+      hn::Store(a, d, cached_a + r * kLanes);
+      hn::Store(nb, d, cached_b + r * kLanes);
+    }
+    hn::Store(t0, d, cached_t0);
+    hn::Store(t1, d, cached_t1);
+    hn::StoreU(k, di, cursors);
   }
-  hn::StoreU(k, di, cursors + h);
 
-  // s = (t − tk) / (tn − tk); 0 before the first key and at the last key (where kn = k).
+  // s = (t − t0) / (t1 − t0); 0 before the first key and at the last key (where t1 = t0).
+  Param p;
   const M at_end = hn::RebindMask(d, hn::Eq(k, last));
-  const V dt = hn::IfThenElse(at_end, hn::Set(d, 1.0f), hn::Sub(tn, tk));
-  const V delta = hn::Add(hn::Sub(t_hi, tk), t_lo);
-  p.s = hn::IfThenZeroElse(at_end, hn::Max(hn::Div(delta, dt), hn::Zero(d)));
+  const V dt = hn::IfThenElse(at_end, hn::Set(d, 1.0f), hn::Sub(t1, t0));
+  const V delta = hn::Add(hn::Sub(t_hi, t0), t_lo);
+  p.s = hn::IfThenZeroElse(at_end, hn::Max(hn::Mul(delta, Reciprocal(d, dt)), hn::Zero(d)));
   p.one_minus_s = hn::Sub(hn::Set(d, 1.0f), p.s);
-  if constexpr (I == Interpolation::kCubic) {
+  if constexpr (T::kInterpolation == Interpolation::kCubic) {
     const V s2 = hn::Mul(p.s, p.s);
     const V s3 = hn::Mul(s2, p.s);
     p.h01 = hn::Mul(s2, hn::NegMulAdd(hn::Set(d, 2.0f), p.s, hn::Set(d, 3.0f)));  // 3s² − 2s³
@@ -434,33 +483,21 @@ HWY_INLINE void FindSegments(D d, const Block& b, const InstanceRun& run, std::s
     p.h11 = hn::Sub(s3, s2);                                                      // s³ − s²
     p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);                                     // s³ − 2s² + s
   }
-  k_out = k;
-  kn_out = kn;
+  const std::size_t count = kFull ? hn::Lanes(d) : std::size_t(b.lane_count) - h;
+  EvaluateGroup<T, kFull>(d, b.out_index + h, count, GridRows{cached_a, cached_b}, p, base);
 }
 
 template <class T>
 void FreeBlocks(const Block* blocks, std::size_t count, const InstanceRun& run) {
   const D d;
-  const DI di;
   const std::size_t n = hn::Lanes(d);
   float* const base = OutputOf<T>(run);
   for (std::size_t i = 0; i < count; ++i) {
     const Block& b = blocks[i];
-    const VI key_stride = hn::Set(di, b.rows * kLanes);
     const std::size_t lanes = b.lane_count;
-    auto group = [&](std::size_t h, auto full) {
-      VI k, kn;
-      Param p;
-      FindSegments<T::kInterpolation>(d, b, run, h, k, kn, p);
-      const VI lane = hn::Iota(di, std::int32_t(h));
-      const FreeRows rows{b.keys, hn::Add(hn::Mul(k, key_stride), lane),
-                          hn::Add(hn::Mul(kn, key_stride), lane)};
-      EvaluateGroup<T, decltype(full)::value>(d, b.out_index + h, std::min(n, lanes - h), rows, p,
-                                              base);
-    };
     std::size_t h = 0;
-    for (; h + n <= lanes; h += n) group(h, std::true_type{});
-    if (h < lanes) group(h, std::false_type{});
+    for (; h + n <= lanes; h += n) FreeGroup<T, true>(d, b, run, h, base);
+    if (h < lanes) FreeGroup<T, false>(d, b, run, h, base);
   }
 }
 

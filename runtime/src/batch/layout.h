@@ -21,9 +21,12 @@
 // - kGrid: every lane shares one array of key times (a Grid). The key index and the segment
 //   parameter are computed once per instance and grid, in double precision exactly like the
 //   reference evaluator, then broadcast.
-// - kFree: each lane has its own key times, stored lane-interleaved like the values
-//   (times[key · kLanes + lane]), padded past a lane's last key by repeating it; each lane has a
-//   cursor in the SamplingContext. Lanes are sorted by key count so padding stays small.
+// - kFree: each lane has its own key times. Its keys are stored as records [time, rows…], lane
+//   after lane (Block::lane_base), so the keys a lane reads next share a cache line and no lane
+//   is padded; gathers fetch one row of 16 lanes. Each lane has a cursor in the SamplingContext,
+//   which also caches the lane's current segment (both key times and both keys, laid out like a
+//   grid block's key rows), so a frame that crosses no key reads nothing from the clip and one
+//   that does gathers only the new keys.
 #pragma once
 
 #include <atomic>
@@ -79,6 +82,9 @@ struct alignas(kAlignment) Block {
   std::int32_t out_index[kLanes];
   // kFree: each lane's key count (padding lanes: 1).
   std::int32_t lane_keys[kLanes];
+  // kFree: where each lane's key records start in `keys` (floats). A record is the key's time
+  // then its rows: 1 + rows floats.
+  std::int32_t lane_base[kLanes];
 
   LaneKind kind = LaneKind::kVec3;
   Interpolation interpolation = Interpolation::kStep;
@@ -94,10 +100,10 @@ struct alignas(kAlignment) Block {
   std::int32_t key_count = 0;   // keys stored per lane (kFree: the largest lane key count)
   std::int32_t grid = -1;       // kGrid: index into ClipLayout::grids
   std::int32_t cursor_offset = 0;  // kFree: this block's first lane cursor in the context
+  std::int32_t segment_offset = 0;  // kFree: its cached segments in the context (floats)
   std::int32_t search_step = 0;    // kFree: the largest power of two ≤ key_count − 1 (0: one key)
   // Into the layout's arena, 64-byte aligned.
   const float* keys = nullptr;
-  const float* times = nullptr;  // kFree only
 };
 
 // Fields of one joint that no channel animates, copied from the rest pose each run.
@@ -124,6 +130,8 @@ struct ClipLayout {
   std::vector<Block> blocks;  // grid blocks first, ordered by grid; then free blocks
   std::vector<RestRun> rest;
   std::size_t lane_cursor_count = 0;  // kFree lanes (16 per free block)
+  // Floats of cached segments per context: per free block, kLanes × (2 times + 2 keys of rows).
+  std::size_t segment_floats = 0;
   std::unique_ptr<float[], AlignedFree> arena;
   std::size_t arena_floats = 0;
 };
@@ -144,6 +152,7 @@ struct InstanceRun {
   float* local = nullptr;   // Transform array as floats
   float* floats = nullptr;  // float outputs
   std::int32_t* lane_cursors = nullptr;
+  float* segments = nullptr;
   std::atomic<std::int32_t>* grid_cursors = nullptr;
   RotationBlend rotation_blend = RotationBlend::kSlerp;
 };
@@ -165,6 +174,11 @@ const KernelTable& active_kernels();
 // The kernels of one target, or null when it is not compiled in or the CPU cannot run it
 // (kernels.cpp).
 const KernelTable* kernels_for(SimdTarget target);
+
+// Makes context's cursors belong to layout: when they belonged to another clip, every
+// per-track-cursor lane is marked empty. Called on the thread that starts a run, before any
+// thread samples the instance (an instance split across threads shares its context).
+void bind_context(SamplingContext& context, const ClipLayout& layout);
 
 // Prepares the per-instance values for a run and copies the rest-pose fields.
 InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance& instance,

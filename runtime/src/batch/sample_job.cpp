@@ -26,6 +26,7 @@ InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance& insta
   run.floats = instance.floats.data();
   const SamplingContext::Cursors cursors = instance.context->cursors();
   run.lane_cursors = cursors.lanes;
+  run.segments = cursors.segments;
   run.grid_cursors = cursors.grids;
   run.rotation_blend = blend;
   return run;
@@ -71,6 +72,7 @@ void SampleJob::run() const {
   const detail::KernelTable& kernels = detail::active_kernels();
   for (const SampleInstance& instance : instances) {
     const detail::ClipLayout& layout = instance.clip->layout();
+    detail::bind_context(*instance.context, layout);
     const detail::InstanceRun run = detail::begin_instance(layout, instance, rotation_blend);
     detail::copy_rest(layout, run.local);
     kernels.sample_blocks(layout, 0, layout.blocks.size(), run);

@@ -148,7 +148,11 @@ void WorkerPool::run(const SampleJob& job) {
   assert(job.validate().ok());
   Work work;
   work.sample = &job;
-  for (const SampleInstance& instance : job.instances) work.total_units += units_of(instance);
+  for (const SampleInstance& instance : job.instances) {
+    // Here, before any thread samples it, since the threads of a big instance share its context.
+    detail::bind_context(*instance.context, instance.clip->layout());
+    work.total_units += units_of(instance);
+  }
   // About 16 chunks per thread: enough to even out a thread that gets less CPU, few enough that
   // handing them out costs nothing next to sampling them.
   work.chunk_units = std::max<std::size_t>(8, work.total_units / (16 * thread_count()) + 1);

@@ -36,12 +36,21 @@ class SamplingContext {
     std::uint64_t* clip_id;
     std::int32_t* lanes;                // one per lane of the clip's per-track-cursor blocks
     std::atomic<std::int32_t>* grids;   // one per time grid: shared by threads of one instance
+    float* segments;                    // per-track-cursor lanes: their current keys (64-aligned)
   };
-  Cursors cursors() { return {&clip_id_, lanes_.data(), grids_.get()}; }
+  Cursors cursors() { return {&clip_id_, lanes_.data(), grids_.get(), segments_.get()}; }
 
  private:
+  struct AlignedFree {
+    void operator()(float* p) const;
+  };
+
   std::uint64_t clip_id_ = 0;
   std::vector<std::int32_t> lanes_;
+  // Per-track-cursor lanes keep the two keys of their current segment here, so forward playback
+  // reads only the keys it crosses from the clip.
+  std::unique_ptr<float[], AlignedFree> segments_;
+  std::size_t segment_capacity_ = 0;
   // Atomic (relaxed) because a large instance may be split across the threads of a pool, and a
   // grid cursor is only a hint for where the search starts: any value gives the same result.
   std::unique_ptr<std::atomic<std::int32_t>[]> grids_;
