@@ -10,6 +10,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -333,6 +334,66 @@ void BM_CopyKeysFloor(benchmark::State& state) {
 // other work the fastest repetition is the one least disturbed by it.
 double min_of(const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); }
 
+// Accuracy, measured beside the speed: 1,000 random key pairs <angle> degrees apart (as
+// rotations; random axes), each a rotation track of two keys, sampled at 101 parameters.
+// max_slerp_error: the largest |batch − reference| of any rotation component with SLERP (the
+// reference is double precision). max_nlerp_deg: the largest angle between RotationBlend::kNlerp
+// and the exact SLERP, in degrees. The timed loop samples the 1,000 tracks once per iteration.
+void BM_RotationAccuracy(benchmark::State& state) {
+  constexpr int kPairs = 1000;
+  const double angle = double(state.range(0)) * 3.14159265358979323846 / 180.0;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<std::string> names;
+  std::vector<Channel> channels;
+  for (int j = 0; j < kPairs; ++j) {
+    names.push_back(std::to_string(j));  // ("j" + to_string trips GCC 12's -Wrestrict at -O3)
+    const glm::quat a = random_rotation(rng);
+    const glm::quat b =
+        a * glm::angleAxis(float(angle), glm::normalize(glm::vec3(u(rng), u(rng), u(rng) + 2.0f)));
+    Channel c;
+    c.target = {j, TargetPath::kRotation, ""};
+    c.track = *Track::make(ValueType::kQuat, Interpolation::kLinear, std::vector<float>{0, 1},
+                           std::vector<float>{a.x, a.y, a.z, a.w, b.x, b.y, b.z, b.w});
+    channels.push_back(std::move(c));
+  }
+  const Skeleton skeleton = *Skeleton::make(names, std::vector<std::int32_t>(kPairs, kNoParent),
+                                            std::vector<Transform>(kPairs));
+  const Clip clip = *Clip::make("pairs", std::move(channels), kPairs);
+  const auto compiled = *CompiledClip::compile(clip, skeleton);
+  SamplingContext context(*compiled);
+  std::vector<Transform> exact(kPairs), fast(kPairs);
+  Pose pose;
+  double max_error = 0.0, max_nlerp_deg = 0.0;
+  for (int i = 0; i <= 100; ++i) {
+    const double t = i / 100.0;
+    sample(*compiled, context, t, LoopMode::kClamp, exact, {}, RotationBlend::kSlerp);
+    sample(*compiled, context, t, LoopMode::kClamp, fast, {}, RotationBlend::kNlerp);
+    reference::sample_clip(clip, skeleton, t, LoopMode::kClamp, pose);
+    for (int j = 0; j < kPairs; ++j) {
+      const glm::quat& e = exact[std::size_t(j)].rotation;
+      const glm::quat& r = pose.local[std::size_t(j)].rotation;
+      for (int c = 0; c < 4; ++c) max_error = std::max(max_error, double(std::abs(e[c] - r[c])));
+      const glm::dvec4 p(e.x, e.y, e.z, e.w);
+      glm::dvec4 q(fast[std::size_t(j)].rotation.x, fast[std::size_t(j)].rotation.y,
+                   fast[std::size_t(j)].rotation.z, fast[std::size_t(j)].rotation.w);
+      if (glm::dot(p, q) < 0.0) q = -q;
+      const double deg = 4.0 * std::atan2(glm::length(p - q), glm::length(p + q)) * 57.29577951308232;
+      max_nlerp_deg = std::max(max_nlerp_deg, deg);
+    }
+  }
+  std::size_t frame = 0;
+  for (auto _ : state) {
+    sample(*compiled, context, double(frame++ % 100) / 100.0, LoopMode::kClamp, exact, {});
+    benchmark::DoNotOptimize(exact.data());
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(std::int64_t(state.iterations()) * kPairs);
+  state.counters["max_slerp_error"] = max_error;
+  state.counters["max_nlerp_deg"] = max_nlerp_deg;
+  state.SetLabel(to_string(active_simd_target()));
+}
+
 void joints_and_access(benchmark::internal::Benchmark* b) {
   b->ComputeStatistics("min", min_of);
   b->ArgNames({"joints", "access"});
@@ -372,6 +433,7 @@ BENCHMARK(BM_ReferenceLocalToModel)
     ->ArgNames({"joints"})
     ->Arg(64)
     ->Arg(1024);
+BENCHMARK(BM_RotationAccuracy)->ArgNames({"degrees"})->Arg(180)->Arg(179)->Arg(120)->Arg(90)->Arg(10);
 BENCHMARK(BM_CopyKeysFloor)
     ->ComputeStatistics("min", min_of)
     ->ArgNames({"joints"})

@@ -319,7 +319,9 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
   }
 }
 
-template <class T, bool kFull, class Rows>
+// count: valid lanes of the group, 1..Lanes(d). The interpolation is emitted once; only the
+// stores differ for the last, partial group of a block.
+template <class T, class Rows>
 HWY_INLINE void EvaluateGroup(D d, const std::int32_t* out_index, std::size_t count,
                               const Rows& rows, const Param& p, float* base) {
   V out[4];
@@ -328,7 +330,11 @@ HWY_INLINE void EvaluateGroup(D d, const std::int32_t* out_index, std::size_t co
   } else {
     Interpolate<T::kComponents, T::kInterpolation>(d, rows, p, out);
   }
-  StoreLanes<T, kFull>(d, out, out_index, count, base);
+  if (count == hn::Lanes(d)) {
+    StoreLanes<T, true>(d, out, out_index, count, base);
+  } else {
+    StoreLanes<T, false>(d, out, out_index, count, base);
+  }
 }
 
 template <class T>
@@ -361,12 +367,9 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
     const float* const ka = b.keys + std::size_t(g.k0) * key_floats;
     const float* const kb = b.keys + std::size_t(g.k1) * key_floats;
     const std::size_t lanes = b.lane_count;
-    std::size_t h = 0;
-    for (; h + n <= lanes; h += n) {
-      EvaluateGroup<T, true>(d, b.out_index + h, n, GridRows{ka + h, kb + h}, p, base);
-    }
-    if (h < lanes) {
-      EvaluateGroup<T, false>(d, b.out_index + h, lanes - h, GridRows{ka + h, kb + h}, p, base);
+    for (std::size_t h = 0; h < lanes; h += n) {
+      EvaluateGroup<T>(d, b.out_index + h, std::min(n, lanes - h), GridRows{ka + h, kb + h}, p,
+                       base);
     }
   }
 }
@@ -377,7 +380,7 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
 // still in every lane's cached segment reads nothing from the clip; otherwise lanes step forward
 // over the keys they crossed (a gather of key times per step) or, on a seek, search, and only the
 // new keys are gathered.
-template <class T, bool kFull>
+template <class T>
 HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size_t h,
                           float* base) {
   const DI di;
@@ -483,8 +486,8 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     p.h11 = hn::Sub(s3, s2);                                                      // s³ − s²
     p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);                                     // s³ − 2s² + s
   }
-  const std::size_t count = kFull ? hn::Lanes(d) : std::size_t(b.lane_count) - h;
-  EvaluateGroup<T, kFull>(d, b.out_index + h, count, GridRows{cached_a, cached_b}, p, base);
+  const std::size_t count = std::min(hn::Lanes(d), std::size_t(b.lane_count) - h);
+  EvaluateGroup<T>(d, b.out_index + h, count, GridRows{cached_a, cached_b}, p, base);
 }
 
 template <class T>
@@ -494,17 +497,17 @@ void FreeBlocks(const Block* blocks, std::size_t count, const InstanceRun& run) 
   float* const base = OutputOf<T>(run);
   for (std::size_t i = 0; i < count; ++i) {
     const Block& b = blocks[i];
-    const std::size_t lanes = b.lane_count;
-    std::size_t h = 0;
-    for (; h + n <= lanes; h += n) FreeGroup<T, true>(d, b, run, h, base);
-    if (h < lanes) FreeGroup<T, false>(d, b, run, h, base);
+    for (std::size_t h = 0; h < b.lane_count; h += n) FreeGroup<T>(d, b, run, h, base);
   }
 }
 
 // Calls F::Run<Traits<…>>(b, args…) for the block's kind, interpolation and output layout.
 template <class F, LaneKind K, Interpolation I, bool S, class... Args>
 HWY_INLINE void DispatchStride(const Block& b, const Args&... args) {
-  if (b.strided) {
+  // Float blocks (morph weights, properties) are rare: one general kernel serves them.
+  if constexpr (K == LaneKind::kScalar) {
+    F::template Run<Traits<K, I, S, false>>(args...);
+  } else if (b.strided) {
     F::template Run<Traits<K, I, S, true>>(args...);
   } else {
     F::template Run<Traits<K, I, S, false>>(args...);

@@ -90,6 +90,31 @@ WorkerPool::WorkerPool(std::size_t threads) {
   for (std::size_t i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_main(); });
 }
 
+namespace {
+
+constexpr std::uint64_t kGateOpen = std::uint64_t(1) << 31;
+constexpr std::uint64_t kGateCount = kGateOpen - 1;
+
+// Spins on `load` until it differs from `old` or kSpin passes, then waits on the atomic.
+template <class Atomic>
+std::uint32_t wait_change(Atomic& atomic, std::uint32_t old) {
+  std::uint32_t now = atomic.load(std::memory_order_acquire);
+  if (now != old) return now;
+  const auto until = std::chrono::steady_clock::now() + kSpin;
+  for (int i = 0; now == old; ++i) {
+    cpu_relax();
+    now = atomic.load(std::memory_order_acquire);
+    if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) break;
+  }
+  while (now == old) {
+    atomic.wait(old, std::memory_order_acquire);
+    now = atomic.load(std::memory_order_acquire);
+  }
+  return now;
+}
+
+}  // namespace
+
 WorkerPool::~WorkerPool() {
   stop_.store(true, std::memory_order_relaxed);
   epoch_.fetch_add(1, std::memory_order_release);
@@ -100,23 +125,21 @@ WorkerPool::~WorkerPool() {
 void WorkerPool::worker_main() {
   std::uint32_t seen = 0;
   for (;;) {
-    std::uint32_t epoch = epoch_.load(std::memory_order_acquire);
-    if (epoch == seen) {
-      const auto until = std::chrono::steady_clock::now() + kSpin;
-      for (int i = 0; epoch == seen; ++i) {
-        cpu_relax();
-        epoch = epoch_.load(std::memory_order_acquire);
-        if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) break;
-      }
-      while (epoch == seen) {
-        epoch_.wait(seen, std::memory_order_acquire);
-        epoch = epoch_.load(std::memory_order_acquire);
+    seen = wait_change(epoch_, seen);
+    if (stop_.load(std::memory_order_relaxed)) return;
+    // Get in while the gate of this run is open, or miss the run.
+    std::uint64_t gate = gate_.load(std::memory_order_acquire);
+    bool in = false;
+    while ((gate >> 32) == seen && (gate & kGateOpen) != 0) {
+      if (gate_.compare_exchange_weak(gate, gate + 1, std::memory_order_acq_rel)) {
+        in = true;
+        break;
       }
     }
-    seen = epoch;
-    if (stop_.load(std::memory_order_relaxed)) return;
+    if (!in) continue;
     process(*work_);
-    if (busy_.fetch_sub(1, std::memory_order_acq_rel) == 1) busy_.notify_one();
+    done_.fetch_add(1, std::memory_order_release);
+    done_.notify_one();
   }
 }
 
@@ -126,21 +149,17 @@ void WorkerPool::dispatch(Work& work) {
     return;
   }
   work_ = &work;
-  busy_.store(static_cast<std::uint32_t>(workers_.size()), std::memory_order_relaxed);
-  epoch_.fetch_add(1, std::memory_order_release);
+  done_.store(0, std::memory_order_relaxed);
+  const std::uint32_t epoch = epoch_.load(std::memory_order_relaxed) + 1;
+  gate_.store((std::uint64_t(epoch) << 32) | kGateOpen, std::memory_order_release);
+  epoch_.store(epoch, std::memory_order_release);
   epoch_.notify_all();
   process(work);
-  std::uint32_t busy = busy_.load(std::memory_order_acquire);
-  const auto until = std::chrono::steady_clock::now() + kSpin;
-  for (int i = 0; busy != 0; ++i) {
-    cpu_relax();
-    busy = busy_.load(std::memory_order_acquire);
-    if ((i & 63) == 63 && std::chrono::steady_clock::now() > until) break;
-  }
-  while (busy != 0) {
-    busy_.wait(busy, std::memory_order_acquire);
-    busy = busy_.load(std::memory_order_acquire);
-  }
+  // Every chunk is taken: close the gate, then wait for the workers that got in.
+  const std::uint32_t in =
+      std::uint32_t(gate_.fetch_and(~kGateOpen, std::memory_order_acq_rel) & kGateCount);
+  std::uint32_t done = done_.load(std::memory_order_acquire);
+  while (done != in) done = wait_change(done_, done);
   work_ = nullptr;
 }
 

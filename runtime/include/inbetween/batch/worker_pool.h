@@ -1,7 +1,8 @@
 // A fixed pool of threads for large batches, created once at start-up. The calling thread works
-// too, so a pool of N threads starts N − 1 workers. Between runs the workers sleep (an atomic
-// wait, no busy spinning); a run hands out chunks of work through an atomic counter, so a thread
-// that gets less CPU does less of the job. No allocation, lock or exception in a run.
+// too, so a pool of N threads starts N − 1 workers. Between runs the workers spin briefly, then
+// sleep (an atomic wait); a run hands out chunks of work through an atomic counter, so a thread
+// that gets less CPU does less of the job, and one that is not running at all is not waited for.
+// No allocation, lock or exception in a run.
 #pragma once
 
 #include <atomic>
@@ -40,12 +41,16 @@ class WorkerPool {
   void dispatch(Work& work);
 
   std::vector<std::thread> workers_;
-  // 32-bit so that waiting on them is a plain futex wait (libstdc++ waits on other sizes through
-  // a shared proxy).
+  // A run: the caller bumps epoch_ (workers wait on it) and opens gate_; a worker takes part only
+  // if it gets through the gate while it is open, so a worker that the OS has not scheduled in
+  // time simply misses the run instead of holding it up. The caller closes the gate once every
+  // chunk is taken and waits only for the workers that got in (done_ counts them out).
+  // epoch_ and done_ are 32-bit so that waiting on them is a plain futex wait.
   std::atomic<std::uint32_t> epoch_{0};
-  std::atomic<std::uint32_t> busy_{0};
+  std::atomic<std::uint64_t> gate_{0};  // epoch << 32 | open bit << 31 | workers that got in
+  std::atomic<std::uint32_t> done_{0};
   std::atomic<bool> stop_{false};
-  Work* work_ = nullptr;  // published by epoch_ (release/acquire)
+  Work* work_ = nullptr;  // published by gate_ (release/acquire)
 };
 
 }  // namespace inbetween::batch
