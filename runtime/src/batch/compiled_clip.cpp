@@ -127,8 +127,8 @@ GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, doub
   // Here times[0] < t < times[n − 1]: find k with times[k] ≤ t < times[k + 1].
   std::int32_t k;
   if (grid.uniform) {
-    k = static_cast<std::int32_t>(std::clamp(std::floor((t - grid.start_s) * grid.inv_step), 0.0,
-                                             double(n - 2)));
+    // t > times[0] = start here, so the product is ≥ 0 and truncation is the floor.
+    k = static_cast<std::int32_t>(std::min((t - grid.start_s) * grid.inv_step, double(n - 2)));
   } else {
     k = std::clamp(cursor.load(std::memory_order_relaxed), std::int32_t{0}, n - 2);
   }

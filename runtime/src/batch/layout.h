@@ -157,6 +157,9 @@ struct InstanceRun {
   RotationBlend rotation_blend = RotationBlend::kSlerp;
 };
 
+// map_time (clip.h) bit for bit, mostly without its slow fmod (sample_job.cpp says why it is exact).
+double fast_map_time(double time_s, float start_s, float duration_s, LoopMode mode);
+
 // Computes a grid's segment at run.time_s (scalar, double precision, as the reference does).
 GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, double time_s);
 
