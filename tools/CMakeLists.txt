@@ -4,7 +4,7 @@ add_executable(inbetween main.cpp ${command_sources})
 target_link_libraries(inbetween PRIVATE CLI11::CLI11 inbetween::runtime nlohmann_json::nlohmann_json)
 # Module libraries, linked when the module exists.
 foreach(lib inbetween_gltf inbetween_demo inbetween_batch inbetween_server inbetween_client
-            inbetween_load inbetween_characters)
+            inbetween_load inbetween_characters inbetween_record)
   if(TARGET ${lib})
     target_link_libraries(inbetween PRIVATE ${lib})
   endif()

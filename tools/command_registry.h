@@ -7,6 +7,7 @@
 #pragma once
 
 #include <functional>
+#include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -16,6 +17,18 @@ namespace inbetween::tools {
 using CommandSetup = std::function<void(CLI::App& app)>;
 
 std::vector<CommandSetup>& command_registry();
+
+// The subcommand `name` of parent, created with description when no file has made it yet (for
+// commands split over files, such as `client list|watch` and `client record|replay`).
+inline CLI::App* find_or_add_subcommand(CLI::App& parent, const std::string& name,
+                                        const std::string& description) {
+  for (CLI::App* sub : parent.get_subcommands({})) {
+    if (sub->get_name() == name) return sub;
+  }
+  CLI::App* sub = parent.add_subcommand(name, description);
+  sub->require_subcommand(1);
+  return sub;
+}
 
 struct CommandRegistration {
   explicit CommandRegistration(CommandSetup setup) {
