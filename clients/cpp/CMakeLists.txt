@@ -3,6 +3,7 @@
 add_library(inbetween_client
   src/client.cpp
   src/message_stream.cpp
+  src/reconnecting_client.cpp
 )
 add_library(inbetween::client ALIAS inbetween_client)
 target_include_directories(inbetween_client PUBLIC include)
