@@ -9,6 +9,10 @@
 // INBETWEEN_SIMD_TARGET=scalar|sse4|avx2|avx512 says otherwise (the label names it).
 #include <benchmark/benchmark.h>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -394,6 +398,60 @@ void BM_RotationAccuracy(benchmark::State& state) {
   state.SetLabel(to_string(active_simd_target()));
 }
 
+#if defined(__x86_64__)
+// GCC 12's AVX-512 intrinsics trip its own -Wmaybe-uninitialized (their _mm512_undefined_*).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The floor of the output stage on AVX-512, with no interpolation at all: the 4×4-per-block
+// transposes and the three 16-byte stores per joint (translation and scale masked to 12 bytes)
+// that write <joints> Transforms from rows already in registers, exactly as the kernels do.
+__attribute__((target("avx512f,avx512vl,avx512dq"), noinline)) void store_transforms(
+    float* out, int joints, __m512 x, __m512 y, __m512 z, __m512 w) {
+  for (int g = 0; g < joints; g += 16) {
+    for (int track = 0; track < 3; ++track) {
+      const __m512 t0 = _mm512_unpacklo_ps(x, y), t1 = _mm512_unpacklo_ps(z, w);
+      const __m512 t2 = _mm512_unpackhi_ps(x, y), t3 = _mm512_unpackhi_ps(z, w);
+      __m512 r[4];
+      r[0] = _mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(t0), _mm512_castps_pd(t1)));
+      r[1] = _mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(t0), _mm512_castps_pd(t1)));
+      r[2] = _mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(t2), _mm512_castps_pd(t3)));
+      r[3] = _mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(t2), _mm512_castps_pd(t3)));
+      float* base = out + g * 10 + (track == 0 ? 0 : track == 1 ? 3 : 7);
+      const __mmask8 m = track == 1 ? 0xf : 0x7;
+      for (int i = 0; i < 4; ++i) {
+        float* p = base + i * 10;
+        _mm_mask_storeu_ps(p, m, _mm512_castps512_ps128(r[i]));
+        _mm_mask_storeu_ps(p + 40, m, _mm512_extractf32x4_ps(r[i], 1));
+        _mm_mask_storeu_ps(p + 80, m, _mm512_extractf32x4_ps(r[i], 2));
+        _mm_mask_storeu_ps(p + 120, m, _mm512_extractf32x4_ps(r[i], 3));
+      }
+      x = _mm512_add_ps(x, w);
+    }
+  }
+}
+
+__attribute__((target("avx512f,avx512vl,avx512dq"))) void run_store_floor(
+    benchmark::State& state, std::vector<Transform>& local) {
+  const __m512 x = _mm512_set1_ps(1.0f), y = _mm512_set1_ps(2.0f), z = _mm512_set1_ps(3.0f),
+               w = _mm512_set1_ps(1e-9f);
+  for (auto _ : state) {
+    store_transforms(reinterpret_cast<float*>(local.data()), int(local.size()), x, y, z, w);
+    benchmark::ClobberMemory();
+  }
+}
+
+void BM_StoreTransformsFloor(benchmark::State& state) {
+  if (!__builtin_cpu_supports("avx512f")) {
+    state.SkipWithError("needs AVX-512");
+    return;
+  }
+  std::vector<Transform> local(std::size_t(state.range(0)));
+  run_store_floor(state, local);
+  state.SetItemsProcessed(std::int64_t(state.iterations()) * state.range(0));
+}
+#pragma GCC diagnostic pop
+#endif
+
 void joints_and_access(benchmark::internal::Benchmark* b) {
   b->ComputeStatistics("min", min_of);
   b->ArgNames({"joints", "access"});
@@ -434,6 +492,13 @@ BENCHMARK(BM_ReferenceLocalToModel)
     ->Arg(64)
     ->Arg(1024);
 BENCHMARK(BM_RotationAccuracy)->ArgNames({"degrees"})->Arg(180)->Arg(179)->Arg(120)->Arg(90)->Arg(10);
+#if defined(__x86_64__)
+BENCHMARK(BM_StoreTransformsFloor)
+    ->ComputeStatistics("min", min_of)
+    ->ArgNames({"joints"})
+    ->Arg(64)
+    ->Arg(1024);
+#endif
 BENCHMARK(BM_CopyKeysFloor)
     ->ComputeStatistics("min", min_of)
     ->ArgNames({"joints"})

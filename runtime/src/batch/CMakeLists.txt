@@ -15,3 +15,9 @@ add_library(inbetween::batch ALIAS inbetween_batch)
 target_include_directories(inbetween_batch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(inbetween_batch PUBLIC inbetween::runtime PRIVATE hwy::hwy Threads::Threads)
 inbetween_warnings(inbetween_batch)
+# kernels.cpp is every kernel for every SIMD target: full debug information makes its object
+# (and the assembler's memory) several times larger. Line tables are enough to profile it.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" OR CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  set_source_files_properties(kernels.cpp PROPERTIES COMPILE_OPTIONS
+                              "$<$<CONFIG:Debug,RelWithDebInfo>:-g1>")
+endif()
