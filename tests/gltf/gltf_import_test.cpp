@@ -202,6 +202,13 @@ TEST(GltfImport, ExternalBufferFileNextToTheGltf) {
   Result<Asset> asset = gltf::load_file(file);
   ASSERT_TRUE(asset.ok()) << asset.error().message;
   check_basic_asset(*asset);
+
+  // In a URI '+' is a plus sign (tinygltf alone would read it as a space) and %25 is '%'.
+  document["buffers"][0]["uri"] = "a+b%25.bin";
+  dir.write("a+b%.bin", b.bin);
+  asset = gltf::load_file(dir.write("plus.gltf", document.dump()));
+  ASSERT_TRUE(asset.ok()) << asset.error().message;
+  check_basic_asset(*asset);
 }
 
 TEST(GltfImport, UnnamedAnimationsAreNamedByIndex) {
@@ -664,6 +671,8 @@ TEST(GltfBroken, BadDataUris) {
   expect_error(load_json(document), {"buffer 0: it has no uri"});
   document = basic().gltf();
   document["buffers"][0]["uri"] = "https://example.com/x.bin";
+  expect_error(load_json(document), {"buffer 0: uri", "is not a relative file reference"});
+  document["buffers"][0]["uri"] = "/etc/hostname";
   expect_error(load_json(document), {"buffer 0: uri", "is not a relative file reference"});
 }
 

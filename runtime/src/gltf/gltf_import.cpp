@@ -591,18 +591,20 @@ Status Importer::check_buffers(const fs::path& base_dir) {
           return fail(where, ": the data URI has a character that is not base64 at offset ", k);
         }
       }
-      const std::uint64_t decoded =
-          payload.size() / 4 * 3 + (payload.size() % 4 == 0 ? 0 : payload.size() % 4 - 1) - padding;
+      // Each base64 character carries 6 bits; a partial last byte is dropped.
+      const std::uint64_t decoded = (std::uint64_t(payload.size()) - padding) * 6 / 8;
       if (decoded != length) {
         return fail(where, ": its data URI holds ", decoded, " bytes but byteLength is ", length);
       }
       continue;
     }
 
-    if (uri.find("://") != std::string::npos) {
+    const std::string decoded = percent_decode(uri);
+    if (uri.find("://") != std::string::npos || decoded.empty() || decoded.front() == '/' ||
+        decoded.find('\0') != std::string::npos) {
       return fail(where, ": uri ", quote(uri), " is not a relative file reference");
     }
-    const fs::path file = base_dir / percent_decode(uri);
+    const fs::path file = base_dir / decoded;
     std::error_code error;
     if (!fs::is_regular_file(file, error)) {
       return fail(where, ": external file ", quote(uri), " not found (looked for ", file.string(),
@@ -618,6 +620,20 @@ Status Importer::check_buffers(const fs::path& base_dir) {
       return fail(where, ": external file ", quote(uri), " is larger than the limit of ",
                   options_.max_file_bytes, " bytes");
     }
+    // tinygltf decodes URIs as form data ('+' becomes a space) and, when a file is not in the
+    // base directory, tries the working directory. Hand it the checked name with '%' and '+'
+    // escaped, so that its decoding gives back exactly the file found above.
+    std::string escaped;
+    for (const char c : decoded) {
+      if (c == '%') {
+        escaped += "%25";
+      } else if (c == '+') {
+        escaped += "%2B";
+      } else {
+        escaped += c;
+      }
+    }
+    root_["buffers"][i]["uri"] = escaped;
   }
   return {};
 }
@@ -684,7 +700,7 @@ Status Importer::check_accessors() {
     if (!sparse->is_object()) return fail(swhere, ": not a JSON object");
     std::uint64_t sparse_count = 0;
     INBETWEEN_RETURN_IF_ERROR(read_uint(*sparse, "count", true, sparse_count, swhere));
-    if (sparse_count == 0 || sparse_count > count) {
+    if (sparse_count == 0 || sparse_count > count || sparse_count > kMaxIndex) {
       return fail(swhere, ": count ", sparse_count, " is not in [1, ", count, "]");
     }
     for (const char* part : {"indices", "values"}) {
