@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <random>
 #include <string>
@@ -328,7 +329,8 @@ TEST(GltfModels, InterpolationTestAgreesWithThreeJs) {
     }
   }
   EXPECT_EQ(compared, 622u);
-  RecordProperty("worst_error", std::to_string(worst));
+  char text[32];
+  RecordProperty("worst_error", std::string(text, std::to_chars(text, text + 32, worst).ptr));
 }
 
 }  // namespace
