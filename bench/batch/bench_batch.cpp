@@ -42,7 +42,7 @@ glm::quat random_rotation(std::mt19937& rng) {
   }
 }
 
-enum class Times { kUniform, kNonUniform };
+enum class Times { kUniform, kNonUniform, kNonUniformShared };
 
 // The benchmark clip: every joint animated in T, R and S with 30 keys over one second.
 struct Asset {
@@ -57,7 +57,8 @@ std::vector<float> key_times(std::mt19937& rng, Times times) {
     for (int k = 0; k < kKeys; ++k) t[std::size_t(k)] = float(k) / float(kKeys - 1);
     return t;
   }
-  // Non-uniform: each track its own times, random gaps, still spanning [0, 1].
+  // Non-uniform: random gaps, still spanning [0, 1] (kNonUniform: each track its own times;
+  // kNonUniformShared: one such array for every track, drawn with a fixed seed).
   std::uniform_real_distribution<float> gap(0.2f, 1.8f);
   double sum = 0.0;
   std::vector<double> gaps(kKeys - 1);
@@ -70,6 +71,10 @@ std::vector<float> key_times(std::mt19937& rng, Times times) {
 }
 
 const Asset& asset(int joints, Times times, Interpolation rotation = Interpolation::kLinear) {
+  static const std::vector<float> shared_times = [] {
+    std::mt19937 shared_rng(77);
+    return key_times(shared_rng, Times::kNonUniform);
+  }();
   static std::vector<std::pair<std::string, std::unique_ptr<Asset>>> cache;
   const std::string key = std::to_string(joints) + "/" + std::to_string(int(times)) + "/" +
                           std::to_string(int(rotation));
@@ -103,7 +108,9 @@ const Asset& asset(int joints, Times times, Interpolation rotation = Interpolati
       c.target = {j, path, ""};
       const bool quat = path == TargetPath::kRotation;
       c.track = *Track::make(quat ? ValueType::kQuat : ValueType::kVec3,
-                             quat ? rotation : Interpolation::kLinear, key_times(rng, times),
+                             quat ? rotation : Interpolation::kLinear,
+                             times == Times::kNonUniformShared ? shared_times
+                                                               : key_times(rng, times),
                              values);
       channels.push_back(std::move(c));
     }
@@ -161,6 +168,10 @@ void BM_SampleTRSNlerp(benchmark::State& state) {
 }
 void BM_SampleTRSNonUniform(benchmark::State& state) {
   run_sample(state, Times::kNonUniform, RotationBlend::kSlerp);
+}
+// Irregular key times shared by every track (keyframed rather than baked animation).
+void BM_SampleTRSNonUniformShared(benchmark::State& state) {
+  run_sample(state, Times::kNonUniformShared, RotationBlend::kSlerp);
 }
 
 void BM_ReferenceTRS(benchmark::State& state) {
@@ -464,6 +475,7 @@ BENCHMARK(BM_SampleTRS)->Apply(joints_and_access);
 BENCHMARK(BM_ReferenceTRS)->Apply(joints_and_access);
 BENCHMARK(BM_SampleTRSNlerp)->Apply(joints_and_access);
 BENCHMARK(BM_SampleTRSNonUniform)->Apply(joints_and_access);
+BENCHMARK(BM_SampleTRSNonUniformShared)->Apply(joints_and_access);
 BENCHMARK(BM_SampleTRSInstances)
     ->ComputeStatistics("min", min_of)
     ->ArgNames({"joints", "access", "instances"})
