@@ -44,6 +44,11 @@ function(inbetween_warnings target)
   if(INBETWEEN_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  if(INBETWEEN_SANITIZE)
+    # GCC 12 with -fsanitize=address reports -Wmismatched-new-delete on the frames of Asio
+    # coroutines it allocates itself (a known false positive); keep it a warning there.
+    target_compile_options(${target} PRIVATE -Wno-error=mismatched-new-delete)
+  endif()
 endfunction()
 
 if(INBETWEEN_SANITIZE)
