@@ -46,7 +46,7 @@ function(inbetween_warnings target)
   endif()
   if(INBETWEEN_SANITIZE)
     # GCC 12 with -fsanitize=address reports -Wmismatched-new-delete on the frames of Asio
-    # coroutines it allocates itself (a known false positive); keep it a warning there.
+    # coroutine frames (a known false positive, GCC PR middle-end/109224); keep it a warning there.
     target_compile_options(${target} PRIVATE -Wno-error=mismatched-new-delete)
   endif()
 endfunction()
