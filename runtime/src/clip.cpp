@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <string>
+#include <tuple>
+#include <vector>
 
 namespace inbetween {
 
@@ -76,19 +79,6 @@ Result<Clip> Clip::make(std::string name, std::vector<Channel> channels,
     if (Status s = check_channel(channel, i, joint_count); !s) {
       return make_error("clip '", name, "': ", s.error().message);
     }
-    for (std::size_t j = 0; j < i; ++j) {
-      const ChannelTarget& other = channels[j].target;
-      // The property name only tells targets apart on property channels; elsewhere it is unused,
-      // and a stray name must not hide a second channel on the same joint and path.
-      const bool same_property = channel.target.path != TargetPath::kProperty ||
-                                 other.property == channel.target.property;
-      if (other.joint == channel.target.joint && other.path == channel.target.path &&
-          same_property) {
-        return make_error("clip '", name, "': channels ", j, " and ", i,
-                          " both drive joint ", channel.target.joint, " ",
-                          to_string(channel.target.path));
-      }
-    }
     first = std::min(first, channel.track.start_time());
     last = i == 0 ? channel.track.end_time() : std::max(last, channel.track.end_time());
     channel.float_offset = -1;
@@ -96,6 +86,25 @@ Result<Clip> Clip::make(std::string name, std::vector<Channel> channels,
         channel.target.path == TargetPath::kProperty) {
       channel.float_offset = static_cast<std::int32_t>(floats);
       floats += channel.track.components();
+    }
+  }
+  // Two channels on one target, found by sorting (a file may hold very many channels). The
+  // property name only tells targets apart on property channels; elsewhere it is unused, and a
+  // stray name must not hide a second channel on the same joint and path.
+  std::vector<std::size_t> order(channels.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  auto key = [&](std::size_t i) {
+    const ChannelTarget& t = channels[i].target;
+    static const std::string kNone;
+    return std::tie(t.joint, t.path, t.path == TargetPath::kProperty ? t.property : kNone);
+  };
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return key(a) < key(b); });
+  for (std::size_t k = 1; k < order.size(); ++k) {
+    if (key(order[k - 1]) == key(order[k])) {
+      const ChannelTarget& t = channels[order[k]].target;
+      return make_error("clip '", name, "': channels ", order[k - 1], " and ", order[k],
+                        " both drive joint ", t.joint, " ", to_string(t.path));
     }
   }
   clip.name_ = std::move(name);

@@ -98,6 +98,23 @@ TEST(ClipValidation, DuplicateTargetIsRefused) {
                          "clip 'Run': channels 0 and 2 both drive joint 1 rotation"));
 }
 
+TEST(ClipValidation, DuplicateFoundAmongManyChannels) {
+  // 20,000 distinct targets (a hostile file may hold that many), then one repeated at the end.
+  const std::int32_t joints = 10000;
+  std::vector<Channel> channels;
+  const Track t = track_of(ValueType::kVec3, {0, 1});
+  for (std::int32_t j = joints - 1; j >= 0; --j) {
+    channels.push_back(channel(j, TargetPath::kTranslation, t));
+    channels.push_back(channel(j, TargetPath::kScale, t));
+  }
+  std::vector<Channel> distinct = channels;
+  EXPECT_TRUE(Clip::make("Many", std::move(distinct), joints).ok());
+  channels.push_back(channel(123, TargetPath::kScale, t));
+  EXPECT_TRUE(fails_with(Clip::make("Many", std::move(channels), joints),
+                         "channels " + std::to_string(2 * (joints - 1 - 123) + 1) + " and " +
+                             std::to_string(2 * joints) + " both drive joint 123 scale"));
+}
+
 TEST(ClipValidation, StrayPropertyNameDoesNotHideADuplicate) {
   // The name means nothing on a translation channel, so these two drive the same target.
   std::vector<Channel> channels;
