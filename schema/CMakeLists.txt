@@ -38,4 +38,8 @@ target_include_directories(inbetween_schema PUBLIC include)
 # Generated code is not ours to warn about: include it as a system directory.
 target_include_directories(inbetween_schema SYSTEM PUBLIC ${schema_gen_dir})
 target_link_libraries(inbetween_schema PUBLIC flatbuffers::flatbuffers inbetween::runtime)
+# FlatBuffers uses std::span only when <span> happened to be included before its headers, else a
+# span of its own: FlatBufferBuilder::GetBufferSpan() would then return different types in
+# different translation units (an ODR violation). Fix the choice for every user.
+target_compile_definitions(inbetween_schema PUBLIC FLATBUFFERS_USE_STD_SPAN)
 inbetween_warnings(inbetween_schema)

@@ -24,3 +24,9 @@ foreach(module batch demo gltf)
   endif()
 endforeach()
 inbetween_warnings(inbetween_server)
+# GCC 12 flags Asio's coroutine frames (allocated by awaitable_frame_base::operator new, freed by
+# its matching operator delete) as mismatched once inlining sees through them, notably under
+# -fsanitize: a known false positive (see erigontech/silkworm#2046, chriskohlhoff/asio#1391).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(inbetween_server PRIVATE -Wno-mismatched-new-delete)
+endif()

@@ -6,17 +6,17 @@
 //   [x,y,z], "rotation": [x,y,z,w], "scale": [x,y,z]}, …]}, joints in skeleton order; without it a
 //   compact human-readable line per frame.
 //
-// Other files may add subcommands to `client` (record, replay, …): each looks the `client`
-// command up and creates it when it is not there yet, so registration order does not matter.
-#include <charconv>
+// Other files add subcommands to `client` (record, replay, …): each finds or creates the `client`
+// command (find_or_add_subcommand), so registration order does not matter. The JSON line is
+// frame_json.h's, shared with `client replay --json`.
 #include <cstdio>
 #include <iostream>
 #include <string>
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 
 #include "command_registry.h"
+#include "frame_json.h"
 #include "inbetween/client/client.h"
 
 namespace inbetween::tools {
@@ -25,26 +25,6 @@ namespace {
 [[noreturn]] void fail(const std::string& message) {
   std::fprintf(stderr, "inbetween client: %s\n", message.c_str());
   throw CLI::RuntimeError(1);
-}
-
-// The shortest text that reads back as f ("0.1" for 0.1f, "4" for 4.0f).
-std::string float_text(float f) {
-  char text[32];
-  const auto written = std::to_chars(text, text + sizeof text, f);
-  return std::string(text, written.ptr);
-}
-
-// The double whose shortest form is float_text(f), so nlohmann-json prints "0.1", not
-// "0.10000000149011612".
-double tidy(float f) { return std::strtod(float_text(f).c_str(), nullptr); }
-
-CLI::App* client_command(CLI::App& app) {
-  for (CLI::App* sub : app.get_subcommands({})) {
-    if (sub->get_name() == "client") return sub;
-  }
-  CLI::App* client = app.add_subcommand("client", "Talk to a running pose server");
-  client->require_subcommand(1);
-  return client;
 }
 
 client::Client connect_or_fail(const std::string& server, double timeout_s) {
@@ -82,25 +62,10 @@ struct WatchOptions {
   double timeout_s = 5.0;
 };
 
-nlohmann::ordered_json frame_json(const client::Frame& frame) {
+std::string frame_json(const client::Frame& frame) {
   const client::SubscriptionInfo& sub = *frame.subscription;
-  nlohmann::ordered_json joints = nlohmann::ordered_json::array();
-  for (std::size_t k = 0; k < frame.local.size(); ++k) {
-    const Transform& t = frame.local[k];
-    nlohmann::ordered_json joint;
-    joint["name"] = sub.skeleton.joint_names()[sub.joints[k]];
-    joint["translation"] = {tidy(t.translation.x), tidy(t.translation.y), tidy(t.translation.z)};
-    joint["rotation"] = {tidy(t.rotation.x), tidy(t.rotation.y), tidy(t.rotation.z),
-                         tidy(t.rotation.w)};
-    joint["scale"] = {tidy(t.scale.x), tidy(t.scale.y), tidy(t.scale.z)};
-    joints.push_back(std::move(joint));
-  }
-  nlohmann::ordered_json out;
-  out["clip"] = sub.clip;
-  out["sequence"] = frame.sequence;
-  out["clip_time"] = frame.clip_time_s;
-  out["joints"] = std::move(joints);
-  return out;
+  return frame_json_line(sub.clip, frame.sequence, frame.clip_time_s, frame.local,
+                         [&sub](std::size_t k) { return sub.skeleton.joint_names()[sub.joints[k]]; });
 }
 
 std::string frame_line(const client::Frame& frame) {
@@ -138,9 +103,7 @@ void run_watch(const WatchOptions& options) {
     Result<client::Frame> frame = client.next_frame(frame_timeout);
     if (!frame) fail(frame.error().message);
     if (options.json) {
-      std::cout << frame_json(*frame).dump(-1, ' ', false,
-                                           nlohmann::ordered_json::error_handler_t::replace)
-                << '\n';
+      std::cout << frame_json(*frame) << '\n';
     } else {
       std::cout << frame_line(*frame) << '\n';
     }
@@ -151,7 +114,7 @@ void run_watch(const WatchOptions& options) {
 }
 
 const CommandRegistration registration([](CLI::App& app) {
-  CLI::App* client = client_command(app);
+  CLI::App* client = find_or_add_subcommand(app, "client", "Talk to a running pose server");
 
   auto list = std::make_shared<ListOptions>();
   CLI::App* list_cmd = client->add_subcommand("list", "List the clips a server serves");

@@ -56,7 +56,7 @@ Result<FileStamp> stamp_of(const fs::path& path) {
 Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::path path,
                                                               FileStamp stamp) {
   auto file = std::make_shared<LibraryFile>();
-  file->path = std::move(path);
+  file->path = path.empty() ? fs::path("<builtin>") / asset.name : std::move(path);
   file->stamp = stamp;
   file->warnings = std::move(asset.warnings);
   auto shared_asset = std::make_shared<const Asset>(std::move(asset));
@@ -175,11 +175,8 @@ std::vector<std::string> ClipLibrary::replace(std::shared_ptr<const LibraryFile>
   kept->clips.clear();
   for (const auto& clip : file->clips) {
     if (auto owner = owners_.find(clip->name); owner != owners_.end()) {
-      problems.push_back((path.empty() ? std::string("built-in asset") : path.string()) +
-                         ": clip '" + clip->name + "' is already served by " +
-                         (owner->second.empty() ? std::string("a built-in asset")
-                                                : owner->second.string()) +
-                         "; skipped");
+      problems.push_back(path.string() + ": clip '" + clip->name + "' is already served by " +
+                         owner->second.string() + "; skipped");
       continue;
     }
     clips_.emplace(clip->name, clip);

@@ -357,7 +357,7 @@ void Connection::on_list_clips(std::uint32_t rid) {
 }
 
 Status Connection::resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
-                                  std::vector<std::uint32_t>& joints) {
+                                  std::vector<std::uint32_t>& joints, bool* repeated) {
   const Skeleton& skeleton = clip.skeleton();
   joints.clear();
   if (names.empty()) {
@@ -368,7 +368,10 @@ Status Connection::resolve_joints(const LibraryClip& clip, const std::vector<std
   for (const std::string& name : names) {
     const std::int32_t j = skeleton.find_joint(name);
     if (j < 0) return make_error("clip '", clip.name, "' has no joint '", name, "'");
-    if (!seen.insert(j).second) return make_error("joint '", name, "' is listed twice");
+    if (!seen.insert(j).second) {
+      if (repeated) *repeated = true;
+      return make_error("joint '", name, "' is listed twice");
+    }
     joints.push_back(std::uint32_t(j));
   }
   return {};
@@ -424,8 +427,11 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
       sub->requested_joints.push_back(joint ? joint->str() : std::string());
     }
   }
-  if (Status status = resolve_joints(*clip, sub->requested_joints, sub->joints); !status) {
-    send_error(ErrorCode::UnknownJoint, status.error().message, rid);
+  bool repeated = false;
+  if (Status status = resolve_joints(*clip, sub->requested_joints, sub->joints, &repeated);
+      !status) {
+    send_error(repeated ? ErrorCode::BadRequest : ErrorCode::UnknownJoint, status.error().message,
+               rid);
     return;
   }
   if (subs_.size() >= server_.config.max_subscriptions_per_connection) {

@@ -95,10 +95,10 @@ class Connection : public std::enable_shared_from_this<Connection> {
                   std::uint32_t subscription_id = 0);
   void send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
                        std::uint32_t request_id);
-  // Resolves requested joint names against clip's skeleton into sub.joints; the error names the
-  // first unknown or repeated joint.
+  // Resolves requested joint names against clip's skeleton into joints (every joint when names
+  // is empty). The error names the first unknown or repeated joint; *repeated says which.
   static Status resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
-                               std::vector<std::uint32_t>& joints);
+                               std::vector<std::uint32_t>& joints, bool* repeated = nullptr);
 
   Server::Impl& server_;
   tcp::socket socket_;

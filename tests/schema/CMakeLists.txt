@@ -24,6 +24,7 @@ add_library(inbetween_schema_v1_0 INTERFACE ${old_header})
 add_library(inbetween::schema_v1_0 ALIAS inbetween_schema_v1_0)
 target_include_directories(inbetween_schema_v1_0 SYSTEM INTERFACE ${old_gen_dir})
 target_link_libraries(inbetween_schema_v1_0 INTERFACE flatbuffers::flatbuffers)
+target_compile_definitions(inbetween_schema_v1_0 INTERFACE FLATBUFFERS_USE_STD_SPAN)
 
 inbetween_add_test(schema_tests
   SOURCES wire_test.cpp compat_test.cpp

@@ -41,14 +41,16 @@ struct LibraryClip {
 
 // Everything one source provides: a file's clips, or a built-in asset's.
 struct LibraryFile {
-  std::filesystem::path path;  // empty for a built-in asset
+  // The file, or "<builtin>/NAME" for an asset built in memory (the demo, tests).
+  std::filesystem::path path;
   FileStamp stamp;
   std::vector<std::shared_ptr<const LibraryClip>> clips;
   // Non-fatal problems (the importer's warnings, skipped duplicate animation names).
   std::vector<std::string> warnings;
 };
 
-// Builds the clips of an asset: names "ASSET/CLIP", each compiled for sampling. Fails when a clip
+// Builds the clips of an asset: names "ASSET/CLIP", each compiled for sampling. An empty path
+// stands for a built-in asset and becomes "<builtin>/ASSET". Fails when a clip
 // does not compile (the message names it); an animation whose name repeats an earlier one of the
 // same asset is skipped with a warning.
 Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset,
@@ -105,7 +107,7 @@ class ClipLibrary {
   std::map<std::filesystem::path, std::shared_ptr<const LibraryFile>> files_;
   std::map<std::filesystem::path, FileStamp> failed_;
   std::map<std::string, std::shared_ptr<const LibraryClip>, std::less<>> clips_;
-  // Which file serves each clip name (empty path: a built-in asset).
+  // Which file serves each clip name.
   std::map<std::string, std::filesystem::path, std::less<>> owners_;
 };
 

@@ -1,0 +1,8 @@
+# Server tests: the pure parts (playback clock, outbox, tick statistics, clip library) and
+# integration tests that start the real server in-process on an ephemeral loopback port and talk
+# to it over real sockets, including as a client built on the frozen 1.0 schema.
+file(GLOB server_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+inbetween_add_test(server_tests
+  SOURCES ${server_test_sources}
+  LIBS inbetween::server inbetween::client inbetween::schema_v1_0 inbetween::demo inbetween::gltf
+       spdlog::spdlog)

@@ -1,0 +1,149 @@
+// Clients that misbehave at the socket level: one that never reads (the server must keep its
+// tick for everyone else, keep that client's backlog bounded, and drop it after the idle
+// timeout), and clients that vanish abruptly in the middle of a message, in both directions.
+#include <algorithm>
+
+#include <gtest/gtest.h>
+
+#include "server/server_test_support.h"
+
+namespace inbetween::testing {
+namespace {
+
+flatbuffers::FlatBufferBuilder subscribe_walk(std::uint32_t rid) {
+  flatbuffers::FlatBufferBuilder b;
+  protocol::finish_envelope(b, rid, protocol::CreateSubscribe(b, b.CreateString("DemoRig/walk")));
+  return b;
+}
+
+TEST(SlowClient, ANeverReadingClientCostsOthersNothingAndIsDroppedWithAReason) {
+  server::ServerConfig config = test_config();
+  config.idle_timeout = 1500ms;
+  config.socket_send_buffer_bytes = 4096;  // small kernel buffers: back-pressure within ticks
+  TestServer server(server::ClipLibrary::demo(), config);
+
+  // Eight subscriptions of the 58-joint walk (about 2.4 KB a frame, 190 KB/s) and never a read.
+  constexpr int kStuckSubscriptions = 8;
+  RawSocket stuck(server.port(), 4096);
+  flatbuffers::FlatBufferBuilder hello = hello_message();
+  ASSERT_TRUE(stuck.send(hello));
+  for (int i = 0; i < kStuckSubscriptions; ++i) {
+    flatbuffers::FlatBufferBuilder subscribe = subscribe_walk(std::uint32_t(10 + i));
+    ASSERT_TRUE(stuck.send(subscribe));
+  }
+  ASSERT_TRUE(server.wait_for([](const server::ServerSnapshot& s) {
+    return s.subscriptions == kStuckSubscriptions && s.frames_dropped > 0;
+  })) << "the stuck client never filled its socket";
+
+  // Meanwhile a good client streams at full rate.
+  client::Client good = server.connect("good");
+  client::SubscribeOptions options;
+  options.clip = "DemoRig/wave";
+  Result<std::shared_ptr<const client::SubscriptionInfo>> sub = good.subscribe(options);
+  ASSERT_TRUE(sub.ok());
+  std::size_t max_backlog = 0;
+  std::uint64_t first_tick = 0, last_tick = 0, frames = 0, gaps = 0, last_sequence = 0;
+  const auto until = std::chrono::steady_clock::now() + 600ms;
+  while (std::chrono::steady_clock::now() < until) {
+    std::optional<client::Frame> frame = next_frame(good);
+    ASSERT_TRUE(frame);
+    if (frames == 0) first_tick = frame->tick;
+    if (frames > 0 && frame->sequence != last_sequence + 1) ++gaps;
+    last_sequence = frame->sequence;
+    last_tick = frame->tick;
+    ++frames;
+    max_backlog = std::max(max_backlog, server.server().snapshot().max_connection_backlog_bytes);
+  }
+  const server::ServerSnapshot during = server.server().snapshot();
+  EXPECT_EQ(during.connections, 2u) << "the stuck client must still be connected here";
+  // The good client got (nearly) every tick: the stalled socket slowed nobody else.
+  const std::uint64_t ticks = last_tick - first_tick + 1;
+  EXPECT_GE(double(frames), 0.9 * double(ticks)) << frames << " frames over " << ticks << " ticks";
+  EXPECT_LE(gaps, frames / 20);
+  // The stuck client's backlog stays at about one frame per subscription plus one write batch,
+  // however long it stalls: 2 × 8 frames of ~2.4 KB, well under 64 KB.
+  EXPECT_LT(max_backlog, 64u * 1024u);
+  EXPECT_GT(during.frames_dropped, std::uint64_t(kStuckSubscriptions));
+
+  // After the idle timeout it is disconnected, with the reason in the log.
+  ASSERT_TRUE(server.wait_for([](const server::ServerSnapshot& s) { return s.disconnects_idle == 1; },
+                              5s));
+  EXPECT_TRUE(server.log().contains("took no data for 1500 ms")) << server.log().all();
+  EXPECT_TRUE(stuck.closed_by_peer());
+  ASSERT_TRUE(server.wait_for([](const server::ServerSnapshot& s) { return s.connections == 1; }));
+  EXPECT_TRUE(next_frame(good));
+}
+
+class AbruptDisconnect : public ::testing::Test {
+ protected:
+  AbruptDisconnect() : server_(server::ClipLibrary::demo()), good_(server_.connect("good")) {
+    client::SubscribeOptions options;
+    options.clip = "DemoRig/idle";
+    EXPECT_TRUE(good_.subscribe(options).ok());
+  }
+
+  // After each abuse: the server is down to the good connection and still streams to it.
+  void expect_server_unharmed() {
+    EXPECT_TRUE(server_.wait_for([](const server::ServerSnapshot& s) {
+      return s.connections == 1 && s.subscriptions == 1;
+    })) << server_.log().all();
+    for (int n = 0; n < 3; ++n) EXPECT_TRUE(next_frame(good_));
+    EXPECT_TRUE(good_.ping().ok());
+  }
+
+  TestServer server_;
+  client::Client good_;
+};
+
+TEST_F(AbruptDisconnect, ResetInTheMiddleOfARequest) {
+  RawSocket socket(server_.port());
+  flatbuffers::FlatBufferBuilder hello = hello_message();
+  ASSERT_TRUE(socket.send(hello));
+  ASSERT_FALSE(socket.receive_message().empty());
+  flatbuffers::FlatBufferBuilder subscribe = subscribe_walk(2);
+  const auto bytes = subscribe.GetBufferSpan();
+  ASSERT_TRUE(socket.send(bytes.first(bytes.size() / 2)));
+  socket.reset();
+  expect_server_unharmed();
+}
+
+TEST_F(AbruptDisconnect, CloseInsideTheSizePrefix) {
+  {
+    RawSocket socket(server_.port());
+    const std::uint8_t two_bytes[] = {0x20, 0x00};
+    ASSERT_TRUE(socket.send(two_bytes));
+  }  // orderly close after half a prefix
+  expect_server_unharmed();
+}
+
+TEST_F(AbruptDisconnect, ResetWhileFramesAreBeingWritten) {
+  for (int round = 0; round < 5; ++round) {
+    RawSocket socket(server_.port());
+    flatbuffers::FlatBufferBuilder hello = hello_message();
+    ASSERT_TRUE(socket.send(hello));
+    for (int i = 0; i < 20; ++i) {
+      flatbuffers::FlatBufferBuilder subscribe = subscribe_walk(std::uint32_t(2 + i));
+      ASSERT_TRUE(socket.send(subscribe)) << server_.log().all();
+    }
+    // Read into the middle of the frame stream (not on a message boundary), then vanish.
+    const std::vector<std::uint8_t> some = socket.receive_exactly(20000 + 777 * std::size_t(round), 3s);
+    ASSERT_GT(some.size(), 10000u);
+    socket.reset();
+  }
+  expect_server_unharmed();
+}
+
+TEST_F(AbruptDisconnect, ManyConnectionsThatVanishAtOnce) {
+  for (int i = 0; i < 40; ++i) {
+    RawSocket socket(server_.port());
+    if (i % 2 == 0) {
+      flatbuffers::FlatBufferBuilder hello = hello_message();
+      socket.send(hello);
+    }
+    if (i % 4 == 0) socket.reset();
+  }
+  expect_server_unharmed();
+}
+
+}  // namespace
+}  // namespace inbetween::testing
