@@ -107,11 +107,9 @@ const Asset& asset(int joints, Times times, Interpolation rotation = Interpolati
       Channel c;
       c.target = {j, path, ""};
       const bool quat = path == TargetPath::kRotation;
-      c.track = *Track::make(quat ? ValueType::kQuat : ValueType::kVec3,
-                             quat ? rotation : Interpolation::kLinear,
-                             times == Times::kNonUniformShared ? shared_times
-                                                               : key_times(rng, times),
-                             values);
+      c.track = *Track::make(
+          quat ? ValueType::kQuat : ValueType::kVec3, quat ? rotation : Interpolation::kLinear,
+          times == Times::kNonUniformShared ? shared_times : key_times(rng, times), values);
       channels.push_back(std::move(c));
     }
   }
@@ -203,8 +201,8 @@ struct Crowd {
       locals.emplace_back(clip.joint_count());
     }
     for (int i = 0; i < count; ++i) {
-      instances.push_back({&clip, &contexts[std::size_t(i)], 0.0, LoopMode::kLoop,
-                           locals[std::size_t(i)], {}});
+      instances.push_back(
+          {&clip, &contexts[std::size_t(i)], 0.0, LoopMode::kLoop, locals[std::size_t(i)], {}});
     }
   }
   // Sequential: every instance advances one frame, from its own phase.
@@ -270,8 +268,7 @@ void BM_ServerFrame(benchmark::State& state) {
       benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
   // (iterations / 60) per second, inverted: 60 · seconds per frame, the fraction of a 60 Hz frame.
   state.counters["budget_60hz"] = benchmark::Counter(
-      double(state.iterations()) / 60.0,
-      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+      double(state.iterations()) / 60.0, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   label(state, a);
 }
 
@@ -393,7 +390,8 @@ void BM_RotationAccuracy(benchmark::State& state) {
       glm::dvec4 q(fast[std::size_t(j)].rotation.x, fast[std::size_t(j)].rotation.y,
                    fast[std::size_t(j)].rotation.z, fast[std::size_t(j)].rotation.w);
       if (glm::dot(p, q) < 0.0) q = -q;
-      const double deg = 4.0 * std::atan2(glm::length(p - q), glm::length(p + q)) * 57.29577951308232;
+      const double deg =
+          4.0 * std::atan2(glm::length(p - q), glm::length(p + q)) * 57.29577951308232;
       max_nlerp_deg = std::max(max_nlerp_deg, deg);
     }
   }
@@ -497,13 +495,23 @@ BENCHMARK(BM_ServerFrame)
     ->UseRealTime()
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ReferenceServerFrame)->ComputeStatistics("min", min_of)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_LocalToModel)->ComputeStatistics("min", min_of)->ArgNames({"joints"})->Arg(64)->Arg(1024);
+BENCHMARK(BM_LocalToModel)
+    ->ComputeStatistics("min", min_of)
+    ->ArgNames({"joints"})
+    ->Arg(64)
+    ->Arg(1024);
 BENCHMARK(BM_ReferenceLocalToModel)
     ->ComputeStatistics("min", min_of)
     ->ArgNames({"joints"})
     ->Arg(64)
     ->Arg(1024);
-BENCHMARK(BM_RotationAccuracy)->ArgNames({"degrees"})->Arg(180)->Arg(179)->Arg(120)->Arg(90)->Arg(10);
+BENCHMARK(BM_RotationAccuracy)
+    ->ArgNames({"degrees"})
+    ->Arg(180)
+    ->Arg(179)
+    ->Arg(120)
+    ->Arg(90)
+    ->Arg(10);
 #if defined(__x86_64__)
 BENCHMARK(BM_StoreTransformsFloor)
     ->ComputeStatistics("min", min_of)

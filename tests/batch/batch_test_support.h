@@ -2,11 +2,11 @@
 // with the scalar reference evaluator.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "inbetween/batch/batch.h"
 #include "inbetween/pose.h"
@@ -30,8 +30,8 @@ inline std::string target_name(const ::testing::TestParamInfo<SimdTarget>& info)
   return to_string(info.param);
 }
 
-#define INBETWEEN_EVERY_TARGET(suite)                                                    \
-  INSTANTIATE_TEST_SUITE_P(Targets, suite,                                               \
+#define INBETWEEN_EVERY_TARGET(suite)                                                         \
+  INSTANTIATE_TEST_SUITE_P(Targets, suite,                                                    \
                            ::testing::ValuesIn(::inbetween::batch::available_simd_targets()), \
                            ::inbetween::batch::testing::target_name)
 
@@ -46,8 +46,8 @@ inline int compare_pose(const Pose& reference, std::span<const Transform> local,
   int failures = 0;
   auto report = [&](const std::string& what, std::size_t index, float got, float want) {
     if (++failures <= 3) {
-      ADD_FAILURE() << where << ": " << what << " [" << index << "] batch " << got
-                    << " reference " << want << " (diff " << got - want << ")";
+      ADD_FAILURE() << where << ": " << what << " [" << index << "] batch " << got << " reference "
+                    << want << " (diff " << got - want << ")";
     }
   };
   for (std::size_t j = 0; j < reference.local.size(); ++j) {

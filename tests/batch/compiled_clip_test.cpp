@@ -2,9 +2,9 @@
 // raw float keys.
 #include "inbetween/batch/compiled_clip.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "random_clip.h"
 
@@ -68,8 +68,7 @@ TEST(CompiledClip, RefusesAClipForAnotherSkeleton) {
   const Skeleton small = *Skeleton::make({"only"}, {kNoParent}, {Transform{}});
   auto compiled = CompiledClip::compile(asset.clip, small);
   ASSERT_FALSE(compiled.ok());
-  EXPECT_NE(compiled.error().message.find("is not in the skeleton of 1 joints"),
-            std::string::npos)
+  EXPECT_NE(compiled.error().message.find("is not in the skeleton of 1 joints"), std::string::npos)
       << compiled.error().message;
 }
 

@@ -2,9 +2,9 @@
 // the pool.
 #include "inbetween/batch/local_to_model_job.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "batch_test_support.h"
 #include "inbetween/batch/worker_pool.h"
@@ -68,7 +68,8 @@ TEST(LocalToModelJobValidate, NamesTheInstanceAndTheProblem) {
   const ModelInstance instance{&skeleton, local, model};
   const Status s = LocalToModelJob{std::span<const ModelInstance>(&instance, 1)}.validate();
   ASSERT_FALSE(s.ok());
-  EXPECT_EQ(s.error().message, "model instance 0: model has room for 1 matrices, the skeleton has 2 joints");
+  EXPECT_EQ(s.error().message,
+            "model instance 0: model has room for 1 matrices, the skeleton has 2 joints");
 }
 
 }  // namespace

@@ -4,16 +4,16 @@
 // arrays and float properties.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <glm/glm.hpp>
+#include <glm/gtc/quaternion.hpp>
 #include <random>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
-#include <glm/gtc/quaternion.hpp>
-#include <gtest/gtest.h>
 
 #include "inbetween/clip.h"
 #include "inbetween/math.h"
@@ -110,8 +110,9 @@ inline Track random_track(Rng& rng, ValueType type, int components, Interpolatio
   // Cubic rotations stay on one hemisphere with small tangents, as exporters write them, so the
   // curve never passes near zero (where normalising it would be ill-conditioned for any
   // evaluator).
-  std::vector<float> values = quat ? rotation_keys(rng, keys, interpolation == Interpolation::kCubic)
-                                   : random_values(rng, floats, -5.0f, 5.0f);
+  std::vector<float> values = quat
+                                  ? rotation_keys(rng, keys, interpolation == Interpolation::kCubic)
+                                  : random_values(rng, floats, -5.0f, 5.0f);
   const float tangent = quat ? 0.5f : 5.0f;
   Result<Track> track = Track{};
   if (interpolation != Interpolation::kCubic) {
@@ -174,7 +175,8 @@ inline RandomAsset random_asset(Rng& rng, const RandomClipOptions& options = {})
   std::shuffle(order.begin(), order.end(), rng);
   parents.assign(std::size_t(joints), kNoParent);
   for (int i = 1; i < joints; ++i) {
-    if (chance(rng, 0.9)) parents[std::size_t(order[std::size_t(i)])] = order[std::size_t(uniform_int(rng, 0, i - 1))];
+    if (chance(rng, 0.9))
+      parents[std::size_t(order[std::size_t(i)])] = order[std::size_t(uniform_int(rng, 0, i - 1))];
   }
   for (int j = 0; j < joints; ++j) {
     names.push_back("joint" + std::to_string(j));
@@ -226,8 +228,8 @@ inline RandomAsset random_asset(Rng& rng, const RandomClipOptions& options = {})
     c.target.joint = uniform_int(rng, 0, joints - 1);
     c.target.path = TargetPath::kProperty;
     c.target.property = "material.p" + std::to_string(p);
-    c.track = random_track(rng, ValueType::kFloat, 1, random_interpolation(rng, false),
-                           times_for());
+    c.track =
+        random_track(rng, ValueType::kFloat, 1, random_interpolation(rng, false), times_for());
     channels.push_back(std::move(c));
   }
   Result<Clip> clip = Clip::make("random", std::move(channels), std::size_t(joints));
@@ -244,8 +246,10 @@ inline std::vector<double> probe_times(Rng& rng, const Clip& clip, int count) {
   for (int i = 0; i < count; ++i) {
     const int kind = uniform_int(rng, 0, 5);
     if (kind <= 1 && !clip.channels().empty()) {
-      const Channel& c = clip.channels()[std::size_t(uniform_int(rng, 0, int(clip.channels().size()) - 1))];
-      const double key = c.track.times()[std::size_t(uniform_int(rng, 0, int(c.track.key_count()) - 1))];
+      const Channel& c =
+          clip.channels()[std::size_t(uniform_int(rng, 0, int(clip.channels().size()) - 1))];
+      const double key =
+          c.track.times()[std::size_t(uniform_int(rng, 0, int(c.track.key_count()) - 1))];
       const int side = uniform_int(rng, -1, 1);
       times.push_back(side == 0 ? key : std::nextafter(key, side < 0 ? -1e9 : 1e9));
     } else if (kind <= 3) {

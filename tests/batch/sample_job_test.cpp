@@ -4,11 +4,11 @@
 // forward playback and random seeks with one context, and clips from 1 to 10,000 tracks.
 #include "inbetween/batch/sample_job.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <numbers>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "batch_test_support.h"
 #include "random_clip.h"
@@ -37,9 +37,9 @@ int check_sequence(const testing::RandomAsset& asset, const CompiledClip& compil
   for (std::size_t i = 0; i < times.size() && failures == 0; ++i) {
     sample(compiled, context, times[i], mode, local, floats);
     reference::sample_clip(asset.clip, asset.skeleton, times[i], mode, reference);
-    failures += compare_pose(reference, local, floats,
-                             where + " time " + std::to_string(times[i]) + " mode " +
-                                 to_string(mode));
+    failures +=
+        compare_pose(reference, local, floats,
+                     where + " time " + std::to_string(times[i]) + " mode " + to_string(mode));
   }
   return failures;
 }
@@ -76,7 +76,8 @@ TEST_P(SampleJobTest, ForwardPlaybackBackwardPlaybackAndSeeksShareOneContext) {
     // Forward at 60 Hz over two loops, backward, then random seeks, then forward again.
     for (int f = 0; f < 120; ++f) times.push_back(start + f / 60.0 * duration);
     for (int f = 0; f < 30; ++f) times.push_back(start + duration * (1.0 - f / 29.0));
-    for (int f = 0; f < 30; ++f) times.push_back(start + duration * testing::uniform(rng, -0.2f, 1.2f));
+    for (int f = 0; f < 30; ++f)
+      times.push_back(start + duration * testing::uniform(rng, -0.2f, 1.2f));
     for (int f = 0; f < 30; ++f) times.push_back(start + duration * (0.3 + f / 90.0));
     ASSERT_EQ(check_sequence(asset, **compiled, times, kModes[c % 3], "clip " + std::to_string(c)),
               0);
@@ -94,7 +95,8 @@ TEST_P(SampleJobTest, ManyTracksInOneClip) {
     const testing::RandomAsset asset = testing::random_asset(rng, options);
     auto compiled = CompiledClip::compile(asset.clip, asset.skeleton);
     ASSERT_TRUE(compiled.ok());
-    const std::vector<double> times = testing::probe_times(rng, asset.clip, joints > 1000 ? 4 / kScale + 1 : 8);
+    const std::vector<double> times =
+        testing::probe_times(rng, asset.clip, joints > 1000 ? 4 / kScale + 1 : 8);
     ASSERT_EQ(check_sequence(asset, **compiled, times, LoopMode::kLoop,
                              std::to_string(asset.clip.channels().size()) + " tracks"),
               0);
@@ -126,10 +128,11 @@ TEST_P(SampleJobTest, SlerpIsExactEvenForKeys180DegreesApart) {
   Rng rng(3);
   for (int trial = 0; trial < 50; ++trial) {
     const glm::quat a = testing::random_rotation(rng);
-    const glm::vec3 axis = glm::normalize(glm::vec3(testing::uniform(rng, -1, 1), testing::uniform(rng, -1, 1), 1.0f));
-    for (const double angle : {std::numbers::pi, std::numbers::pi - 2e-4, std::numbers::pi + 2e-4,
-                               std::numbers::pi * 179 / 180, std::numbers::pi / 2, 1e-3,
-                               2 * std::numbers::pi}) {
+    const glm::vec3 axis =
+        glm::normalize(glm::vec3(testing::uniform(rng, -1, 1), testing::uniform(rng, -1, 1), 1.0f));
+    for (const double angle :
+         {std::numbers::pi, std::numbers::pi - 2e-4, std::numbers::pi + 2e-4,
+          std::numbers::pi * 179 / 180, std::numbers::pi / 2, 1e-3, 2 * std::numbers::pi}) {
       const glm::quat b = a * glm::angleAxis(float(angle), axis);
       for (Interpolation mode : {Interpolation::kLinear, Interpolation::kNlerp}) {
         const KeyPair pair = rotation_pair(a, b, mode);
@@ -208,9 +211,8 @@ TEST_P(SampleJobTest, StepKeysTakeTheKeyAtItsExactTime) {
       c.track = *Track::make(ValueType::kVec3, Interpolation::kStep, times, values);
       channels.push_back(std::move(c));
     }
-    const Skeleton skeleton =
-        *Skeleton::make(std::vector<std::string>{"a", "b", "c", "d"},
-                        {kNoParent, 0, 1, 2}, std::vector<Transform>(4));
+    const Skeleton skeleton = *Skeleton::make(std::vector<std::string>{"a", "b", "c", "d"},
+                                              {kNoParent, 0, 1, 2}, std::vector<Transform>(4));
     const Clip clip = *Clip::make("steps", std::move(channels), 4);
     auto compiled = CompiledClip::compile(clip, skeleton);
     ASSERT_TRUE(compiled.ok());
@@ -221,7 +223,7 @@ TEST_P(SampleJobTest, StepKeysTakeTheKeyAtItsExactTime) {
       double t;
       float expected;
     } kCases[] = {{-1.0, 0}, {0.0, 0}, {0.2499999, 0}, {0.25, 1}, {0.4999, 1}, {0.5, 2},
-                  {0.99, 2}, {1.0, 3},  {7.0, 3},       {0.25, 1}, {0.0, 0}};
+                  {0.99, 2}, {1.0, 3}, {7.0, 3},       {0.25, 1}, {0.0, 0}};
     for (const auto& c : kCases) {
       sample(**compiled, context, c.t, LoopMode::kClamp, local, {});
       for (int j = 0; j < joints; ++j) {
@@ -284,8 +286,8 @@ TEST_P(SampleJobTest, OneJobSamplesInstancesOfDifferentClips) {
   for (int i = 0; i < 60; ++i) {
     const std::size_t c = std::size_t(i) % compiled.size();
     times.push_back(testing::uniform(rng, -1.0f, 3.0f));
-    instances.push_back({compiled[c].get(), &contexts[std::size_t(i)], times.back(),
-                         kModes[i % 3], locals[std::size_t(i)], floats[std::size_t(i)]});
+    instances.push_back({compiled[c].get(), &contexts[std::size_t(i)], times.back(), kModes[i % 3],
+                         locals[std::size_t(i)], floats[std::size_t(i)]});
   }
   const SampleJob job{instances};
   ASSERT_TRUE(job.validate().ok());
@@ -293,8 +295,8 @@ TEST_P(SampleJobTest, OneJobSamplesInstancesOfDifferentClips) {
   for (int i = 0; i < 60; ++i) {
     const std::size_t c = std::size_t(i) % compiled.size();
     Pose pose;
-    reference::sample_clip(assets[c].clip, assets[c].skeleton, times[std::size_t(i)],
-                           kModes[i % 3], pose);
+    reference::sample_clip(assets[c].clip, assets[c].skeleton, times[std::size_t(i)], kModes[i % 3],
+                           pose);
     EXPECT_EQ(compare_pose(pose, locals[std::size_t(i)], floats[std::size_t(i)],
                            "instance " + std::to_string(i)),
               0);
@@ -329,7 +331,8 @@ TEST_P(SampleJobTest, AContextMovesBetweenClipsWithoutPrepare) {
     const testing::RandomAsset& asset = i % 2 ? b : a;
     const CompiledClip& clip = i % 2 ? *b_clip : *a_clip;
     const double t = 0.05 * i;
-    sample(clip, context, t, LoopMode::kLoop, local, std::span<float>(floats).first(clip.float_count()));
+    sample(clip, context, t, LoopMode::kLoop, local,
+           std::span<float>(floats).first(clip.float_count()));
     reference::sample_clip(asset.clip, asset.skeleton, t, LoopMode::kLoop, pose);
     ASSERT_EQ(compare_pose(pose, local, floats, "run " + std::to_string(i)), 0);
   }

@@ -1,9 +1,9 @@
 // SIMD target selection: what is available agrees with what the CPU reports, and forcing works.
 #include "inbetween/batch/simd_target.h"
 
-#include <algorithm>
-
 #include <gtest/gtest.h>
+
+#include <algorithm>
 
 namespace inbetween::batch {
 namespace {
@@ -38,7 +38,8 @@ TEST(SimdTarget, ForceAndReset) {
 #if defined(__x86_64__)
   const Status neon = force_simd_target(SimdTarget::kNeon);
   ASSERT_FALSE(neon.ok());
-  EXPECT_EQ(neon.error().message, "SIMD target neon is not available on this machine or not compiled in");
+  EXPECT_EQ(neon.error().message,
+            "SIMD target neon is not available on this machine or not compiled in");
 #endif
   reset_simd_target();
   EXPECT_EQ(active_simd_target(), best);

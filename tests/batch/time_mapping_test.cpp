@@ -1,10 +1,10 @@
 // The batch sampler's own time mapping (runtime/src/batch/sample_job.cpp) must be map_time
 // (clip.h) bit for bit: it skips fmod where it can prove the same result.
+#include <gtest/gtest.h>
+
 #include <bit>
 #include <cstdint>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "inbetween/clip.h"
 #include "layout.h"
@@ -25,12 +25,24 @@ TEST(FastMapTime, IsMapTimeBitForBit) {
     // and negative.
     double t;
     switch (i % 6) {
-      case 0: t = s + d * unit(rng); break;
-      case 1: t = s + double(d) * double(int(unit(rng) * 1000)); break;
-      case 2: t = s + d * (unit(rng) * 20 - 10); break;
-      case 3: t = s + unit(rng) * 1e6; break;
-      case 4: t = s + std::ldexp(unit(rng), int(unit(rng) * 60)); break;
-      default: t = -unit(rng) * 1e4; break;
+      case 0:
+        t = s + d * unit(rng);
+        break;
+      case 1:
+        t = s + double(d) * double(int(unit(rng) * 1000));
+        break;
+      case 2:
+        t = s + d * (unit(rng) * 20 - 10);
+        break;
+      case 3:
+        t = s + unit(rng) * 1e6;
+        break;
+      case 4:
+        t = s + std::ldexp(unit(rng), int(unit(rng) * 60));
+        break;
+      default:
+        t = -unit(rng) * 1e4;
+        break;
     }
     for (LoopMode mode : {LoopMode::kClamp, LoopMode::kLoop, LoopMode::kPingPong}) {
       const double want = map_time(t, s, d, mode);

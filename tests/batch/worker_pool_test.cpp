@@ -2,10 +2,10 @@
 // thread, for many small instances and for one big instance split across threads.
 #include "inbetween/batch/worker_pool.h"
 
+#include <gtest/gtest.h>
+
 #include <cstring>
 #include <random>
-
-#include <gtest/gtest.h>
 
 #include "batch_test_support.h"
 #include "random_clip.h"
@@ -89,8 +89,8 @@ TEST_P(WorkerPoolTest, RunsEqualOneThreadForSmallAndBigInstances) {
       for (std::size_t i = 0; i < parallel.list.size(); ++i) {
         const testing::RandomAsset& asset = assets[i % assets.size()];
         Pose pose;
-        reference::sample_clip(asset.clip, asset.skeleton, parallel.list[i].time_s,
-                               LoopMode::kLoop, pose);
+        reference::sample_clip(asset.clip, asset.skeleton, parallel.list[i].time_s, LoopMode::kLoop,
+                               pose);
         ASSERT_EQ(testing::compare_pose(pose, parallel.locals[i], parallel.floats[i],
                                         "instance " + std::to_string(i)),
                   0);

@@ -138,8 +138,8 @@ GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, doub
   while (t < times[k] && walked < kMaxWalk) --k, ++walked;
   while (t >= times[k + 1] && walked < kMaxWalk) ++k, ++walked;
   if (t < times[k] || t >= times[k + 1]) {
-    k = static_cast<std::int32_t>(std::upper_bound(times.begin(), times.end(), t) -
-                                  times.begin()) - 1;
+    k = static_cast<std::int32_t>(std::upper_bound(times.begin(), times.end(), t) - times.begin()) -
+        1;
   }
   if (!grid.uniform) cursor.store(k, std::memory_order_relaxed);
   const double t0 = times[k];
@@ -202,19 +202,29 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
                         " keys (1 to 2^24 supported)");
     }
     const std::vector<float> times(track.times().begin(), track.times().end());
-    const int time_id =
-        time_ids.emplace(times, static_cast<int>(time_ids.size())).first->second;
+    const int time_id = time_ids.emplace(times, static_cast<int>(time_ids.size())).first->second;
     LaneSource lane;
     lane.track = &track;
     lane.interpolation = track.interpolation();
     lane.time_id = time_id;
     int field = -1;
     switch (channel.target.path) {
-      case TargetPath::kTranslation: field = kTranslationOffset; lane.kind = LaneKind::kVec3; break;
-      case TargetPath::kScale: field = kScaleOffset; lane.kind = LaneKind::kVec3; break;
-      case TargetPath::kRotation: field = kRotationOffset; lane.kind = LaneKind::kQuat; break;
+      case TargetPath::kTranslation:
+        field = kTranslationOffset;
+        lane.kind = LaneKind::kVec3;
+        break;
+      case TargetPath::kScale:
+        field = kScaleOffset;
+        lane.kind = LaneKind::kVec3;
+        break;
+      case TargetPath::kRotation:
+        field = kRotationOffset;
+        lane.kind = LaneKind::kQuat;
+        break;
       case TargetPath::kWeights:
-      case TargetPath::kProperty: lane.kind = LaneKind::kScalar; break;
+      case TargetPath::kProperty:
+        lane.kind = LaneKind::kScalar;
+        break;
     }
     const bool fits = lane.kind == LaneKind::kScalar ? track.type() == ValueType::kFloat
                       : lane.kind == LaneKind::kQuat ? track.type() == ValueType::kQuat
@@ -247,7 +257,7 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
   }
   const std::size_t min_grid = std::size_t(std::clamp(options.min_grid_tracks, 1, kLanes));
   std::map<std::pair<LaneKind, Interpolation>, std::vector<std::size_t>> free_groups;
-  std::map<int, int> grid_of_time;  // time id → grid index
+  std::map<int, int> grid_of_time;                                        // time id → grid index
   std::vector<std::pair<int, std::vector<std::size_t>>> grid_lane_lists;  // (grid, lanes)
   std::vector<const std::vector<float>*> times_of_id(time_ids.size());
   for (const auto& [times, id] : time_ids) times_of_id[std::size_t(id)] = &times;
@@ -297,14 +307,13 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
       std::size_t max_keys = 1;
       for (std::size_t m : p.members) max_keys = std::max(max_keys, lanes[m].track->key_count());
       b.key_count = static_cast<std::int32_t>(max_keys);
-      b.search_step =
-          max_keys > 1 ? static_cast<std::int32_t>(std::bit_floor(max_keys - 1)) : 0;
+      b.search_step = max_keys > 1 ? static_cast<std::int32_t>(std::bit_floor(max_keys - 1)) : 0;
       for (int l = 0; l < kLanes; ++l) {
         const bool valid = std::size_t(l) < count;
         b.out_index[l] = valid ? lanes[p.members[std::size_t(l)]].out_index : 0;
-        b.lane_keys[l] = valid ? static_cast<std::int32_t>(
-                                     lanes[p.members[std::size_t(l)]].track->key_count())
-                               : 1;
+        b.lane_keys[l] =
+            valid ? static_cast<std::int32_t>(lanes[p.members[std::size_t(l)]].track->key_count())
+                  : 1;
       }
       const std::int32_t stride = b.kind == LaneKind::kScalar ? 1 : kTransformFloats;
       b.strided = true;
@@ -318,16 +327,16 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
   // joint: a block of consecutive joints' translations writes at a fixed stride (Block::strided).
   auto output_order = [&](std::size_t i) {
     const LaneSource& lane = lanes[i];
-    const std::int32_t field = lane.kind == LaneKind::kScalar ? 0 : lane.out_index % kTransformFloats;
+    const std::int32_t field =
+        lane.kind == LaneKind::kScalar ? 0 : lane.out_index % kTransformFloats;
     return std::make_pair(field, lane.out_index);
   };
   for (auto& [grid, members] : grid_lane_lists) {
     if (lanes[members.front()].interpolation == Interpolation::kCubic) {
       layout->grids[std::size_t(grid)].cubic = true;
     }
-    std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
-      return output_order(a) < output_order(b);
-    });
+    std::sort(members.begin(), members.end(),
+              [&](std::size_t a, std::size_t b) { return output_order(a) < output_order(b); });
     add_blocks(members, TimeSource::kGrid, grid);
   }
   for (auto& [key, members] : free_groups) {
@@ -342,15 +351,17 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
   // Free blocks: each lane's own keys as records [time, rows…], lane after lane, no padding.
   auto free_floats = [&](const PendingBlock& p) {
     std::size_t floats = 0;
-    for (std::size_t m : p.members) floats += lanes[m].track->key_count() * std::size_t(1 + p.block.rows);
+    for (std::size_t m : p.members)
+      floats += lanes[m].track->key_count() * std::size_t(1 + p.block.rows);
     return floats;
   };
   std::size_t arena_floats = 0;
   for (const PendingBlock& p : pending) {
     // Rounded up to whole cache lines so every block starts 64-byte aligned.
-    const std::size_t floats = p.block.time_source == TimeSource::kGrid
-                                   ? std::size_t(p.block.key_count) * std::size_t(p.block.rows) * kLanes
-                                   : (free_floats(p) + kLanes - 1) / kLanes * kLanes;
+    const std::size_t floats =
+        p.block.time_source == TimeSource::kGrid
+            ? std::size_t(p.block.key_count) * std::size_t(p.block.rows) * kLanes
+            : (free_floats(p) + kLanes - 1) / kLanes * kLanes;
     arena_floats += floats;
   }
   layout->arena_floats = arena_floats;
@@ -401,8 +412,7 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
       b.lane_base[l] = static_cast<std::int32_t>(l < p.members.size() ? offset : 0);
       if (l >= p.members.size()) continue;
       const LaneSource& lane = lanes[p.members[l]];
-      const std::vector<bool> negated =
-          flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
+      const std::vector<bool> negated = flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
       const std::span<const float> lane_times = lane.track->times();
       for (std::size_t k = 0; k < lane_times.size(); ++k) {
         lane_key_rows(lane, k, flip, flip && negated[k], rows.data());

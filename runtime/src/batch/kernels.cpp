@@ -14,8 +14,9 @@
 
 // Every target Highway can reach here, the portable fallback included (our scalar fallback:
 // HWY_SCALAR, one lane per vector, when the compiler is older than GCC 12.3, for which Highway
-// 1.0.3 marks its 128-bit emulation EMU128 broken; EMU128 otherwise), except SSSE3 (SSE4 supersedes it on every x86-64 that has either) and SVE, whose
-// sizeless vectors cannot live in the arrays this file uses.
+// 1.0.3 marks its 128-bit emulation EMU128 broken; EMU128 otherwise), except SSSE3 (SSE4 supersedes
+// it on every x86-64 that has either) and SVE, whose sizeless vectors cannot live in the arrays
+// this file uses.
 #ifndef HWY_COMPILE_ALL_ATTAINABLE
 #define HWY_COMPILE_ALL_ATTAINABLE
 #endif
@@ -26,7 +27,6 @@
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "kernels.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
-
 #include <hwy/highway.h>
 
 #include <cstring>
@@ -151,8 +151,7 @@ struct Traits {
 // Where lane l writes. `first` is base + index[0], read once up front: the intrinsic stores may
 // alias anything, so an index read between them would be reloaded after every store.
 template <int kStride, bool kStrided>
-HWY_INLINE float* Destination(float* first, float* base, const std::int32_t* index,
-                              std::size_t l) {
+HWY_INLINE float* Destination(float* first, float* base, const std::int32_t* index, std::size_t l) {
   return kStrided ? first + kStride * l : base + index[l];
 }
 
@@ -271,8 +270,8 @@ HWY_INLINE void Interpolate(D d, const Rows& rows, const Param& p, V* out) {
       const V m0 = rows.A(d, C + r);
       const V p1 = rows.B(d, r);
       const V m1 = rows.B(d, 2 * C + r);
-      out[r] = hn::MulAdd(p.h00, p0, hn::MulAdd(p.h10, m0, hn::MulAdd(p.h01, p1,
-                                                                      hn::Mul(p.h11, m1))));
+      out[r] =
+          hn::MulAdd(p.h00, p0, hn::MulAdd(p.h10, m0, hn::MulAdd(p.h01, p1, hn::Mul(p.h11, m1))));
     }
   } else {
     for (int r = 0; r < C; ++r) {
@@ -381,11 +380,10 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
 // over the keys they crossed (a gather of key times per step) or, on a seek, search, and only the
 // new keys are gathered.
 template <class T>
-HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size_t h,
-                          float* base) {
+HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size_t h, float* base) {
   const DI di;
-  constexpr int kRows = T::kInterpolation == Interpolation::kCubic ? 3 * T::kComponents
-                                                                     : T::kComponents;
+  constexpr int kRows =
+      T::kInterpolation == Interpolation::kCubic ? 3 * T::kComponents : T::kComponents;
   const V t_hi = hn::Set(d, run.time_hi);
   const V t_lo = hn::Set(d, run.time_lo);
   // Whether the instance time is at or after key time tk, exactly: t_hi − tk is exact when the
@@ -423,8 +421,8 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     const VI k2 = hn::Min(hn::Add(k, hn::Set(di, 2)), last);
     const V t2 = time_at(k2);
     const MI step1 = hn::And(hn::Lt(k, last), hn::RebindMask(di, at_or_after(t1)));
-    const MI step2 = hn::And(step1, hn::And(hn::Lt(hn::Add(k, one), last),
-                                            hn::RebindMask(di, at_or_after(t2))));
+    const MI step2 =
+        hn::And(step1, hn::And(hn::Lt(hn::Add(k, one), last), hn::RebindMask(di, at_or_after(t2))));
     const M step1f = hn::RebindMask(d, step1);
     const M step2f = hn::RebindMask(d, step2);
     V t3 = t2;
@@ -450,7 +448,8 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     // New keys for the lanes that moved: the next key from the clip, the current one from the
     // cache when a lane moved by exactly one key.
     const M moved = hn::Not(valid);
-    const M shifted = hn::And(moved, hn::RebindMask(d, hn::And(cached, hn::Eq(k, hn::Add(k0, one)))));
+    const M shifted =
+        hn::And(moved, hn::RebindMask(d, hn::And(cached, hn::Eq(k, hn::Add(k0, one)))));
     const M reload_a = hn::AndNot(shifted, moved);
     const bool any_reload_a = !hn::AllFalse(d, reload_a);
     const VI ia = record_of(k);
@@ -482,9 +481,9 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     const V s2 = hn::Mul(p.s, p.s);
     const V s3 = hn::Mul(s2, p.s);
     p.h01 = hn::Mul(s2, hn::NegMulAdd(hn::Set(d, 2.0f), p.s, hn::Set(d, 3.0f)));  // 3s² − 2s³
-    p.h00 = hn::Sub(hn::Set(d, 1.0f), p.h01);                                     // 2s³ − 3s² + 1
-    p.h11 = hn::Sub(s3, s2);                                                      // s³ − s²
-    p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);                                     // s³ − 2s² + s
+    p.h00 = hn::Sub(hn::Set(d, 1.0f), p.h01);  // 2s³ − 3s² + 1
+    p.h11 = hn::Sub(s3, s2);                   // s³ − s²
+    p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);  // s³ − 2s² + s
   }
   const std::size_t count = std::min(hn::Lanes(d), std::size_t(b.lane_count) - h);
   EvaluateGroup<T>(d, b.out_index + h, count, GridRows{cached_a, cached_b}, p, base);
@@ -532,8 +531,8 @@ HWY_INLINE void DispatchInterpolation(const Block& b, bool slerp, const Args&...
 
 template <class F, class... Args>
 HWY_INLINE void Dispatch(const Block& b, const InstanceRun& run, const Args&... args) {
-  const bool slerp = b.interpolation == Interpolation::kLinear &&
-                     run.rotation_blend == RotationBlend::kSlerp;
+  const bool slerp =
+      b.interpolation == Interpolation::kLinear && run.rotation_blend == RotationBlend::kSlerp;
   switch (b.kind) {
     case LaneKind::kVec3:
       return DispatchInterpolation<F, LaneKind::kVec3>(b, false, args..., run);
@@ -566,8 +565,8 @@ void SampleBlocks(const ClipLayout& layout, std::size_t first, std::size_t last,
     const std::size_t count = std::min(std::size_t(b.run_length), last - i);
     if (b.time_source == TimeSource::kGrid) {
       if (b.grid != cached_grid) {
-        sample = sample_grid(layout.grids[std::size_t(b.grid)], run.grid_cursors[b.grid],
-                             run.time_s);
+        sample =
+            sample_grid(layout.grids[std::size_t(b.grid)], run.grid_cursors[b.grid], run.time_s);
         cached_grid = b.grid;
       }
       Dispatch<GridKernel>(b, run, &b, count, sample);
@@ -602,12 +601,12 @@ void LocalToModel(const Skeleton& skeleton, const Transform* local, glm::mat4* m
     const float xx = x * x, yy = y * y, zz = z * z;
     const float xy = x * y, xz = x * z, yz = y * z;
     const float wx = w * x, wy = w * y, wz = w * z;
-    alignas(16) const float c0[4] = {(1.0f - 2.0f * (yy + zz)) * t.scale.x,
-                                     2.0f * (xy + wz) * t.scale.x, 2.0f * (xz - wy) * t.scale.x,
-                                     0.0f};
-    alignas(16) const float c1[4] = {2.0f * (xy - wz) * t.scale.y,
-                                     (1.0f - 2.0f * (xx + zz)) * t.scale.y,
-                                     2.0f * (yz + wx) * t.scale.y, 0.0f};
+    alignas(16)
+        const float c0[4] = {(1.0f - 2.0f * (yy + zz)) * t.scale.x, 2.0f * (xy + wz) * t.scale.x,
+                             2.0f * (xz - wy) * t.scale.x, 0.0f};
+    alignas(16)
+        const float c1[4] = {2.0f * (xy - wz) * t.scale.y, (1.0f - 2.0f * (xx + zz)) * t.scale.y,
+                             2.0f * (yz + wx) * t.scale.y, 0.0f};
     alignas(16) const float c2[4] = {2.0f * (xz + wy) * t.scale.z, 2.0f * (yz - wx) * t.scale.z,
                                      (1.0f - 2.0f * (xx + yy)) * t.scale.z, 0.0f};
     float* out = &model[j][0][0];

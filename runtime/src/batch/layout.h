@@ -32,12 +32,11 @@
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <memory>
 #include <new>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "inbetween/batch/sample_job.h"
 #include "inbetween/batch/sampling_context.h"
@@ -72,8 +71,8 @@ struct Grid {
   std::vector<float> times;  // strictly increasing
   bool uniform = false;      // spacing within a quarter step of start + k · step
   double start_s = 0.0;
-  double inv_step = 0.0;     // uniform grids: 1 / step, in keys per second
-  bool cubic = false;        // some block on this grid is cubic (needs the Hermite basis)
+  double inv_step = 0.0;  // uniform grids: 1 / step, in keys per second
+  bool cubic = false;     // some block on this grid is cubic (needs the Hermite basis)
 };
 
 struct alignas(kAlignment) Block {
@@ -96,12 +95,12 @@ struct alignas(kAlignment) Block {
   // Blocks from this one on (itself included) that have the same kind, interpolation, time
   // source, grid and `strided`: one kernel call samples them all.
   std::int32_t run_length = 1;
-  std::int32_t rows = 0;        // floats per lane per key
-  std::int32_t key_count = 0;   // keys stored per lane (kFree: the largest lane key count)
-  std::int32_t grid = -1;       // kGrid: index into ClipLayout::grids
-  std::int32_t cursor_offset = 0;  // kFree: this block's first lane cursor in the context
+  std::int32_t rows = 0;            // floats per lane per key
+  std::int32_t key_count = 0;       // keys stored per lane (kFree: the largest lane key count)
+  std::int32_t grid = -1;           // kGrid: index into ClipLayout::grids
+  std::int32_t cursor_offset = 0;   // kFree: this block's first lane cursor in the context
   std::int32_t segment_offset = 0;  // kFree: its cached segments in the context (floats)
-  std::int32_t search_step = 0;    // kFree: the largest power of two ≤ key_count − 1 (0: one key)
+  std::int32_t search_step = 0;  // kFree: the largest power of two ≤ key_count − 1 (0: one key)
   // Into the layout's arena, 64-byte aligned.
   const float* keys = nullptr;
 };
@@ -157,7 +156,8 @@ struct InstanceRun {
   RotationBlend rotation_blend = RotationBlend::kSlerp;
 };
 
-// map_time (clip.h) bit for bit, mostly without its slow fmod (sample_job.cpp says why it is exact).
+// map_time (clip.h) bit for bit, mostly without its slow fmod (sample_job.cpp says why it is
+// exact).
 double fast_map_time(double time_s, float start_s, float duration_s, LoopMode mode);
 
 // Computes a grid's segment at run.time_s (scalar, double precision, as the reference does).

@@ -24,8 +24,8 @@ void SamplingContext::prepare(const CompiledClip& clip) {
     grid_capacity_ = layout.grids.size();
   }
   if (segment_capacity_ < layout.segment_floats) {
-    segments_.reset(static_cast<float*>(::operator new[](
-        layout.segment_floats * sizeof(float), std::align_val_t(detail::kAlignment))));
+    segments_.reset(static_cast<float*>(::operator new[](layout.segment_floats * sizeof(float),
+                                                         std::align_val_t(detail::kAlignment))));
     segment_capacity_ = layout.segment_floats;
     std::fill_n(segments_.get(), segment_capacity_, 0.0f);
   }

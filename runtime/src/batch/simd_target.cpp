@@ -47,11 +47,16 @@ Active& active() {
 
 const char* to_string(SimdTarget target) {
   switch (target) {
-    case SimdTarget::kScalar: return "scalar";
-    case SimdTarget::kSse4: return "sse4";
-    case SimdTarget::kAvx2: return "avx2";
-    case SimdTarget::kAvx512: return "avx512";
-    case SimdTarget::kNeon: return "neon";
+    case SimdTarget::kScalar:
+      return "scalar";
+    case SimdTarget::kSse4:
+      return "sse4";
+    case SimdTarget::kAvx2:
+      return "avx2";
+    case SimdTarget::kAvx512:
+      return "avx512";
+    case SimdTarget::kNeon:
+      return "neon";
   }
   return "?";
 }
@@ -60,7 +65,8 @@ Result<SimdTarget> parse_simd_target(std::string_view text) {
   for (SimdTarget t : kBestFirst) {
     if (text == to_string(t)) return t;
   }
-  return make_error("unknown SIMD target '", text, "' (expected scalar, sse4, avx2, avx512 or neon)");
+  return make_error("unknown SIMD target '", text,
+                    "' (expected scalar, sse4, avx2, avx512 or neon)");
 }
 
 std::vector<SimdTarget> available_simd_targets() {
@@ -92,9 +98,7 @@ void reset_simd_target() {
 
 namespace detail {
 
-const KernelTable& active_kernels() {
-  return *active().kernels.load(std::memory_order_acquire);
-}
+const KernelTable& active_kernels() { return *active().kernels.load(std::memory_order_acquire); }
 
 }  // namespace detail
 

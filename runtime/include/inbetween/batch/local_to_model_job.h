@@ -3,9 +3,8 @@
 // one. A run never allocates, locks, logs or throws.
 #pragma once
 
-#include <span>
-
 #include <glm/glm.hpp>
+#include <span>
 
 #include "inbetween/math.h"
 #include "inbetween/result.h"

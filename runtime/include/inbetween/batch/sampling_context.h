@@ -34,9 +34,9 @@ class SamplingContext {
   // Internal, for the kernels: the clip these cursors belong to (0: none) and the cursors.
   struct Cursors {
     std::uint64_t* clip_id;
-    std::int32_t* lanes;                // one per lane of the clip's per-track-cursor blocks
-    std::atomic<std::int32_t>* grids;   // one per time grid: shared by threads of one instance
-    float* segments;                    // per-track-cursor lanes: their current keys (64-aligned)
+    std::int32_t* lanes;               // one per lane of the clip's per-track-cursor blocks
+    std::atomic<std::int32_t>* grids;  // one per time grid: shared by threads of one instance
+    float* segments;                   // per-track-cursor lanes: their current keys (64-aligned)
   };
   Cursors cursors() { return {&clip_id_, lanes_.data(), grids_.get(), segments_.get()}; }
 
