@@ -12,17 +12,9 @@ target_include_directories(inbetween_server PUBLIC include)
 # spdlog is public: ServerConfig takes the logger to write to.
 target_link_libraries(inbetween_server
   PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog
-  PRIVATE inbetween::asio)
+  PRIVATE inbetween::asio inbetween::batch inbetween::demo inbetween::gltf)
 target_compile_definitions(inbetween_server PRIVATE
   INBETWEEN_SERVER_VERSION="${PROJECT_VERSION}")
-# The modules the server builds on, while they land one by one.
-foreach(module batch demo gltf)
-  string(TOUPPER ${module} upper)
-  if(TARGET inbetween_${module})
-    target_link_libraries(inbetween_server PRIVATE inbetween::${module})
-    target_compile_definitions(inbetween_server PRIVATE INBETWEEN_SERVER_HAVE_${upper}=1)
-  endif()
-endforeach()
 inbetween_warnings(inbetween_server)
 # GCC 12 flags Asio's coroutine frames (allocated by awaitable_frame_base::operator new, freed by
 # its matching operator delete) as mismatched once inlining sees through them, notably under

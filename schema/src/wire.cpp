@@ -81,29 +81,4 @@ const char* space_name(Space space) {
   return "unknown";
 }
 
-protocol::Transform to_wire(const inbetween::Transform& t) {
-  return protocol::Transform(Vec3(t.translation.x, t.translation.y, t.translation.z),
-                             Quat(t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w),
-                             Vec3(t.scale.x, t.scale.y, t.scale.z));
-}
-
-inbetween::Transform from_wire(const protocol::Transform& t) {
-  inbetween::Transform out;
-  out.translation = glm::vec3(t.translation().x(), t.translation().y(), t.translation().z());
-  out.rotation = glm::quat(t.rotation().w(), t.rotation().x(), t.rotation().y(), t.rotation().z());
-  out.scale = glm::vec3(t.scale().x(), t.scale().y(), t.scale().z());
-  return out;
-}
-
-protocol::Affine to_wire(const glm::mat4& m) {
-  auto column = [&m](int c) { return Vec3(m[c][0], m[c][1], m[c][2]); };
-  return protocol::Affine(column(0), column(1), column(2), column(3));
-}
-
-glm::mat4 from_wire(const protocol::Affine& a) {
-  auto column = [](const Vec3& v, float w) { return glm::vec4(v.x(), v.y(), v.z(), w); };
-  return glm::mat4(column(a.c0(), 0.0f), column(a.c1(), 0.0f), column(a.c2(), 0.0f),
-                   column(a.c3(), 1.0f));
-}
-
 }  // namespace inbetween::protocol

@@ -6,12 +6,8 @@
 #include <set>
 #include <system_error>
 
-#if INBETWEEN_SERVER_HAVE_DEMO
 #include "inbetween/demo_rig.h"
-#endif
-#if INBETWEEN_SERVER_HAVE_GLTF
 #include "inbetween/gltf_import.h"
-#endif
 
 namespace inbetween::server {
 
@@ -88,7 +84,6 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::p
 Result<std::shared_ptr<const LibraryFile>> load_library_file(const fs::path& path) {
   Result<FileStamp> stamp = stamp_of(path);
   if (!stamp) return stamp.error();
-#if INBETWEEN_SERVER_HAVE_GLTF
   // The importer's messages start with the file name already.
   Result<Asset> asset = gltf::load_file(path);
   if (!asset) return asset.error();
@@ -96,14 +91,10 @@ Result<std::shared_ptr<const LibraryFile>> load_library_file(const fs::path& pat
       build_library_file(std::move(*asset), path, *stamp);
   if (!file) return make_error(path.string(), ": ", file.error().message);
   return file;
-#else
-  return make_error(path.string(), ": this build has no glTF importer");
-#endif
 }
 
 ClipLibrary ClipLibrary::demo() {
   ClipLibrary library;
-#if INBETWEEN_SERVER_HAVE_DEMO
   Result<std::shared_ptr<const LibraryFile>> file =
       build_library_file(demo::make_demo_asset(), fs::path(), FileStamp{});
   // The demo is built by the project itself: a failure is a bug.
@@ -111,7 +102,6 @@ ClipLibrary ClipLibrary::demo() {
   std::vector<std::string> problems;
   (void)library.replace(std::move(*file), problems);
   assert(problems.empty());
-#endif
   return library;
 }
 

@@ -6,8 +6,10 @@
 namespace inbetween::server {
 
 namespace {
-// Spare buffers kept for reuse; beyond this they are freed (a connection's frames are few).
-constexpr std::size_t kMaxSpares = 64;
+// Spare buffers kept for reuse. Buffers only become spares after holding a pending or in-flight
+// message, so their number is bounded by the connection's subscriptions anyway; this cap only
+// stops a burst of control messages from being kept forever.
+constexpr std::size_t kMaxSpares = 4096;
 }  // namespace
 
 void Outbox::push_control(Message message) {

@@ -2,16 +2,9 @@
 
 #include <cassert>
 
-#if INBETWEEN_SERVER_HAVE_BATCH
 #include "inbetween/batch/batch.h"
-#else
-#include "inbetween/pose.h"
-#include "inbetween/reference_evaluator.h"
-#endif
 
 namespace inbetween::server {
-
-#if INBETWEEN_SERVER_HAVE_BATCH
 
 struct PreparedClip {
   std::shared_ptr<const batch::CompiledClip> compiled;
@@ -33,39 +26,13 @@ Result<std::shared_ptr<const PreparedClip>> prepare_clip(const Clip& clip,
 
 void InstanceState::prepare(const PreparedClip& clip) { impl_->context.prepare(*clip.compiled); }
 
-#else  // Until the batch evaluator is built: the reference evaluator, one instance at a time.
-
-struct PreparedClip {
-  const Clip* clip = nullptr;  // owned by the LibraryClip that owns this
-};
-
-struct InstanceState::Impl {
-  Pose pose;
-};
-
-Result<std::shared_ptr<const PreparedClip>> prepare_clip(const Clip& clip, const Skeleton&) {
-  auto prepared = std::make_shared<PreparedClip>();
-  prepared->clip = &clip;
-  return std::shared_ptr<const PreparedClip>(std::move(prepared));
-}
-
-void InstanceState::prepare(const PreparedClip&) {}
-
-#endif
-
 InstanceState::InstanceState() : impl_(std::make_unique<Impl>()) {}
 InstanceState::~InstanceState() = default;
 InstanceState::InstanceState(InstanceState&&) noexcept = default;
 InstanceState& InstanceState::operator=(InstanceState&&) noexcept = default;
 
 struct TickEvaluator::Impl {
-  explicit Impl(std::size_t thread_count)
-#if INBETWEEN_SERVER_HAVE_BATCH
-      : pool(thread_count)
-#endif
-  {
-    (void)thread_count;
-  }
+  explicit Impl(std::size_t thread_count) : pool(thread_count) {}
 
   // Where instance i's outputs start in the flat buffers below.
   struct Slot {
@@ -78,11 +45,10 @@ struct TickEvaluator::Impl {
   std::vector<Transform> local;
   std::vector<float> floats;
   std::vector<glm::mat4> model;
-#if INBETWEEN_SERVER_HAVE_BATCH
+  // One pool for the server's lifetime; a pass runs on it with the calling thread taking part.
   batch::WorkerPool pool;
   std::vector<batch::SampleInstance> sample_instances;
   std::vector<batch::ModelInstance> model_instances;
-#endif
 };
 
 TickEvaluator::TickEvaluator(std::size_t threads) : impl_(std::make_unique<Impl>(threads)) {
@@ -90,13 +56,7 @@ TickEvaluator::TickEvaluator(std::size_t threads) : impl_(std::make_unique<Impl>
 }
 TickEvaluator::~TickEvaluator() = default;
 
-std::size_t TickEvaluator::threads() const {
-#if INBETWEEN_SERVER_HAVE_BATCH
-  return impl_->pool.thread_count();
-#else
-  return 1;
-#endif
-}
+std::size_t TickEvaluator::threads() const { return impl_->pool.thread_count(); }
 
 void TickEvaluator::evaluate(std::span<const Instance> instances) {
   Impl& m = *impl_;
@@ -106,11 +66,7 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
     const Instance& instance = instances[i];
     Impl::Slot& slot = m.slots[i];
     slot.joints = instance.skeleton->joint_count();
-#if INBETWEEN_SERVER_HAVE_BATCH
     slot.float_count = instance.clip->compiled->float_count();
-#else
-    slot.float_count = instance.clip->clip->float_count();
-#endif
     slot.local = local_total;
     slot.floats = float_total;
     slot.model = model_total;
@@ -124,7 +80,8 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
   if (m.floats.size() < float_total) m.floats.resize(float_total);
   if (m.model.size() < model_total) m.model.resize(model_total);
 
-#if INBETWEEN_SERVER_HAVE_BATCH
+  // One job for every instance of the tick: the batch sampler walks each compiled clip's shared
+  // keys for all of its instances, then one local-to-model job for the model-space ones.
   m.sample_instances.resize(instances.size());
   m.model_instances.clear();
   for (std::size_t i = 0; i < instances.size(); ++i) {
@@ -151,22 +108,6 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
     assert(to_model.validate().ok());
     m.pool.run(to_model);
   }
-#else
-  for (std::size_t i = 0; i < instances.size(); ++i) {
-    const Instance& instance = instances[i];
-    const Impl::Slot& slot = m.slots[i];
-    Pose& pose = instance.state->impl_->pose;
-    reference::sample_clip(*instance.clip->clip, *instance.skeleton, instance.clip_time_s,
-                           LoopMode::kClamp, pose);
-    std::copy(pose.local.begin(), pose.local.end(), m.local.begin() + std::ptrdiff_t(slot.local));
-    std::copy(pose.floats.begin(), pose.floats.end(),
-              m.floats.begin() + std::ptrdiff_t(slot.floats));
-    if (slot.model_space) {
-      local_to_model(*instance.skeleton, std::span<const Transform>(pose.local),
-                     std::span<glm::mat4>(m.model).subspan(slot.model, slot.joints));
-    }
-  }
-#endif
 }
 
 std::span<const Transform> TickEvaluator::local(std::size_t i) const {

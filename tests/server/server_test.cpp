@@ -412,5 +412,71 @@ TEST_F(ServerTest, StopSendsShuttingDownAndClosesEveryConnection) {
   server_.stop();  // run() has returned
 }
 
+TEST(ServerThreads, APassOnAPoolOfTwoThreadsGivesTheReferenceFramesForEverySubscription) {
+  server::ServerConfig config = test_config();
+  config.threads = 2;
+  TestServer server(demo_and_rig(), config);
+  const Asset rig = make_test_asset("Rig");
+  const Asset demo = demo::make_demo_asset();
+  client::Client c = server.connect();
+  // Many instances of a few clips at different times, local and model space mixed.
+  for (int i = 0; i < 24; ++i) {
+    client::SubscribeOptions options;
+    options.clip = i % 2 ? "Rig/move" : "DemoRig/walk";
+    options.start_time_s = 0.07 * i;
+    options.rate = 0.5f + 0.25f * float(i % 5);
+    options.space = i % 3 == 0 ? client::Space::kModel : client::Space::kLocal;
+    ASSERT_TRUE(c.subscribe(options).ok());
+  }
+  for (int n = 0; n < 120; ++n) {
+    std::optional<client::Frame> frame = next_frame(c);
+    ASSERT_TRUE(frame);
+    const bool is_rig = frame->subscription->clip == "Rig/move";
+    const Clip& clip = is_rig ? rig.clips[0] : demo.clips[0];
+    const Skeleton& skeleton = is_rig ? rig.skeleton : demo.skeleton;
+    if (frame->subscription->space == client::Space::kLocal) {
+      expect_frame_matches_reference(*frame, clip, skeleton);
+      continue;
+    }
+    const Pose pose = reference_pose(clip, skeleton, frame->clip_time_s);
+    std::vector<glm::mat4> model(skeleton.joint_count());
+    local_to_model(skeleton, pose.local, model);
+    ASSERT_EQ(frame->model.size(), skeleton.joint_count());
+    for (std::size_t j = 0; j < model.size(); ++j) {
+      for (int col = 0; col < 4; ++col) {
+        for (int row = 0; row < 3; ++row) {
+          EXPECT_NEAR(frame->model[j][col][row], model[j][col][row], 1e-4f);
+        }
+      }
+    }
+  }
+  EXPECT_TRUE(server.log().contains("(2 evaluation threads)"));
+}
+
+TEST(ServerLog, APeriodicStatsLineSummarisesTheWindow) {
+  server::ServerConfig config = test_config();
+  config.stats_interval = 200ms;
+  TestServer server(demo_and_rig(), config);
+  client::Client c = server.connect();
+  client::SubscribeOptions options;
+  options.clip = "Rig/move";
+  ASSERT_TRUE(c.subscribe(options).ok());
+  const auto deadline = std::chrono::steady_clock::now() + 3s;
+  while (!server.log().contains("1 subscriptions, frames") &&
+         std::chrono::steady_clock::now() < deadline) {
+    ASSERT_TRUE(next_frame(c));
+  }
+  const std::string log = server.log().all();
+  EXPECT_NE(log.find("stats: tick p50 "), std::string::npos) << log;
+  EXPECT_NE(log.find(" ms p99 "), std::string::npos) << log;
+  EXPECT_NE(log.find("1 connections, 1 subscriptions, frames "), std::string::npos) << log;
+  EXPECT_NE(log.find(" MB/s out"), std::string::npos) << log;
+  // Connections and subscriptions are logged too.
+  EXPECT_NE(log.find("hello from 'test-client', protocol 1.1"), std::string::npos) << log;
+  EXPECT_NE(log.find("subscription 1 to Rig/move (4 joints, local, loop, rate 1)"),
+            std::string::npos)
+      << log;
+}
+
 }  // namespace
 }  // namespace inbetween::testing
