@@ -11,9 +11,10 @@
 // consecutive keys have a non-negative dot product, decided in double precision as the reference
 // decides it), and whether each key was negated is kept (in the lowest bit of its w, so at no
 // cost in bytes) so results equal the reference evaluator's component for component, not just as
-// rotations. Float
-// arrays (morph weights) are split into one lane per component. Cubic tracks store each key's
-// value with its two tangents already scaled by the key intervals.
+// rotations. Tracks with key times of their own are stored as per-track [time, value] records and
+// keep a cursor and their current segment in the SamplingContext. Float arrays (morph weights)
+// are split into one lane per component. Cubic tracks store each key's value with its two
+// tangents already scaled by the key intervals.
 #pragma once
 
 #include <cstddef>
@@ -51,7 +52,8 @@ struct KeyStorage {
 struct CompileOptions {
   // Tracks whose key times are shared by fewer than this many tracks of the same kind and
   // interpolation are sampled with per-track cursors instead of a shared grid (a grid block is
-  // padded to 16 lanes, which is wasteful for a handful of tracks). Range 1..16.
+  // padded to 16 lanes, which is wasteful for a handful of tracks). Each weight of a morph-weight
+  // array counts as a track. Range 1..16 (values outside are clamped).
   int min_grid_tracks = 4;
 };
 
