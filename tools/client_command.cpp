@@ -9,11 +9,10 @@
 // Other files add subcommands to `client` (record, replay, …): each finds or creates the `client`
 // command (find_or_add_subcommand), so registration order does not matter. The JSON line is
 // frame_json.h's, shared with `client replay --json`.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <string>
-
-#include <CLI/CLI.hpp>
 
 #include "command_registry.h"
 #include "frame_json.h"
@@ -64,8 +63,9 @@ struct WatchOptions {
 
 std::string frame_json(const client::Frame& frame) {
   const client::SubscriptionInfo& sub = *frame.subscription;
-  return frame_json_line(sub.clip, frame.sequence, frame.clip_time_s, frame.local,
-                         [&sub](std::size_t k) { return sub.skeleton.joint_names()[sub.joints[k]]; });
+  return frame_json_line(
+      sub.clip, frame.sequence, frame.clip_time_s, frame.local,
+      [&sub](std::size_t k) { return sub.skeleton.joint_names()[sub.joints[k]]; });
 }
 
 std::string frame_line(const client::Frame& frame) {
@@ -73,8 +73,7 @@ std::string frame_line(const client::Frame& frame) {
   char line[256];
   std::snprintf(line, sizeof line, "%s  seq %llu  tick %llu  clip %.3f s  %zu joints",
                 sub.clip.c_str(), static_cast<unsigned long long>(frame.sequence),
-                static_cast<unsigned long long>(frame.tick), frame.clip_time_s,
-                frame.local.size());
+                static_cast<unsigned long long>(frame.tick), frame.clip_time_s, frame.local.size());
   std::string text = line;
   if (!frame.local.empty()) {
     const Transform& root = frame.local.front();
@@ -134,8 +133,9 @@ const CommandRegistration registration([](CLI::App& app) {
   watch_cmd->add_flag("--json", watch->json, "One JSON object per frame and line");
   watch_cmd->add_option("--loop", watch->loop, "clamp, loop or pingpong")->capture_default_str();
   watch_cmd->add_option("--rate", watch->rate, "Playback rate")->capture_default_str();
-  watch_cmd->add_option("--timeout", watch->timeout_s,
-                        "Seconds to wait for the server and for each frame")
+  watch_cmd
+      ->add_option("--timeout", watch->timeout_s,
+                   "Seconds to wait for the server and for each frame")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   watch_cmd->callback([watch] { run_watch(*watch); });

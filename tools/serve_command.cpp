@@ -5,14 +5,14 @@
 //   inbetween serve: listening on HOST:PORT (N clips, HZ Hz)
 // with the port actually bound (useful with port 0), followed by how to connect. Logs go to
 // stderr. SIGINT/SIGTERM shut down gracefully (exit 0); SIGHUP reloads changed library files.
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
 #include <charconv>
 #include <cstdio>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
-#include <spdlog/sinks/stdout_color_sinks.h>
-#include <spdlog/spdlog.h>
 
 #include "command_registry.h"
 #include "inbetween/server/server.h"
@@ -148,8 +148,7 @@ const CommandRegistration registration([](CLI::App& app) {
                   "Seconds a client with data waiting may take nothing before it is dropped")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  cmd->add_option("--stats-interval", options->stats_interval_s,
-                  "Seconds between stats log lines")
+  cmd->add_option("--stats-interval", options->stats_interval_s, "Seconds between stats log lines")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->callback([options] { run_serve(*options); });

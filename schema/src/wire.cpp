@@ -6,8 +6,8 @@
 namespace inbetween::protocol {
 
 std::uint32_t read_size_prefix(std::span<const std::uint8_t, kSizePrefixBytes> prefix) {
-  return std::uint32_t(prefix[0]) | std::uint32_t(prefix[1]) << 8 |
-         std::uint32_t(prefix[2]) << 16 | std::uint32_t(prefix[3]) << 24;
+  return std::uint32_t(prefix[0]) | std::uint32_t(prefix[1]) << 8 | std::uint32_t(prefix[2]) << 16 |
+         std::uint32_t(prefix[3]) << 24;
 }
 
 Result<const Envelope*> verify_envelope(std::span<const std::uint8_t> message,
@@ -20,9 +20,8 @@ Result<const Envelope*> verify_envelope(std::span<const std::uint8_t> message,
   if (message.size() >= FLATBUFFERS_MAX_BUFFER_SIZE) {
     return make_error("message of ", message.size(), " bytes exceeds the FlatBuffers limit");
   }
-  const std::uint32_t announced =
-      read_size_prefix(std::span<const std::uint8_t, kSizePrefixBytes>(message.data(),
-                                                                       kSizePrefixBytes));
+  const std::uint32_t announced = read_size_prefix(
+      std::span<const std::uint8_t, kSizePrefixBytes>(message.data(), kSizePrefixBytes));
   if (announced != message.size() - kSizePrefixBytes) {
     return make_error("size prefix announces ", announced, " bytes but the body has ",
                       message.size() - kSizePrefixBytes);
@@ -44,8 +43,7 @@ Result<const Envelope*> verify_envelope(std::span<const std::uint8_t> message,
   // The verifier accepts a union whose table offset is absent (it verifies a null table as
   // fine), which would leave every message_as_X() null for a known tag.
   if (envelope->message_type() != Message::NONE && envelope->message() == nullptr) {
-    return make_error("message of type ", message_name(envelope->message_type()),
-                      " has no table");
+    return make_error("message of type ", message_name(envelope->message_type()), " has no table");
   }
   return envelope;
 }
@@ -66,17 +64,22 @@ std::string error_code_name(ErrorCode code) {
 
 const char* loop_mode_name(LoopMode mode) {
   switch (mode) {
-    case LoopMode::Clamp: return "clamp";
-    case LoopMode::Loop: return "loop";
-    case LoopMode::PingPong: return "pingpong";
+    case LoopMode::Clamp:
+      return "clamp";
+    case LoopMode::Loop:
+      return "loop";
+    case LoopMode::PingPong:
+      return "pingpong";
   }
   return "unknown";
 }
 
 const char* space_name(Space space) {
   switch (space) {
-    case Space::Local: return "local";
-    case Space::Model: return "model";
+    case Space::Local:
+      return "local";
+    case Space::Model:
+      return "model";
   }
   return "unknown";
 }

@@ -110,7 +110,8 @@ ClipLibrary ClipLibrary::load(std::vector<fs::path> sources, std::vector<std::st
   library.sources_ = std::move(sources);
   for (const fs::path& source : library.sources_) {
     std::error_code ec;
-    if (!fs::exists(source, ec)) problems.push_back(source.string() + ": no such file or directory");
+    if (!fs::exists(source, ec))
+      problems.push_back(source.string() + ": no such file or directory");
   }
   for (const fs::path& path : library.files_of_sources()) {
     Result<std::shared_ptr<const LibraryFile>> file = load_library_file(path);

@@ -131,8 +131,7 @@ void Connection::check_timeouts(Clock::time_point now) {
   }
   if (!welcomed_ && now - connected_at_ >= server_.config.handshake_timeout) {
     fail(ErrorCode::Timeout,
-         "no Hello within " + std::to_string(server_.config.handshake_timeout.count()) + " ms",
-         0);
+         "no Hello within " + std::to_string(server_.config.handshake_timeout.count()) + " ms", 0);
     return;
   }
   if (writing_ && now - last_write_progress_ >= server_.config.idle_timeout) {
@@ -152,9 +151,9 @@ asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
     co_await asio::async_read(socket_, asio::buffer(read_buffer_),
                               asio::redirect_error(asio::use_awaitable, ec));
     if (ec) co_return on_read_error(ec);
-    const std::uint32_t size = protocol::read_size_prefix(
-        std::span<const std::uint8_t, protocol::kSizePrefixBytes>(read_buffer_.data(),
-                                                                  protocol::kSizePrefixBytes));
+    const std::uint32_t size =
+        protocol::read_size_prefix(std::span<const std::uint8_t, protocol::kSizePrefixBytes>(
+            read_buffer_.data(), protocol::kSizePrefixBytes));
     if (size > max_bytes) {
       fail(ErrorCode::MessageTooLarge,
            "message of " + std::to_string(size) + " bytes exceeds the limit of " +
@@ -169,9 +168,9 @@ asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
     }
     // The prefix stays in front of the body: FlatBuffers aligns relative to the whole buffer.
     read_buffer_.resize(protocol::kSizePrefixBytes + size);
-    co_await asio::async_read(
-        socket_, asio::buffer(read_buffer_.data() + protocol::kSizePrefixBytes, size),
-        asio::redirect_error(asio::use_awaitable, ec));
+    co_await asio::async_read(socket_,
+                              asio::buffer(read_buffer_.data() + protocol::kSizePrefixBytes, size),
+                              asio::redirect_error(asio::use_awaitable, ec));
     if (ec) co_return on_read_error(ec);
     Result<const protocol::Envelope*> envelope = protocol::verify_envelope(read_buffer_);
     if (!envelope) {
@@ -281,13 +280,18 @@ void Connection::handle(const protocol::Envelope& envelope) {
     return;
   }
   switch (type) {
-    case Message::Hello: return on_hello(rid, *envelope.message_as_Hello());
-    case Message::ListClips: return on_list_clips(rid);
-    case Message::Subscribe: return on_subscribe(rid, *envelope.message_as_Subscribe());
+    case Message::Hello:
+      return on_hello(rid, *envelope.message_as_Hello());
+    case Message::ListClips:
+      return on_list_clips(rid);
+    case Message::Subscribe:
+      return on_subscribe(rid, *envelope.message_as_Subscribe());
     case Message::ChangePlayback:
       return on_change_playback(rid, *envelope.message_as_ChangePlayback());
-    case Message::Unsubscribe: return on_unsubscribe(rid, *envelope.message_as_Unsubscribe());
-    case Message::Ping: return on_ping(rid, *envelope.message_as_Ping());
+    case Message::Unsubscribe:
+      return on_unsubscribe(rid, *envelope.message_as_Unsubscribe());
+    case Message::Ping:
+      return on_ping(rid, *envelope.message_as_Ping());
     default:
       send_error(ErrorCode::UnknownMessage,
                  protocol::message_name(type) + " is a server-to-client message", rid);
@@ -324,11 +328,10 @@ void Connection::on_hello(std::uint32_t rid, const protocol::Hello& hello) {
     return;
   }
   welcomed_ = true;
-  client_name_ = hello.client_name() ? printable(hello.client_name()->string_view(),
-                                                 kMaxClientName)
+  client_name_ = hello.client_name() ? printable(hello.client_name()->string_view(), kMaxClientName)
                                      : std::string();
-  server_.log->info("connection {} ({}): hello from '{}', protocol {}.{}", id_, peer_,
-                    client_name_, major, minor);
+  server_.log->info("connection {} ({}): hello from '{}', protocol {}.{}", id_, peer_, client_name_,
+                    major, minor);
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
   const auto welcome = protocol::CreateWelcome(
@@ -346,10 +349,10 @@ void Connection::on_list_clips(std::uint32_t rid) {
   b.Clear();
   std::vector<flatbuffers::Offset<protocol::ClipInfo>> infos;
   for (const auto& clip : server_.library.clips()) {
-    infos.push_back(protocol::CreateClipInfo(
-        b, b.CreateString(clip->name), clip->clip().duration(),
-        std::uint32_t(clip->skeleton().joint_count()), clip->clip().start_time(),
-        std::uint32_t(clip->clip().float_count())));
+    infos.push_back(protocol::CreateClipInfo(b, b.CreateString(clip->name), clip->clip().duration(),
+                                             std::uint32_t(clip->skeleton().joint_count()),
+                                             clip->clip().start_time(),
+                                             std::uint32_t(clip->clip().float_count())));
   }
   const auto list = protocol::CreateClipList(b, b.CreateVector(infos));
   protocol::finish_envelope(b, rid, list);
@@ -435,10 +438,10 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
     return;
   }
   if (subs_.size() >= server_.config.max_subscriptions_per_connection) {
-    send_error(ErrorCode::TooManySubscriptions,
-               "this connection already has " + std::to_string(subs_.size()) +
-                   " subscriptions, the limit",
-               rid);
+    send_error(
+        ErrorCode::TooManySubscriptions,
+        "this connection already has " + std::to_string(subs_.size()) + " subscriptions, the limit",
+        rid);
     return;
   }
   const std::uint64_t tick = server_.next_tick;
@@ -497,10 +500,10 @@ void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedRe
 void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePlayback& change) {
   auto it = subs_.find(change.subscription_id());
   if (it == subs_.end()) {
-    send_error(ErrorCode::UnknownSubscription,
-               "no subscription " + std::to_string(change.subscription_id()) +
-                   " on this connection",
-               rid, change.subscription_id());
+    send_error(
+        ErrorCode::UnknownSubscription,
+        "no subscription " + std::to_string(change.subscription_id()) + " on this connection", rid,
+        change.subscription_id());
     return;
   }
   if (!change.paused() && !change.seek_time() && !change.rate()) {
@@ -509,10 +512,10 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
     return;
   }
   if (change.rate() && (!std::isfinite(*change.rate()) || std::fabs(*change.rate()) > kMaxRate)) {
-    send_error(ErrorCode::BadRate,
-               "playback rate must be finite with |rate| <= 1000, got " +
-                   std::to_string(*change.rate()),
-               rid, it->first);
+    send_error(
+        ErrorCode::BadRate,
+        "playback rate must be finite with |rate| <= 1000, got " + std::to_string(*change.rate()),
+        rid, it->first);
     return;
   }
   if (change.seek_time() && !std::isfinite(*change.seek_time())) {
@@ -527,9 +530,9 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
   if (change.paused()) sub.playback.set_paused(tick, hz, *change.paused());
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
-  const auto changed = protocol::CreatePlaybackChanged(
-      b, sub.id, tick, sub.playback.time_at(tick, hz), float(sub.playback.rate()),
-      sub.playback.paused());
+  const auto changed =
+      protocol::CreatePlaybackChanged(b, sub.id, tick, sub.playback.time_at(tick, hz),
+                                      float(sub.playback.rate()), sub.playback.paused());
   protocol::finish_envelope(b, rid, changed);
   push_control(copy_of(b));
 }
@@ -537,10 +540,10 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
 void Connection::on_unsubscribe(std::uint32_t rid, const protocol::Unsubscribe& request) {
   auto it = subs_.find(request.subscription_id());
   if (it == subs_.end()) {
-    send_error(ErrorCode::UnknownSubscription,
-               "no subscription " + std::to_string(request.subscription_id()) +
-                   " on this connection",
-               rid, request.subscription_id());
+    send_error(
+        ErrorCode::UnknownSubscription,
+        "no subscription " + std::to_string(request.subscription_id()) + " on this connection", rid,
+        request.subscription_id());
     return;
   }
   server_.log->info("connection {} ({}): subscription {} to {} ended", id_, peer_, it->first,
@@ -558,9 +561,8 @@ void Connection::on_ping(std::uint32_t rid, const protocol::Ping& ping) {
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
   const auto stats = server_.build_stats(b);
-  const auto pong = protocol::CreatePong(b, ping.client_time_ns(),
-                                         Server::Impl::clock_ns(Clock::now()), server_.last_tick,
-                                         stats);
+  const auto pong = protocol::CreatePong(
+      b, ping.client_time_ns(), Server::Impl::clock_ns(Clock::now()), server_.last_tick, stats);
   protocol::finish_envelope(b, rid, pong);
   push_control(copy_of(b));
 }
@@ -582,12 +584,12 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     // The unsent frame was built from the old version: it must not follow the new skeleton.
     outbox_.discard_frame(id);
     if (!status) {
-      server_.log->info("connection {} ({}): subscription {} ended by a reload: {}", id_, peer_,
-                        id, status.error().message);
+      server_.log->info("connection {} ({}): subscription {} ended by a reload: {}", id_, peer_, id,
+                        status.error().message);
       it = subs_.erase(it);
       // May close the connection (and clear subs_) when the client reads nothing.
-      send_error(ErrorCode::ClipRemoved, status.error().message + "; the subscription has ended",
-                 0, id);
+      send_error(ErrorCode::ClipRemoved, status.error().message + "; the subscription has ended", 0,
+                 id);
       if (closed_) return;
       continue;
     }

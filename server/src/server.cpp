@@ -156,7 +156,8 @@ void Server::Impl::wait_for_signal() {
 asio::awaitable<void> Server::Impl::accept_loop() {
   while (!stopping) {
     std::error_code ec;
-    tcp::socket socket = co_await acceptor.async_accept(asio::redirect_error(asio::use_awaitable, ec));
+    tcp::socket socket =
+        co_await acceptor.async_accept(asio::redirect_error(asio::use_awaitable, ec));
     if (stopping) co_return;
     if (ec) {
       log->warn("accept failed: {}", ec.message());
@@ -226,8 +227,8 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
   instances.resize(due.size());
   for (std::size_t i = 0; i < due.size(); ++i) {
     Subscription& sub = *due[i].subscription;
-    instances[i] = {sub.clip->prepared.get(), &sub.clip->skeleton(), &sub.state,
-                    due[i].clip_time_s, sub.space == protocol::Space::Model};
+    instances[i] = {sub.clip->prepared.get(), &sub.clip->skeleton(), &sub.state, due[i].clip_time_s,
+                    sub.space == protocol::Space::Model};
   }
   evaluator.evaluate(instances);
 
@@ -338,8 +339,8 @@ void Server::Impl::start_reload() {
   reloading = true;
   // Load and compile off the I/O thread; swap in on it.
   asio::post(loader, [this, changed = std::move(changed)] {
-    auto results = std::make_shared<
-        std::vector<std::pair<std::filesystem::path, Result<std::shared_ptr<const LibraryFile>>>>>();
+    auto results = std::make_shared<std::vector<
+        std::pair<std::filesystem::path, Result<std::shared_ptr<const LibraryFile>>>>>();
     for (const auto& path : changed) results->emplace_back(path, load_library_file(path));
     asio::post(io, [this, results] {
       for (auto& [path, file] : *results) {

@@ -2,6 +2,10 @@
 // here lives on the I/O thread (see server.h), so nothing here takes a lock except the snapshot.
 #pragma once
 
+#include <flatbuffers/flatbuffers.h>
+#include <spdlog/spdlog.h>
+
+#include <asio.hpp>
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -9,10 +13,6 @@
 #include <mutex>
 #include <string>
 #include <vector>
-
-#include <asio.hpp>
-#include <flatbuffers/flatbuffers.h>
-#include <spdlog/spdlog.h>
 
 #include "inbetween/protocol/wire.h"
 #include "inbetween/server/clip_library.h"

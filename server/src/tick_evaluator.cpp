@@ -95,9 +95,8 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
     s.local = std::span<Transform>(m.local).subspan(slot.local, slot.joints);
     s.floats = std::span<float>(m.floats).subspan(slot.floats, slot.float_count);
     if (slot.model_space) {
-      m.model_instances.push_back(
-          {instance.skeleton, s.local, std::span<glm::mat4>(m.model).subspan(slot.model,
-                                                                            slot.joints)});
+      m.model_instances.push_back({instance.skeleton, s.local,
+                                   std::span<glm::mat4>(m.model).subspan(slot.model, slot.joints)});
     }
   }
   const batch::SampleJob job{m.sample_instances};

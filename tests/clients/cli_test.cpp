@@ -2,6 +2,7 @@
 // `client list` and `client watch --json` against it, checked against the demo asset and the
 // reference evaluator; then SIGHUP (reload) and SIGTERM (graceful exit 0).
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
@@ -12,13 +13,11 @@
 #include <array>
 #include <charconv>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include "inbetween/demo_rig.h"
 #include "inbetween/gltf_export.h"
@@ -110,7 +109,8 @@ CommandResult run(const std::string& args, bool with_stderr = false) {
   if (!pipe) return result;
   std::array<char, 4096> buffer;
   std::size_t n = 0;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) result.out.append(buffer.data(), n);
+  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0)
+    result.out.append(buffer.data(), n);
   const int status = ::pclose(pipe);
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return result;
@@ -163,8 +163,8 @@ TEST(Cli, ServeListWatchAndGracefulShutdown) {
 
   // watch --json: one object per line, keys in the documented order, joints in skeleton order,
   // values the reference evaluator's at the frame's clip time.
-  const CommandResult watch = run("client watch DemoRig/walk --server " + address +
-                                  " --count 3 --json");
+  const CommandResult watch =
+      run("client watch DemoRig/walk --server " + address + " --count 3 --json");
   ASSERT_EQ(watch.exit_code, 0);
   const std::vector<std::string> json_lines = lines_of(watch.out);
   ASSERT_EQ(json_lines.size(), 3u);
@@ -184,8 +184,7 @@ TEST(Cli, ServeListWatchAndGracefulShutdown) {
       const auto& joint = joints[j];
       std::vector<std::string> joint_keys;
       for (const auto& [key, value] : joint.items()) joint_keys.push_back(key);
-      ASSERT_EQ(joint_keys,
-                (std::vector<std::string>{"name", "translation", "rotation", "scale"}));
+      ASSERT_EQ(joint_keys, (std::vector<std::string>{"name", "translation", "rotation", "scale"}));
       EXPECT_EQ(joint["name"], demo.skeleton.joint_names()[j]);
       const Transform& want = pose.local[j];
       for (int c = 0; c < 3; ++c) {
@@ -223,8 +222,8 @@ TEST(Cli, ServeListWatchAndGracefulShutdown) {
 TEST(Cli, ServeNamesLibraryClipsAfterTheFileStem) {
   const TempDir dir;
   ASSERT_TRUE(gltf::save_file(dir.path() / "Robot.glb", exportable_asset("ignored")).ok());
-  ServeProcess serve({"--library", dir.path().string(), "--listen", "127.0.0.1:0", "--log-level",
-                      "error"});
+  ServeProcess serve(
+      {"--library", dir.path().string(), "--listen", "127.0.0.1:0", "--log-level", "error"});
   const std::string address = start(serve);
   ASSERT_FALSE(address.empty());
   const CommandResult list = run("client list --server " + address);

@@ -4,14 +4,13 @@
 #include "inbetween/client/client.h"
 
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <functional>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "server/server_test_support.h"
 
@@ -90,9 +89,8 @@ std::vector<std::uint8_t> read_message(int fd) {
 
 void send_welcome(int fd, std::uint32_t rid) {
   flatbuffers::FlatBufferBuilder b;
-  protocol::finish_envelope(b, rid,
-                            protocol::CreateWelcome(b, 1, 1, b.CreateString("fake"),
-                                                    b.CreateString("0"), 60.0));
+  protocol::finish_envelope(
+      b, rid, protocol::CreateWelcome(b, 1, 1, b.CreateString("fake"), b.CreateString("0"), 60.0));
   write_all(fd, b.GetBufferSpan());
 }
 
@@ -115,15 +113,18 @@ TEST(HostPort, ParsesAddressesAndRefusesNonsense) {
   Result<client::HostPort> name = client::parse_host_port("localhost:1");
   ASSERT_TRUE(name.ok());
   EXPECT_EQ(name->host, "localhost");
-  for (const char* bad : {"", "7450", "host:", ":7450", "host:0", "host:65536", "host:12ab",
-                          "::1:7450"}) {
+  for (const char* bad :
+       {"", "7450", "host:", ":7450", "host:0", "host:65536", "host:12ab", "::1:7450"}) {
     EXPECT_FALSE(client::parse_host_port(bad).ok()) << bad;
   }
 }
 
 TEST(Connect, ARefusedPortSaysSo) {
   std::uint16_t port = 0;
-  { FakeServer closed; port = closed.port(); }  // bound, then closed: nothing listens there
+  {
+    FakeServer closed;
+    port = closed.port();
+  }  // bound, then closed: nothing listens there
   Result<client::Client> c = client::Client::connect("127.0.0.1:" + std::to_string(port), quick());
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.error().message.find("cannot connect to 127.0.0.1:" + std::to_string(port)),
@@ -159,8 +160,7 @@ TEST(Connect, APeerThatIsNotAnInbetweenServerIsRefused) {
 TEST(MessageStream, AReceiveThatTimesOutLosesNothing) {
   flatbuffers::FlatBufferBuilder b;
   protocol::finish_envelope(b, 77, protocol::CreatePing(b, 123456));
-  const std::vector<std::uint8_t> message(b.GetBufferPointer(),
-                                          b.GetBufferPointer() + b.GetSize());
+  const std::vector<std::uint8_t> message(b.GetBufferPointer(), b.GetBufferPointer() + b.GetSize());
   std::atomic<bool> first_half_sent = false, go_on = false;
   FakeServer halves([&](int fd) {
     write_all(fd, std::span(message).first(6));
@@ -194,8 +194,8 @@ TEST(Client, IgnoresMessageTypesFromANewerServer) {
     flatbuffers::FlatBufferBuilder future;
     const auto table = protocol::CreatePing(future, 1);
     protocol::FinishSizePrefixedEnvelopeBuffer(
-        future, protocol::CreateEnvelope(future, 0, static_cast<protocol::Message>(99),
-                                         table.Union()));
+        future,
+        protocol::CreateEnvelope(future, 0, static_cast<protocol::Message>(99), table.Union()));
     write_all(fd, future.GetBufferSpan());
     flatbuffers::FlatBufferBuilder reply;
     std::vector<flatbuffers::Offset<protocol::ClipInfo>> clips = {

@@ -1,9 +1,9 @@
 // Schema evolution: code generated from the frozen 1.0 copy (namespace protocol_v1_0) and from
 // the live schema read each other's buffers. This is what lets an old client talk to a newer
 // server and the reverse.
-#include <vector>
-
 #include <gtest/gtest.h>
+
+#include <vector>
 
 #include "inbetween/protocol/wire.h"
 #include "inbetween/protocol_v1_0/inbetween_generated.h"
@@ -87,9 +87,9 @@ TEST(SchemaEvolution, OldClientReadsNewerFramesAndSkeletons) {
   const std::vector<now::Transform> local = {
       now::Transform(now::Vec3(1, 2, 3), now::Quat(0, 0, 0.6f, 0.8f), now::Vec3(1, 1, 2)),
       now::Transform(now::Vec3(-1, 0, 0), now::Quat(0, 0, 0, 1), now::Vec3(1, 1, 1))};
-  const auto frame = now::CreatePoseFrame(b, 4, 9, 120, 5'000'000'000, 0.75,
-                                          b.CreateVectorOfStructs(local), 0,
-                                          b.CreateVector(std::vector<float>{0.25f}));
+  const auto frame =
+      now::CreatePoseFrame(b, 4, 9, 120, 5'000'000'000, 0.75, b.CreateVectorOfStructs(local), 0,
+                           b.CreateVector(std::vector<float>{0.25f}));
   now::finish_envelope(b, 0, frame);
   const std::vector<std::uint8_t> body = message_of(b);
 

@@ -1,11 +1,11 @@
 #include "inbetween/protocol/wire.h"
 
+#include <gtest/gtest.h>
+
 #include <cstring>
 #include <random>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 namespace inbetween::protocol {
 namespace {

@@ -1,10 +1,10 @@
 #include "inbetween/server/clip_library.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <fstream>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "inbetween/gltf_export.h"
 #include "server/server_test_support.h"
@@ -71,8 +71,8 @@ TEST(ClipLibrary, LoadsRealFilesWithAnimationNamesOrIndices) {
   std::vector<std::string> problems;
   const ClipLibrary library =
       ClipLibrary::load({dir / "Fox" / "Fox.glb", dir / "CesiumMan" / "CesiumMan.glb"}, problems);
-  EXPECT_EQ(names_of(library), (std::vector<std::string>{"CesiumMan/0", "Fox/Run", "Fox/Survey",
-                                                          "Fox/Walk"}));
+  EXPECT_EQ(names_of(library),
+            (std::vector<std::string>{"CesiumMan/0", "Fox/Run", "Fox/Survey", "Fox/Walk"}));
   // The skeleton is every node of the file (INDEX.md: Fox 26 nodes, CesiumMan 22).
   EXPECT_EQ(library.find("Fox/Walk")->skeleton().joint_count(), 26u);
   EXPECT_EQ(library.find("CesiumMan/0")->skeleton().joint_count(), 22u);
@@ -88,17 +88,17 @@ TEST(ClipLibrary, LoadsADirectoryAndReportsAndSkipsBrokenFiles) {
   write_text(dir.path() / "Broken.gltf", "{ this is not json");
   write_text(dir.path() / "notes.txt", "not a glTF file, not even looked at");
   std::vector<std::string> problems;
-  const ClipLibrary library =
-      ClipLibrary::load({dir.path(), dir.path() / "Missing.glb"}, problems);
+  const ClipLibrary library = ClipLibrary::load({dir.path(), dir.path() / "Missing.glb"}, problems);
   // Clip names come from the file stem, not from anything inside the file.
-  EXPECT_EQ(names_of(library), (std::vector<std::string>{"Alpha/move", "Alpha/still",
-                                                          "Beta/move", "Beta/still"}));
+  EXPECT_EQ(names_of(library),
+            (std::vector<std::string>{"Alpha/move", "Alpha/still", "Beta/move", "Beta/still"}));
   ASSERT_EQ(problems.size(), 2u) << ::testing::PrintToString(problems);
   const bool broken_reported = std::any_of(problems.begin(), problems.end(), [](auto& p) {
     return p.find("Broken.gltf") != std::string::npos;
   });
   const bool missing_reported = std::any_of(problems.begin(), problems.end(), [](auto& p) {
-    return p.find("Missing.glb") != std::string::npos && p.find("no such file") != std::string::npos;
+    return p.find("Missing.glb") != std::string::npos &&
+           p.find("no such file") != std::string::npos;
   });
   EXPECT_TRUE(broken_reported) << ::testing::PrintToString(problems);
   EXPECT_TRUE(missing_reported) << ::testing::PrintToString(problems);

@@ -1,9 +1,9 @@
 // Every bad request gets an Error naming its request, with the right code, and the connection
 // stays usable; malformed buffers, oversized prefixes and limits get a fatal error and a close;
 // no byte sequence brings the server down.
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "server/server_test_support.h"
 
@@ -80,9 +80,9 @@ flatbuffers::FlatBufferBuilder subscribe_request(std::uint32_t rid, const char* 
   if (!joints.empty()) joint_vector = b.CreateVectorOfStrings(joints);
   flatbuffers::Offset<flatbuffers::String> clip_name;
   if (clip) clip_name = b.CreateString(clip);
-  protocol::finish_envelope(b, rid,
-                            protocol::CreateSubscribe(b, clip_name, rate, start, loop, space,
-                                                      joint_vector, send_hz));
+  protocol::finish_envelope(
+      b, rid,
+      protocol::CreateSubscribe(b, clip_name, rate, start, loop, space, joint_vector, send_hz));
   return b;
 }
 
@@ -105,8 +105,8 @@ TEST_F(ErrorsTest, EveryBadSubscribeIsRefusedWithItsCodeAndTheConnectionStaysUsa
   std::vector<Case> cases;
   cases.push_back({"unknown clip", subscribe_request(21, "Rig/nope"), ErrorCode::UnknownClip,
                    "no clip named 'Rig/nope'"});
-  cases.push_back({"no clip name", subscribe_request(22, nullptr), ErrorCode::BadRequest,
-                   "needs a clip name"});
+  cases.push_back(
+      {"no clip name", subscribe_request(22, nullptr), ErrorCode::BadRequest, "needs a clip name"});
   cases.push_back({"unknown joint",
                    subscribe_request(23, "Rig/move", 1, 0, protocol::LoopMode::Loop,
                                      protocol::Space::Local, {"root", "wing"}),
@@ -115,10 +115,9 @@ TEST_F(ErrorsTest, EveryBadSubscribeIsRefusedWithItsCodeAndTheConnectionStaysUsa
                    subscribe_request(24, "Rig/move", 1, 0, protocol::LoopMode::Loop,
                                      protocol::Space::Local, {"arm", "arm"}),
                    ErrorCode::BadRequest, "listed twice"});
-  cases.push_back({"NaN rate", subscribe_request(25, "Rig/move", nan), ErrorCode::BadRate,
-                   "rate"});
-  cases.push_back({"huge rate", subscribe_request(26, "Rig/move", 1e6f), ErrorCode::BadRate,
-                   "|rate| <= 1000"});
+  cases.push_back({"NaN rate", subscribe_request(25, "Rig/move", nan), ErrorCode::BadRate, "rate"});
+  cases.push_back(
+      {"huge rate", subscribe_request(26, "Rig/move", 1e6f), ErrorCode::BadRate, "|rate| <= 1000"});
   cases.push_back({"send rate above the tick rate",
                    subscribe_request(27, "Rig/move", 1, 0, protocol::LoopMode::Loop,
                                      protocol::Space::Local, {}, 500.0),
@@ -143,8 +142,8 @@ TEST_F(ErrorsTest, EveryBadSubscribeIsRefusedWithItsCodeAndTheConnectionStaysUsa
     EXPECT_EQ(error->code, c.code) << error->message;
     EXPECT_NE(error->message.find(c.says), std::string::npos) << error->message;
     EXPECT_FALSE(error->fatal);
-    const protocol::Envelope* sent = protocol::GetSizePrefixedEnvelope(
-        c.request.GetBufferPointer());
+    const protocol::Envelope* sent =
+        protocol::GetSizePrefixedEnvelope(c.request.GetBufferPointer());
     EXPECT_EQ(error->request_id, sent->request_id());
   }
   expect_usable(s);
@@ -226,8 +225,8 @@ TEST_F(ErrorsTest, UnknownAndServerSideMessageTypesAreRefused) {
   flatbuffers::FlatBufferBuilder future;
   const auto table = protocol::CreatePing(future, 1);
   protocol::FinishSizePrefixedEnvelopeBuffer(
-      future, protocol::CreateEnvelope(future, 40, static_cast<protocol::Message>(77),
-                                       table.Union()));
+      future,
+      protocol::CreateEnvelope(future, 40, static_cast<protocol::Message>(77), table.Union()));
   std::optional<ErrorReply> error = as_error(s.exchange(future));
   ASSERT_TRUE(error);
   EXPECT_EQ(error->code, ErrorCode::UnknownMessage);
@@ -394,9 +393,9 @@ TEST_F(ErrorsTest, NoByteSequenceBringsTheServerDown) {
   // without the identifier, and mutations of real requests after a valid Hello. Each connection
   // either gets answers or is closed; the server must keep serving.
   std::mt19937 rng(2024);
-  flatbuffers::FlatBufferBuilder real = subscribe_request(
-      1, "Rig/move", 2.0f, 0.5, protocol::LoopMode::PingPong, protocol::Space::Model,
-      {"arm", "root"}, 50.0);
+  flatbuffers::FlatBufferBuilder real =
+      subscribe_request(1, "Rig/move", 2.0f, 0.5, protocol::LoopMode::PingPong,
+                        protocol::Space::Model, {"arm", "root"}, 50.0);
   const std::vector<std::uint8_t> real_bytes(real.GetBufferPointer(),
                                              real.GetBufferPointer() + real.GetSize());
   int answered = 0;

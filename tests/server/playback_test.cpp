@@ -1,8 +1,8 @@
 #include "inbetween/server/playback.h"
 
-#include <vector>
-
 #include <gtest/gtest.h>
+
+#include <vector>
 
 namespace inbetween::server {
 namespace {
@@ -51,8 +51,7 @@ TEST(Playback, SeekJumpsAndPlaysOnFromThere) {
   EXPECT_DOUBLE_EQ(p.time_at(500, 60.0), 0.25);
 }
 
-std::vector<std::uint64_t> sent_ticks(SendSchedule schedule, std::uint64_t from,
-                                      std::uint64_t to) {
+std::vector<std::uint64_t> sent_ticks(SendSchedule schedule, std::uint64_t from, std::uint64_t to) {
   std::vector<std::uint64_t> ticks;
   for (std::uint64_t t = from; t < to; ++t) {
     if (schedule.due(t)) ticks.push_back(t);

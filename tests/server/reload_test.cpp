@@ -1,9 +1,9 @@
 // Hot reload while serving: a changed file is loaded and validated completely before it replaces
 // the served clips; subscribers get a new Subscribed with the new skeleton and frames of the new
 // data; a broken file keeps the old version; removed clips and joints end their subscriptions.
-#include <fstream>
-
 #include <gtest/gtest.h>
+
+#include <fstream>
 
 #include "inbetween/gltf_export.h"
 #include "inbetween/gltf_import.h"
@@ -70,8 +70,8 @@ struct Watched {
     config.watch = watch;
     config.watch_interval = 30ms;
     std::vector<std::string> problems;
-    server = std::make_unique<TestServer>(server::ClipLibrary::load({dir.path()}, problems),
-                                          config);
+    server =
+        std::make_unique<TestServer>(server::ClipLibrary::load({dir.path()}, problems), config);
     EXPECT_TRUE(problems.empty());
   }
   std::filesystem::path path() const { return dir.path() / "Rig.glb"; }
@@ -109,9 +109,8 @@ TEST(Reload, AWatchedFileThatChangesIsSwappedInForItsSubscribers) {
 
   // A broken version: refused, version 2 keeps serving, and the log says why.
   std::ofstream(w.path(), std::ios::binary | std::ios::trunc) << "{ \"asset\": broken";
-  ASSERT_TRUE(w.server->wait_for([](const server::ServerSnapshot& s) {
-    return s.reload_failures == 1;
-  }));
+  ASSERT_TRUE(
+      w.server->wait_for([](const server::ServerSnapshot& s) { return s.reload_failures == 1; }));
   EXPECT_TRUE(w.server->log().contains("failed, the previous version keeps serving"));
   expect_frames_match(c, id, clip_named(v2, "move"), v2.skeleton);
   Result<std::vector<client::ClipInfo>> clips = c.list_clips();

@@ -1,10 +1,10 @@
 // The real server on a loopback port, spoken to over real sockets with the C++ client: handshake,
 // list, subscriptions, frames against the reference evaluator, playback changes, unsubscribe,
 // stats and shutdown.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <gtest/gtest.h>
 
 #include "inbetween/demo_rig.h"
 #include "server/server_test_support.h"
@@ -272,8 +272,8 @@ TEST_F(ServerTest, PauseSeekAndRateApplyFromTheTickTheAnswerNames) {
       std::optional<client::Frame> frame = next_frame(c);
       ASSERT_TRUE(frame);
       if (frame->tick < from) continue;  // sampled before the change took effect
-      EXPECT_NEAR(frame->clip_time_s, map_time(time_of_tick(frame->tick), 0.0, 2.0, LoopMode::kLoop),
-                  1e-9)
+      EXPECT_NEAR(frame->clip_time_s,
+                  map_time(time_of_tick(frame->tick), 0.0, 2.0, LoopMode::kLoop), 1e-9)
           << "tick " << frame->tick;
       expect_frame_matches_reference(*frame, move(), rig_.skeleton);
       ++seen;
@@ -329,8 +329,7 @@ TEST_F(ServerTest, NoFrameOfASubscriptionFollowsTheUnsubscribedAnswer) {
   ASSERT_TRUE(receive(3s));
   for (std::uint32_t rid : {10u, 11u}) {
     flatbuffers::FlatBufferBuilder b;
-    protocol::finish_envelope(b, rid,
-                              protocol::CreateSubscribe(b, b.CreateString("DemoRig/walk")));
+    protocol::finish_envelope(b, rid, protocol::CreateSubscribe(b, b.CreateString("DemoRig/walk")));
     send(b);
   }
   // Let frames of both flow, then end subscription 1 while its frames are in flight.

@@ -5,9 +5,12 @@
 #pragma once
 
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
+#include <spdlog/spdlog.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -21,10 +24,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
-#include <spdlog/sinks/ringbuffer_sink.h>
-#include <spdlog/spdlog.h>
 
 #include "inbetween/client/client.h"
 #include "inbetween/pose.h"
@@ -77,18 +76,16 @@ inline Asset make_test_asset(const std::string& name = "Rig", float variant = 0.
     channel.track = std::move(*track);
     move.push_back(std::move(channel));
   };
-  add(0, TargetPath::kTranslation,
-      make_track<glm::vec3>(Interpolation::kLinear, times, positions));
+  add(0, TargetPath::kTranslation, make_track<glm::vec3>(Interpolation::kLinear, times, positions));
   add(2, TargetPath::kRotation, make_track<glm::quat>(Interpolation::kLinear, times, rotations));
   add(1, TargetPath::kRotation,
       Track::make_catmull_rom(ValueType::kQuat, times, flatten(std::span(rotations)),
                               EndTangents::kZero));
   add(3, TargetPath::kScale, make_track<glm::vec3>(Interpolation::kStep, times, scales));
-  add(1, TargetPath::kWeights, Track::make(ValueType::kFloat, Interpolation::kLinear, times,
-                                           weights, 2));
+  add(1, TargetPath::kWeights,
+      Track::make(ValueType::kFloat, Interpolation::kLinear, times, weights, 2));
   add(3, TargetPath::kProperty,
-      Track::make(ValueType::kFloat, Interpolation::kLinear, times, property),
-      "material.glow");
+      Track::make(ValueType::kFloat, Interpolation::kLinear, times, property), "material.glow");
 
   std::vector<Channel> still;
   {

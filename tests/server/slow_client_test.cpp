@@ -1,9 +1,9 @@
 // Clients that misbehave at the socket level: one that never reads (the server must keep its
 // tick for everyone else, keep that client's backlog bounded, and drop it after the idle
 // timeout), and clients that vanish abruptly in the middle of a message, in both directions.
-#include <algorithm>
-
 #include <gtest/gtest.h>
+
+#include <algorithm>
 
 #include "server/server_test_support.h"
 
@@ -66,8 +66,8 @@ TEST(SlowClient, ANeverReadingClientCostsOthersNothingAndIsDroppedWithAReason) {
   EXPECT_GT(during.frames_dropped, std::uint64_t(kStuckSubscriptions));
 
   // After the idle timeout it is disconnected, with the reason in the log.
-  ASSERT_TRUE(server.wait_for([](const server::ServerSnapshot& s) { return s.disconnects_idle == 1; },
-                              5s));
+  ASSERT_TRUE(
+      server.wait_for([](const server::ServerSnapshot& s) { return s.disconnects_idle == 1; }, 5s));
   EXPECT_TRUE(server.log().contains("took no data for 1500 ms")) << server.log().all();
   EXPECT_TRUE(stuck.closed_by_peer());
   ASSERT_TRUE(server.wait_for([](const server::ServerSnapshot& s) { return s.connections == 1; }));
@@ -126,7 +126,8 @@ TEST_F(AbruptDisconnect, ResetWhileFramesAreBeingWritten) {
       ASSERT_TRUE(socket.send(subscribe)) << server_.log().all();
     }
     // Read into the middle of the frame stream (not on a message boundary), then vanish.
-    const std::vector<std::uint8_t> some = socket.receive_exactly(20000 + 777 * std::size_t(round), 3s);
+    const std::vector<std::uint8_t> some =
+        socket.receive_exactly(20000 + 777 * std::size_t(round), 3s);
     ASSERT_GT(some.size(), 10000u);
     socket.reset();
   }

@@ -85,8 +85,7 @@ Result<Client> Client::connect(const HostPort& address, const ClientOptions& opt
   flatbuffers::FlatBufferBuilder b;
   const std::uint32_t rid = client.next_request_id();
   protocol::finish_envelope(b, rid,
-                            protocol::CreateHello(b, options.protocol_major,
-                                                  options.protocol_minor,
+                            protocol::CreateHello(b, options.protocol_major, options.protocol_minor,
                                                   b.CreateString(options.client_name)));
   const std::string& peer = client.stream_.peer();
   if (Status sent = client.stream_.send(b.GetBufferSpan(), options.connect_timeout); !sent) {
@@ -96,7 +95,8 @@ Result<Client> Client::connect(const HostPort& address, const ClientOptions& opt
     const auto left = std::chrono::duration_cast<Duration>(deadline - Clock::now());
     Result<std::optional<ReceivedMessage>> received =
         client.stream_.receive(std::max(left, Duration(0)));
-    if (!received) return make_error("handshake with ", peer, " failed: ", received.error().message);
+    if (!received)
+      return make_error("handshake with ", peer, " failed: ", received.error().message);
     if (!*received) {
       return make_error("handshake with ", peer, " failed: no Welcome within ",
                         options.connect_timeout.count(), " ms (is it an Inbetween server?)");
@@ -110,8 +110,8 @@ Result<Client> Client::connect(const HostPort& address, const ClientOptions& opt
                           options.protocol_major, ".", options.protocol_minor, ": ",
                           client.last_server_error_->message);
       }
-      return make_error("the server at ", peer, " refused the connection: ",
-                        describe(*client.last_server_error_));
+      return make_error("the server at ", peer,
+                        " refused the connection: ", describe(*client.last_server_error_));
     }
     if (e.message_type() != Message::Welcome) continue;  // nothing else is expected yet
     const protocol::Welcome& w = *e.message_as_Welcome();
@@ -121,9 +121,11 @@ Result<Client> Client::connect(const HostPort& address, const ClientOptions& opt
                         w.protocol_minor(), ", this client ", options.protocol_major, ".",
                         options.protocol_minor);
     }
-    client.server_ = {str(w.server_name()),  str(w.server_version()), w.protocol_major(),
-                      w.protocol_minor(),    w.tick_hz(),             w.clock_ns(),
-                      w.start_clock_ns(),    w.max_message_bytes(),   w.max_subscriptions()};
+    client.server_ = {str(w.server_name()), str(w.server_version()),
+                      w.protocol_major(),   w.protocol_minor(),
+                      w.tick_hz(),          w.clock_ns(),
+                      w.start_clock_ns(),   w.max_message_bytes(),
+                      w.max_subscriptions()};
     return client;
   }
 }
@@ -172,7 +174,8 @@ Status Client::on_unsolicited(const ReceivedMessage& message) {
                             f.local() ? f.local()->size() : 0, " local transforms, expected ", n);
         }
         frame.local.reserve(n);
-        for (const protocol::Transform* t : *f.local()) frame.local.push_back(protocol::from_wire(*t));
+        for (const protocol::Transform* t : *f.local())
+          frame.local.push_back(protocol::from_wire(*t));
       } else {
         if (!f.model() || f.model()->size() != n) {
           return make_error("frame of subscription ", f.subscription_id(), " carries ",
@@ -263,8 +266,8 @@ Result<std::vector<ClipInfo>> Client::list_clips() {
   const protocol::ClipList& list = *reply->envelope().message_as_ClipList();
   if (list.clips()) {
     for (const protocol::ClipInfo* c : *list.clips()) {
-      clips.push_back({str(c->name()), c->duration(), c->joint_count(), c->start_time(),
-                       c->float_count()});
+      clips.push_back(
+          {str(c->name()), c->duration(), c->joint_count(), c->start_time(), c->float_count()});
     }
   }
   return clips;
@@ -276,8 +279,8 @@ Result<std::shared_ptr<const SubscriptionInfo>> Client::subscribe(const Subscrib
   const auto joints = o.joints.empty() ? 0 : b.CreateVectorOfStrings(o.joints);
   const auto subscribe = protocol::CreateSubscribe(
       b, b.CreateString(o.clip), o.rate, o.start_time_s, static_cast<protocol::LoopMode>(o.loop),
-      o.space == Space::kModel ? protocol::Space::Model : protocol::Space::Local, joints,
-      o.send_hz, o.paused);
+      o.space == Space::kModel ? protocol::Space::Model : protocol::Space::Local, joints, o.send_hz,
+      o.paused);
   protocol::finish_envelope(b, rid, subscribe);
   const std::string what = "Subscribe to '" + o.clip + "'";
   Result<ReceivedMessage> reply = request(b, rid, Message::Subscribed, what.c_str());
@@ -294,12 +297,13 @@ Result<PlaybackState> Client::change_playback(std::uint32_t id, const PlaybackCh
   const std::uint32_t rid = next_request_id();
   auto optional = [](const auto& value) {
     using T = typename std::decay_t<decltype(value)>::value_type;
-    return value ? flatbuffers::Optional<T>(*value) : flatbuffers::Optional<T>(flatbuffers::nullopt);
+    return value ? flatbuffers::Optional<T>(*value)
+                 : flatbuffers::Optional<T>(flatbuffers::nullopt);
   };
-  protocol::finish_envelope(b, rid,
-                            protocol::CreateChangePlayback(b, id, optional(change.paused),
-                                                           optional(change.seek_time_s),
-                                                           optional(change.rate)));
+  protocol::finish_envelope(
+      b, rid,
+      protocol::CreateChangePlayback(b, id, optional(change.paused), optional(change.seek_time_s),
+                                     optional(change.rate)));
   Result<ReceivedMessage> reply = request(b, rid, Message::PlaybackChanged, "ChangePlayback");
   if (!reply) return reply.error();
   const protocol::PlaybackChanged& p = *reply->envelope().message_as_PlaybackChanged();
@@ -326,9 +330,9 @@ Result<PingResult> Client::ping() {
   const auto sent_at = Clock::now();
   protocol::finish_envelope(
       b, rid,
-      protocol::CreatePing(b, std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                  sent_at.time_since_epoch())
-                                  .count()));
+      protocol::CreatePing(
+          b, std::chrono::duration_cast<std::chrono::nanoseconds>(sent_at.time_since_epoch())
+                 .count()));
   Result<ReceivedMessage> reply = request(b, rid, Message::Pong, "Ping");
   if (!reply) return reply.error();
   const protocol::Pong& pong = *reply->envelope().message_as_Pong();
@@ -337,13 +341,20 @@ Result<PingResult> Client::ping() {
   result.server_clock_ns = pong.clock_ns();
   result.tick = pong.tick();
   if (const protocol::ServerStats* s = pong.stats()) {
-    result.stats = ServerStats{s->uptime_s(),         s->ticks(),
-                               s->ticks_skipped(),    s->tick_time_p50_us(),
-                               s->tick_time_p99_us(), s->tick_time_max_us(),
-                               s->tick_lateness_p99_us(), s->connections(),
-                               s->subscriptions(),    s->frames_sent(),
-                               s->frames_dropped(),   s->bytes_sent(),
-                               s->bytes_per_second(), s->window_s()};
+    result.stats = ServerStats{s->uptime_s(),
+                               s->ticks(),
+                               s->ticks_skipped(),
+                               s->tick_time_p50_us(),
+                               s->tick_time_p99_us(),
+                               s->tick_time_max_us(),
+                               s->tick_lateness_p99_us(),
+                               s->connections(),
+                               s->subscriptions(),
+                               s->frames_sent(),
+                               s->frames_dropped(),
+                               s->bytes_sent(),
+                               s->bytes_per_second(),
+                               s->window_s()};
   }
   return result;
 }
@@ -375,15 +386,17 @@ Result<Frame> Client::next_frame(Duration timeout) {
     if (!event) return event.error();
     if (!*event) return make_error("no frame within ", timeout.count(), " ms");
     switch ((*event)->kind) {
-      case Event::Kind::kFrame: return std::move((*event)->frame);
-      case Event::Kind::kResubscribed: continue;  // applied already; frames follow
+      case Event::Kind::kFrame:
+        return std::move((*event)->frame);
+      case Event::Kind::kResubscribed:
+        continue;  // applied already; frames follow
       case Event::Kind::kSubscriptionEnded:
         return make_error("subscription ", (*event)->error.subscription_id,
                           " ended: ", describe((*event)->error));
       case Event::Kind::kServerError:
-        return make_error((*event)->error.fatal ? "the server closed the connection: "
-                                                : "server error: ",
-                          describe((*event)->error));
+        return make_error(
+            (*event)->error.fatal ? "the server closed the connection: " : "server error: ",
+            describe((*event)->error));
     }
   }
 }

@@ -1,10 +1,9 @@
 #include "inbetween/client/message_stream.h"
 
+#include <asio.hpp>
 #include <charconv>
 #include <cstring>
 #include <optional>
-
-#include <asio.hpp>
 
 namespace inbetween::client {
 
@@ -24,7 +23,8 @@ Result<HostPort> parse_host_port(std::string_view text) {
   }
   const std::string_view port_text = text.substr(colon + 1);
   unsigned port = 0;
-  const auto [end, ec] = std::from_chars(port_text.data(), port_text.data() + port_text.size(), port);
+  const auto [end, ec] =
+      std::from_chars(port_text.data(), port_text.data() + port_text.size(), port);
   if (ec != std::errc() || end != port_text.data() + port_text.size() || port == 0 ||
       port > 65535) {
     return make_error("port must be a number from 1 to 65535, got '", port_text, "'");
@@ -86,10 +86,9 @@ Result<MessageStream> MessageStream::connect(const HostPort& address, Duration t
                                              std::uint32_t max_message_bytes) {
   auto impl = std::make_unique<Impl>();
   impl->max_message_bytes = max_message_bytes;
-  const std::string where = (address.host.find(':') != std::string::npos
-                                 ? "[" + address.host + "]"
-                                 : address.host) +
-                            ":" + std::to_string(address.port);
+  const std::string where =
+      (address.host.find(':') != std::string::npos ? "[" + address.host + "]" : address.host) +
+      ":" + std::to_string(address.port);
   const Clock::time_point deadline = Clock::now() + timeout;
   tcp::resolver resolver(impl->io);
   std::optional<std::error_code> resolve_ec;
@@ -109,10 +108,9 @@ Result<MessageStream> MessageStream::connect(const HostPort& address, Duration t
   if (*resolve_ec) return make_error("cannot resolve ", where, ": ", resolve_ec->message());
 
   const std::error_code ec = impl->run(deadline, nullptr, [&](auto handler) {
-    asio::async_connect(impl->socket, endpoints,
-                        [handler](const std::error_code& e, const tcp::endpoint&) mutable {
-                          handler(e, 0);
-                        });
+    asio::async_connect(
+        impl->socket, endpoints,
+        [handler](const std::error_code& e, const tcp::endpoint&) mutable { handler(e, 0); });
   });
   if (ec == asio::error::timed_out) {
     return make_error("cannot connect to ", where, ": no answer within ", timeout.count(), " ms");

@@ -4,14 +4,14 @@
 // into "inbetween/protocol/inbetween_generated.h" (namespace inbetween::protocol).
 #pragma once
 
+#include <flatbuffers/flatbuffers.h>
+
 #include <cstddef>
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <span>
 #include <string_view>
 #include <vector>
-
-#include <flatbuffers/flatbuffers.h>
-#include <glm/glm.hpp>
 
 #include "inbetween/math.h"
 #include "inbetween/protocol/inbetween_generated.h"
@@ -49,9 +49,9 @@ struct VerifyLimits {
 // the body right after it. Checked: the prefix equals the body length, the body can hold an
 // envelope, the "INBT" identifier, and every offset, vector and string is inside bounds and
 // aligned per the FlatBuffers Verifier, and a union tag other than NONE comes with its table (the
-// verifier alone lets a missing one through). On success the envelope points into message, which must
-// outlive it and start at an 8-byte aligned address (a fresh allocation does). The union tag may
-// still be one this build does not know: check is_known_message().
+// verifier alone lets a missing one through). On success the envelope points into message, which
+// must outlive it and start at an 8-byte aligned address (a fresh allocation does). The union tag
+// may still be one this build does not know: check is_known_message().
 Result<const Envelope*> verify_envelope(std::span<const std::uint8_t> message,
                                         const VerifyLimits& limits = {});
 

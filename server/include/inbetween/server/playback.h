@@ -64,8 +64,8 @@ class SendSchedule {
  public:
   SendSchedule() = default;
   SendSchedule(std::uint64_t first_tick, double send_hz, double tick_hz)
-      : first_tick_(first_tick), ratio_(send_hz <= 0.0 || send_hz >= tick_hz ? 1.0
-                                                                             : send_hz / tick_hz) {}
+      : first_tick_(first_tick),
+        ratio_(send_hz <= 0.0 || send_hz >= tick_hz ? 1.0 : send_hz / tick_hz) {}
 
   // True when a frame is due at tick (ticks are asked in increasing order, possibly skipping).
   bool due(std::uint64_t tick) {

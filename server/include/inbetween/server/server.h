@@ -79,8 +79,8 @@ struct ServerSnapshot {
   // The largest unsent backlog (outbox bytes plus the batch being written) of any connection.
   std::size_t max_connection_backlog_bytes = 0;
   std::size_t clips = 0;
-  std::uint64_t reloads = 0;          // files reloaded successfully while serving
-  std::uint64_t reload_failures = 0;  // reloads refused (the old version kept serving)
+  std::uint64_t reloads = 0;           // files reloaded successfully while serving
+  std::uint64_t reload_failures = 0;   // reloads refused (the old version kept serving)
   std::uint64_t disconnects_idle = 0;  // connections closed for taking nothing
 };
 

@@ -5,11 +5,10 @@
 #pragma once
 
 #include <cstddef>
+#include <glm/glm.hpp>
 #include <memory>
 #include <span>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "inbetween/clip.h"
 #include "inbetween/math.h"

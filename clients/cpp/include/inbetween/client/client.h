@@ -11,13 +11,12 @@
 #include <chrono>
 #include <cstdint>
 #include <deque>
+#include <glm/glm.hpp>
 #include <map>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "inbetween/client/message_stream.h"
 #include "inbetween/clip.h"
@@ -159,10 +158,10 @@ struct ServerError {
 // Something the server sent unasked.
 struct Event {
   enum class Kind {
-    kFrame,               // frame is set
-    kResubscribed,        // subscription is the new version after a reload
-    kSubscriptionEnded,   // error says why (for example ClipRemoved)
-    kServerError,         // error is set; when fatal the connection is closed
+    kFrame,              // frame is set
+    kResubscribed,       // subscription is the new version after a reload
+    kSubscriptionEnded,  // error says why (for example ClipRemoved)
+    kServerError,        // error is set; when fatal the connection is closed
   };
   Kind kind = Kind::kFrame;
   Frame frame;
