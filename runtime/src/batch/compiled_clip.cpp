@@ -347,6 +347,23 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
     add_blocks(members, TimeSource::kFree, -1);
   }
 
+  // Order blocks tile by tile: the blocks of every kind for joints [0, 64), then [64, 128), …
+  // (within a grid, or among the per-track-cursor blocks). Runs of identical blocks are then at
+  // most a few blocks long, which costs a kernel call per run, but a pool that splits one big
+  // instance by ranges of blocks hands each thread whole joints: with all translations before all
+  // rotations, two threads would write the same Transforms (and cache lines) every frame.
+  constexpr std::int32_t kTileJoints = 64;
+  auto tile_of = [&](const PendingBlock& p) {
+    const Block& b = p.block;
+    if (b.kind == LaneKind::kScalar) return std::numeric_limits<std::int32_t>::max();
+    return b.out_index[0] / kTransformFloats / kTileJoints;
+  };
+  std::stable_sort(pending.begin(), pending.end(),
+                   [&](const PendingBlock& a, const PendingBlock& b) {
+                     return std::make_tuple(a.block.time_source, a.block.grid, tile_of(a)) <
+                            std::make_tuple(b.block.time_source, b.block.grid, tile_of(b));
+                   });
+
   // One aligned arena for every block's keys. Grid blocks: key_count × rows × kLanes floats.
   // Free blocks: each lane's own keys as records [time, rows…], lane after lane, no padding.
   auto free_floats = [&](const PendingBlock& p) {

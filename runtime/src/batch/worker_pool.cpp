@@ -8,15 +8,23 @@
 
 namespace inbetween::batch {
 
-// One run's work, cut into chunks of "units" handed out through next_chunk. For a SampleJob an
-// instance is 1 + blocks units (unit 0 copies its rest-pose fields, unit 1 + b samples block b),
-// so a big instance spreads over every thread; for a LocalToModelJob an instance is one unit.
+// One run's work, cut into chunks of "units". For a SampleJob an instance is 1 + blocks units
+// (unit 0 copies its rest-pose fields, unit 1 + b samples block b), so a big instance spreads over
+// every thread; for a LocalToModelJob an instance is one unit.
+//
+// Each thread starts on a home range of chunks (thread t of T: the t-th T-th), front to back, then
+// takes what is left of the others' from their back ends; a chunk goes to whoever claims its flag
+// first. Home ranges keep the same instances and blocks on the same core from run to run, so their
+// keys, contexts and outputs stay in that core's cache (with one shared counter they would hop
+// between cores every frame), and stealing from the back keeps what moves small and the same.
 struct WorkerPool::Work {
   const SampleJob* sample = nullptr;
   const LocalToModelJob* model = nullptr;
   std::size_t total_units = 0;
   std::size_t chunk_units = 1;
-  std::atomic<std::size_t> next_chunk{0};
+  std::size_t chunk_count = 0;
+  std::size_t threads = 1;
+  std::atomic<std::uint8_t>* claimed = nullptr;  // chunk_count flags, cleared before the run
 };
 
 namespace {
@@ -37,24 +45,37 @@ std::size_t units_of(const SampleInstance& instance) {
   return 1 + instance.clip->layout().blocks.size();
 }
 
-void process(WorkerPool::Work& work) {
+void process(WorkerPool::Work& work, std::size_t home) {
   const detail::KernelTable& kernels = detail::active_kernels();
-  // Chunks come in increasing order, so the scan for a chunk's first instance never goes back.
+  const std::size_t count = work.chunk_count;
+  const std::size_t per_thread = (count + work.threads - 1) / work.threads;
+  const std::size_t start = std::min(home * per_thread, count);
+  const std::size_t home_end = std::min(start + per_thread, count);
   std::size_t instance = 0;
   std::size_t instance_first = 0;  // the instance's first unit
-  for (;;) {
-    const std::size_t chunk = work.next_chunk.fetch_add(1, std::memory_order_relaxed);
+  for (std::size_t i = 0; i < count; ++i) {
+    // Home chunks forward, then the others backward from just before home (wrapping).
+    const std::size_t chunk = start + i < home_end
+                                  ? start + i
+                                  : (start + 2 * count - 1 - (i - (home_end - start))) % count;
+    if (work.claimed[chunk].load(std::memory_order_relaxed) != 0 ||
+        work.claimed[chunk].exchange(1, std::memory_order_acq_rel) != 0) {
+      continue;
+    }
     const std::size_t begin = chunk * work.chunk_units;
-    if (begin >= work.total_units) return;
     const std::size_t end = std::min(begin + work.chunk_units, work.total_units);
     if (work.model != nullptr) {
-      for (std::size_t i = begin; i < end; ++i) {
-        const ModelInstance& m = work.model->instances[i];
-        kernels.local_to_model(*m.skeleton, m.local.data(), m.model.data());
+      for (std::size_t m = begin; m < end; ++m) {
+        const ModelInstance& mi = work.model->instances[m];
+        kernels.local_to_model(*mi.skeleton, mi.local.data(), mi.model.data());
       }
       continue;
     }
     const std::span<const SampleInstance> instances = work.sample->instances;
+    while (begin < instance_first) {  // a chunk before the last one: scan back
+      --instance;
+      instance_first -= units_of(instances[instance]);
+    }
     while (instance_first + units_of(instances[instance]) <= begin) {
       instance_first += units_of(instances[instance]);
       ++instance;
@@ -84,10 +105,11 @@ void process(WorkerPool::Work& work) {
 
 }  // namespace
 
-WorkerPool::WorkerPool(std::size_t threads) {
+WorkerPool::WorkerPool(std::size_t threads)
+    : claimed_(std::make_unique<std::atomic<std::uint8_t>[]>(kChunksPerThread * threads)) {
   assert(threads >= 1);
   workers_.reserve(threads - 1);
-  for (std::size_t i = 1; i < threads; ++i) workers_.emplace_back([this] { worker_main(); });
+  for (std::size_t i = 1; i < threads; ++i) workers_.emplace_back([this, i] { worker_main(i); });
 }
 
 namespace {
@@ -122,7 +144,7 @@ WorkerPool::~WorkerPool() {
   for (std::thread& worker : workers_) worker.join();
 }
 
-void WorkerPool::worker_main() {
+void WorkerPool::worker_main(std::size_t home) {
   std::uint32_t seen = 0;
   for (;;) {
     seen = wait_change(epoch_, seen);
@@ -137,15 +159,22 @@ void WorkerPool::worker_main() {
       }
     }
     if (!in) continue;
-    process(*work_);
+    process(*work_, home);
     done_.fetch_add(1, std::memory_order_release);
     done_.notify_one();
   }
 }
 
 void WorkerPool::dispatch(Work& work) {
+  work.threads = thread_count();
+  work.chunk_count = (work.total_units + work.chunk_units - 1) / work.chunk_units;
+  assert(work.chunk_count <= kChunksPerThread * work.threads);
+  work.claimed = claimed_.get();
+  for (std::size_t c = 0; c < work.chunk_count; ++c) {
+    work.claimed[c].store(0, std::memory_order_relaxed);
+  }
   if (workers_.empty()) {
-    process(work);
+    process(work, 0);
     return;
   }
   work_ = &work;
@@ -154,7 +183,7 @@ void WorkerPool::dispatch(Work& work) {
   gate_.store((std::uint64_t(epoch) << 32) | kGateOpen, std::memory_order_release);
   epoch_.store(epoch, std::memory_order_release);
   epoch_.notify_all();
-  process(work);
+  process(work, 0);
   // Every chunk is taken: close the gate, then wait for the workers that got in.
   const std::uint32_t in =
       std::uint32_t(gate_.fetch_and(~kGateOpen, std::memory_order_acq_rel) & kGateCount);
@@ -175,6 +204,7 @@ void WorkerPool::run(const SampleJob& job) {
   // About 16 chunks per thread: enough to even out a thread that gets less CPU, few enough that
   // handing them out costs nothing next to sampling them.
   work.chunk_units = std::max<std::size_t>(8, work.total_units / (16 * thread_count()) + 1);
+  static_assert(kChunksPerThread >= 17);
   dispatch(work);
 }
 

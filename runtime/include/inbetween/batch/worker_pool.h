@@ -1,13 +1,16 @@
 // A fixed pool of threads for large batches, created once at start-up. The calling thread works
 // too, so a pool of N threads starts N − 1 workers. Between runs the workers spin briefly, then
-// sleep (an atomic wait); a run hands out chunks of work through an atomic counter, so a thread
-// that gets less CPU does less of the job, and one that is not running at all is not waited for.
+// sleep (an atomic wait). A run is cut into chunks; each thread starts on chunks of its own (the
+// same ones every run, so their data stays in its core's cache) and then takes whatever the others
+// have not claimed yet, so a thread that gets less CPU does less of the job, and one that is not
+// running at all is not waited for.
 // No allocation, lock or exception in a run.
 #pragma once
 
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <thread>
 #include <vector>
 
@@ -37,7 +40,7 @@ class WorkerPool {
   struct Work;
 
  private:
-  void worker_main();
+  void worker_main(std::size_t home);
   void dispatch(Work& work);
 
   std::vector<std::thread> workers_;
@@ -51,6 +54,9 @@ class WorkerPool {
   std::atomic<std::uint32_t> done_{0};
   std::atomic<bool> stop_{false};
   Work* work_ = nullptr;  // published by gate_ (release/acquire)
+  // One flag per chunk of a run, claimed by the thread that samples it (sized at start-up).
+  static constexpr std::size_t kChunksPerThread = 32;
+  std::unique_ptr<std::atomic<std::uint8_t>[]> claimed_;
 };
 
 }  // namespace inbetween::batch
