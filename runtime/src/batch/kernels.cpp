@@ -373,6 +373,18 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
   }
 }
 
+// key · N for a small constant N ≥ 1, by shifts and adds.
+template <int N>
+HWY_INLINE VI MulConst(VI key) {
+  if constexpr (N == 1) {
+    return key;
+  } else if constexpr (N % 2 == 0) {
+    return hn::ShiftLeft<1>(MulConst<N / 2>(key));
+  } else {
+    return hn::Add(hn::ShiftLeft<1>(MulConst<N / 2>(key)), key);
+  }
+}
+
 // Per-track-cursor blocks. For lanes [h, h + N) the context holds each lane's key k (−1: nothing
 // cached yet), the times of k and of the next key kn (k itself at the last key), and both keys'
 // rows, laid out [t0][t1][rows of k][rows of kn], each row kLanes floats. A frame whose time is
@@ -399,8 +411,8 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
   float* const cached_b = cached_a + kRows * kLanes;
   const VI lane_base = hn::LoadU(di, b.lane_base + h);
   const VI last = hn::Sub(hn::LoadU(di, b.lane_keys + h), one);
-  const VI record = hn::Set(di, 1 + kRows);
-  auto record_of = [&](VI key) { return hn::Add(hn::Mul(key, record), lane_base); };
+  // key · (1 + kRows) by shifts and adds: a 32-bit vector multiply is two slow uops on x86.
+  auto record_of = [&](VI key) { return hn::Add(MulConst<1 + kRows>(key), lane_base); };
   auto time_at = [&](VI key) { return hn::GatherIndex(d, b.keys, record_of(key)); };
 
   const VI k0 = hn::LoadU(di, cursors);
