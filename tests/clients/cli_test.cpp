@@ -14,7 +14,6 @@
 #include <charconv>
 #include <cstdio>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -132,16 +131,21 @@ std::string float_text(float f) {
 // Starts `inbetween serve` on a free port and returns "127.0.0.1:PORT" from its first line.
 std::string start(ServeProcess& serve) {
   const std::string out = serve.read_lines(2);
-  std::smatch match;
-  const std::regex listening(R"(^inbetween serve: listening on (127\.0\.0\.1:(\d+)) \()");
-  if (!std::regex_search(out, match, listening)) {
+  const std::string prefix = "inbetween serve: listening on 127.0.0.1:";
+  const std::size_t end = out.find(" (");
+  if (out.rfind(prefix, 0) != 0 || end == std::string::npos) {
     ADD_FAILURE() << "unexpected serve output: " << out;
     return "";
   }
-  EXPECT_NE(out.find("connect with:  inbetween client list --server " + match[1].str()),
-            std::string::npos)
+  const std::string port = out.substr(prefix.size(), end - prefix.size());
+  if (port.empty() || port.find_first_not_of("0123456789") != std::string::npos) {
+    ADD_FAILURE() << "no port in: " << out;
+    return "";
+  }
+  const std::string address = "127.0.0.1:" + port;
+  EXPECT_NE(out.find("connect with:  inbetween client list --server " + address), std::string::npos)
       << out;
-  return match[1].str();
+  return address;
 }
 
 TEST(Cli, ServeListWatchAndGracefulShutdown) {
@@ -230,6 +234,26 @@ TEST(Cli, ServeNamesLibraryClipsAfterTheFileStem) {
   ASSERT_EQ(list.exit_code, 0);
   EXPECT_EQ(lines_of(list.out),
             (std::vector<std::string>{"Robot/move\t2\t4", "Robot/still\t0\t4"}));
+
+  // A new version of the file with a third animation, picked up on SIGHUP (not watching).
+  Asset more = exportable_asset("ignored");
+  more.clips.push_back(more.clips[1]);
+  Result<Clip> renamed = Clip::make(
+      "pose",
+      std::vector<Channel>(more.clips[1].channels().begin(), more.clips[1].channels().end()),
+      more.skeleton.joint_count());
+  ASSERT_TRUE(renamed.ok());
+  more.clips.back() = std::move(*renamed);
+  ASSERT_TRUE(gltf::save_file(dir.path() / "Robot.glb", more).ok());
+  serve.signal(SIGHUP);
+  std::vector<std::string> after;
+  const auto deadline = std::chrono::steady_clock::now() + 5s;
+  while (after.size() != 3 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(20ms);
+    after = lines_of(run("client list --server " + address).out);
+  }
+  EXPECT_EQ(after, (std::vector<std::string>{"Robot/move\t2\t4", "Robot/pose\t0\t4",
+                                             "Robot/still\t0\t4"}));
   serve.signal(SIGINT);
   EXPECT_EQ(serve.wait(), 0);
 }
