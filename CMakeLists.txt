@@ -47,7 +47,10 @@ function(inbetween_warnings target)
   if(INBETWEEN_SANITIZE)
     # GCC 12 with -fsanitize=address reports -Wmismatched-new-delete on the frames of Asio
     # coroutine frames (a known false positive, GCC PR middle-end/109224); keep it a warning there.
-    target_compile_options(${target} PRIVATE -Wno-error=mismatched-new-delete)
+    # Instrumented code also makes GCC 12 report -Wmaybe-uninitialized inside libstdc++
+    # (std::function in <regex>); that warning stays on, but not as an error, in these builds.
+    target_compile_options(${target} PRIVATE -Wno-error=mismatched-new-delete
+                                             -Wno-error=maybe-uninitialized)
   endif()
 endfunction()
 
