@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <optional>
 
@@ -71,37 +73,54 @@ class Connection {
     if (ec) m_.fail("write failed: " + ec.message());
   }
 
-  // Reads and dispatches messages until the socket closes or the run stops.
+  // Reads and dispatches messages until the socket closes or the run stops. One read takes
+  // whatever the socket holds (a tick's frames for this connection, usually), so the generator
+  // spends a system call per burst rather than two per message, and measures the server rather
+  // than itself. Every message of a read shares that read's receive time.
   asio::awaitable<void> read_loop() {
-    std::vector<std::uint8_t> buffer;
+    constexpr std::size_t kPrefix = proto::kSizePrefixBytes;
+    std::vector<std::uint8_t> buffer(256 * 1024);
+    std::vector<std::uint8_t> aligned;  // for a message that does not start 8-byte aligned
+    std::size_t begin = 0, end = 0;
     for (;;) {
-      std::uint8_t prefix[proto::kSizePrefixBytes];
-      auto [ec, n] = co_await asio::async_read(socket_, asio::buffer(prefix), use_tuple);
+      auto [ec, n] = co_await socket_.async_read_some(
+          asio::buffer(buffer.data() + end, buffer.size() - end), use_tuple);
       if (ec) {
         if (!m_.stopping) m_.fail("the server closed a connection: " + ec.message());
         co_return;
       }
-      const std::uint32_t size = proto::read_size_prefix(prefix);
-      if (size > max_bytes_) {
-        m_.fail("the server announced a message of " + std::to_string(size) +
-                " bytes, above the limit of " + std::to_string(max_bytes_));
-        co_return;
-      }
-      buffer.resize(proto::kSizePrefixBytes + size);
-      std::copy(std::begin(prefix), std::end(prefix), buffer.begin());
-      auto [ec2, n2] = co_await asio::async_read(
-          socket_, asio::buffer(buffer.data() + proto::kSizePrefixBytes, size), use_tuple);
-      if (ec2) {
-        if (!m_.stopping) m_.fail("the server closed a connection: " + ec2.message());
-        co_return;
-      }
       const std::int64_t received_ns = now_ns();
-      Result<const proto::Envelope*> envelope = proto::verify_envelope(buffer);
-      if (!envelope) {
-        m_.fail("a message from the server is malformed: " + envelope.error().message);
-        co_return;
+      end += n;
+      std::size_t needed = kPrefix;
+      while (end - begin >= kPrefix) {
+        const std::uint32_t size = proto::read_size_prefix(
+            std::span<const std::uint8_t, kPrefix>(buffer.data() + begin, kPrefix));
+        if (size > max_bytes_) {
+          m_.fail("the server announced a message of " + std::to_string(size) +
+                  " bytes, above the limit of " + std::to_string(max_bytes_));
+          co_return;
+        }
+        needed = kPrefix + size;
+        if (end - begin < needed) break;
+        std::span<const std::uint8_t> message(buffer.data() + begin, needed);
+        if (reinterpret_cast<std::uintptr_t>(message.data()) % 8 != 0) {
+          aligned.assign(message.begin(), message.end());
+          message = aligned;
+        }
+        Result<const proto::Envelope*> envelope = proto::verify_envelope(message);
+        if (!envelope) {
+          m_.fail("a message from the server is malformed: " + envelope.error().message);
+          co_return;
+        }
+        dispatch(**envelope, needed, received_ns);
+        begin += needed;
+        needed = kPrefix;
       }
-      dispatch(**envelope, buffer.size(), received_ns);
+      // Keep the unread tail at the front, with room for the rest of its message.
+      if (begin > 0) std::memmove(buffer.data(), buffer.data() + begin, end - begin);
+      end -= begin;
+      begin = 0;
+      if (buffer.size() < needed) buffer.resize(needed);
     }
   }
 
