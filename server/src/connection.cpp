@@ -56,6 +56,9 @@ void Connection::start() {
   connected_at_ = Clock::now();
   last_write_progress_ = connected_at_;
   server_.log->debug("connection {} from {}", id_, peer_);
+  // flush() writes from the tick and must never block it; asynchronous operations are unaffected.
+  std::error_code ec;
+  socket_.non_blocking(true, ec);
   auto on_exception = [self = shared_from_this()](std::exception_ptr e) {
     if (!e) return;
     try {
@@ -118,7 +121,6 @@ void Connection::put_frame(std::uint32_t subscription_id, std::span<const std::u
     ++frames_dropped_;
     ++server_.frames_dropped;
   }
-  wake_writer();
 }
 
 void Connection::wake_writer() { writer_wake_.cancel(); }
@@ -213,50 +215,89 @@ void Connection::on_read_error(const std::error_code& ec) {
 asio::awaitable<void> Connection::write_loop(std::shared_ptr<Connection> self) {
   (void)self;
   std::error_code ec;
-  std::vector<asio::const_buffer> buffers;
   while (!closed_) {
-    if (outbox_.empty()) {
-      if (failing_) {
-        // The fatal error is out: half-close, and let the reader wait for the client's close.
-        socket_.shutdown(tcp::socket::shutdown_send, ec);
-        co_return;
+    if (batch_done()) {
+      if (outbox_.empty()) {
+        if (failing_) {
+          // The fatal error is out: half-close, and let the reader wait for the client's close.
+          socket_.shutdown(tcp::socket::shutdown_send, ec);
+          co_return;
+        }
+        writer_parked_ = true;
+        writer_wake_.expires_at(Clock::time_point::max());
+        co_await writer_wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+        writer_parked_ = false;
+        continue;
       }
-      writer_wake_.expires_at(Clock::time_point::max());
-      co_await writer_wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
-      continue;
+      begin_batch();
     }
-    outbox_.take(in_flight_, server_.config.max_write_batch_bytes);
-    if (outbox_.control_count() < server_.config.max_queued_replies) reader_wake_.cancel();
-    buffers.clear();
-    for (const Message& message : in_flight_.messages) buffers.push_back(asio::buffer(message));
-    writing_ = true;
-    last_write_progress_ = Clock::now();
     // write_some in a loop rather than async_write, so every bit of progress resets the idle
     // clock: a slow reader is not a stuck one.
-    std::size_t first = 0;
-    while (first < buffers.size()) {
-      const std::size_t written = co_await socket_.async_write_some(
-          std::span<const asio::const_buffer>(buffers).subspan(first),
-          asio::redirect_error(asio::use_awaitable, ec));
-      if (ec || closed_) {
-        writing_ = false;
-        if (!closed_) close(spdlog::level::info, describe(ec));
-        co_return;
-      }
-      last_write_progress_ = Clock::now();
-      server_.bytes_sent += written;
-      std::size_t left = written;
-      while (first < buffers.size() && left >= buffers[first].size()) {
-        left -= buffers[first].size();
-        ++first;
-      }
-      if (left > 0) buffers[first] += left;
-    }
+    writing_ = true;
+    const std::size_t written = co_await socket_.async_write_some(
+        unwritten(), asio::redirect_error(asio::use_awaitable, ec));
     writing_ = false;
-    frames_sent_ += in_flight_.frames;
-    server_.frames_sent += in_flight_.frames;
-    outbox_.recycle(in_flight_);
+    if (closed_) co_return;
+    if (ec) {
+      close(spdlog::level::info, describe(ec));
+      co_return;
+    }
+    advance(written);
   }
+}
+
+void Connection::flush() {
+  // Only while the writer is parked: otherwise it is mid-write, or about to look at the outbox.
+  if (closed_ || !writer_parked_) return;
+  std::error_code ec;
+  for (;;) {
+    if (batch_done()) {
+      if (outbox_.empty()) return;
+      begin_batch();
+    }
+    // The socket is non-blocking (start()): this takes what fits in the send buffer, at once.
+    const std::size_t written = socket_.write_some(unwritten(), ec);
+    if (ec == asio::error::would_block || ec == asio::error::try_again) break;
+    if (ec) {
+      close(spdlog::level::info, describe(ec));
+      return;
+    }
+    advance(written);
+  }
+  // The send buffer is full: the writer waits for room and writes the rest.
+  wake_writer();
+}
+
+void Connection::begin_batch() {
+  outbox_.take(in_flight_, server_.config.max_write_batch_bytes);
+  if (outbox_.control_count() < server_.config.max_queued_replies) reader_wake_.cancel();
+  in_flight_buffers_.clear();
+  for (const Message& message : in_flight_.messages) {
+    in_flight_buffers_.push_back(asio::buffer(message));
+  }
+  in_flight_first_ = 0;
+  last_write_progress_ = Clock::now();
+}
+
+std::span<const asio::const_buffer> Connection::unwritten() const {
+  return std::span<const asio::const_buffer>(in_flight_buffers_).subspan(in_flight_first_);
+}
+
+void Connection::advance(std::size_t written) {
+  last_write_progress_ = Clock::now();
+  server_.bytes_sent += written;
+  while (in_flight_first_ < in_flight_buffers_.size() &&
+         written >= in_flight_buffers_[in_flight_first_].size()) {
+    written -= in_flight_buffers_[in_flight_first_].size();
+    ++in_flight_first_;
+  }
+  if (written > 0) in_flight_buffers_[in_flight_first_] += written;
+  if (!batch_done()) return;
+  frames_sent_ += in_flight_.frames;
+  server_.frames_sent += in_flight_.frames;
+  outbox_.recycle(in_flight_);
+  in_flight_buffers_.clear();
+  in_flight_first_ = 0;
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -25,26 +25,35 @@ Message Outbox::spare_buffer() {
 }
 
 bool Outbox::put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message) {
-  auto [it, inserted] = frames_.try_emplace(subscription_id);
-  if (inserted) {
-    it->second = spare_buffer();
-    frame_order_.push_back(subscription_id);
+  FrameSlot& slot = frames_[subscription_id];
+  const bool replaced = slot.pending;
+  if (replaced) {
+    pending_bytes_ -= slot.bytes.size();
   } else {
-    pending_bytes_ -= it->second.size();
+    // The slot's last buffer went out with a batch; a recycled one has the capacity already.
+    if (slot.bytes.capacity() == 0) slot.bytes = spare_buffer();
+    slot.pending = true;
+    frame_order_.push_back(subscription_id);
   }
-  it->second.assign(message.begin(), message.end());
+  slot.bytes.assign(message.begin(), message.end());
   pending_bytes_ += message.size();
-  return !inserted;
+  return replaced;
 }
 
 bool Outbox::discard_frame(std::uint32_t subscription_id) {
   auto it = frames_.find(subscription_id);
   if (it == frames_.end()) return false;
-  pending_bytes_ -= it->second.size();
-  if (spares_.size() < kMaxSpares) spares_.push_back(std::move(it->second));
+  const bool was_pending = it->second.pending;
+  if (was_pending) {
+    pending_bytes_ -= it->second.bytes.size();
+    frame_order_.erase(std::find(frame_order_.begin(), frame_order_.end(), subscription_id));
+  }
+  if (spares_.size() < kMaxSpares && it->second.bytes.capacity() > 0) {
+    it->second.bytes.clear();
+    spares_.push_back(std::move(it->second.bytes));
+  }
   frames_.erase(it);
-  frame_order_.erase(std::find(frame_order_.begin(), frame_order_.end(), subscription_id));
-  return true;
+  return was_pending;
 }
 
 void Outbox::take(OutboxBatch& batch, std::size_t max_bytes) {
@@ -60,13 +69,14 @@ void Outbox::take(OutboxBatch& batch, std::size_t max_bytes) {
     control_.pop_front();
   }
   while (!frame_order_.empty()) {
-    auto it = frames_.find(frame_order_.front());
-    assert(it != frames_.end());
-    if (!fits(it->second.size())) break;
-    batch.bytes += it->second.size();
-    batch.messages.push_back(std::move(it->second));
+    FrameSlot& slot = frames_.find(frame_order_.front())->second;
+    assert(slot.pending);
+    if (!fits(slot.bytes.size())) break;
+    batch.bytes += slot.bytes.size();
+    batch.messages.push_back(std::move(slot.bytes));
+    slot.bytes = Message();  // moved-from: make "no buffer" explicit
+    slot.pending = false;
     ++batch.frames;
-    frames_.erase(it);
     frame_order_.pop_front();
   }
   pending_bytes_ -= batch.bytes;

@@ -1,6 +1,7 @@
 #include "inbetween/server/server.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <csignal>
 
@@ -12,6 +13,10 @@ namespace {
 
 // How often housekeeping checks deadlines; timeouts are honoured to within this.
 constexpr std::chrono::milliseconds kHousekeepingPeriod{20};
+// A tick evaluates and sends whole connections at a time, at least this many subscriptions at
+// once (fewer only at the end): big enough to amortise a batch pass, small enough that its
+// poses stay in cache and the first frames leave early.
+constexpr std::size_t kTickChunk = 128;
 
 Status check_config(const ServerConfig& c) {
   if (!std::isfinite(c.tick_hz) || c.tick_hz <= 0.0 || c.tick_hz > 10000.0) {
@@ -208,7 +213,7 @@ asio::awaitable<void> Server::Impl::tick_loop() {
 void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
                             Clock::time_point woke) {
   reap_closed();
-  // Collect every subscription due on this tick.
+  // Collect every subscription due on this tick, connection by connection.
   due.clear();
   for (auto& [id, connection] : connections) {
     if (!connection->active()) continue;
@@ -217,47 +222,21 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
       const Clip& clip = sub->clip->clip();
       const double t = map_time(sub->playback.time_at(tick, config.tick_hz), clip.start_time(),
                                 clip.duration(), sub->loop);
-      due.push_back({connection.get(), sub.get(), t});
+      due.push_back({connection.get(), sub.get(), t, 0});
     }
   }
-  // Group instances of one clip together: they read the same compiled keys back to back.
-  std::sort(due.begin(), due.end(), [](const Due& a, const Due& b) {
-    return a.subscription->clip.get() < b.subscription->clip.get();
-  });
-  instances.resize(due.size());
-  for (std::size_t i = 0; i < due.size(); ++i) {
-    Subscription& sub = *due[i].subscription;
-    instances[i] = {sub.clip->prepared.get(), &sub.clip->skeleton(), &sub.state, due[i].clip_time_s,
-                    sub.space == protocol::Space::Model};
-  }
-  evaluator.evaluate(instances);
-
+  // Evaluate, encode and send in chunks of whole connections: the first clients read their
+  // frames while the server still encodes the others', and a chunk's poses are still in cache
+  // when they are encoded.
   const std::int64_t time_ns = clock_ns(due_time);
-  flatbuffers::FlatBufferBuilder& b = frame_builder;
-  for (std::size_t i = 0; i < due.size(); ++i) {
-    Subscription& sub = *due[i].subscription;
-    const std::size_t n = sub.joints.size();
-    b.Clear();
-    flatbuffers::Offset<flatbuffers::Vector<const protocol::Transform*>> local;
-    flatbuffers::Offset<flatbuffers::Vector<const protocol::Affine*>> model;
-    if (sub.space == protocol::Space::Local) {
-      protocol::Transform* out = nullptr;
-      local = b.CreateUninitializedVectorOfStructs(n, &out);
-      const std::span<const Transform> pose = evaluator.local(i);
-      for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(pose[sub.joints[k]]);
-    } else {
-      protocol::Affine* out = nullptr;
-      model = b.CreateUninitializedVectorOfStructs(n, &out);
-      const std::span<const glm::mat4> matrices = evaluator.model(i);
-      for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(matrices[sub.joints[k]]);
+  for (std::size_t first = 0; first < due.size();) {
+    std::size_t last = first;
+    while (last < due.size() && last - first < kTickChunk) {
+      const Connection* connection = due[last].connection;
+      while (last < due.size() && due[last].connection == connection) ++last;
     }
-    const std::span<const float> floats = evaluator.floats(i);
-    flatbuffers::Offset<flatbuffers::Vector<float>> float_vector;
-    if (!floats.empty()) float_vector = b.CreateVector(floats.data(), floats.size());
-    const auto frame = protocol::CreatePoseFrame(b, sub.id, sub.sequence++, tick, time_ns,
-                                                 due[i].clip_time_s, local, model, float_vector);
-    protocol::finish_envelope(b, 0, frame);
-    due[i].connection->put_frame(sub.id, b.GetBufferSpan());
+    send_chunk(std::span<Due>(due).subspan(first, last - first), tick, time_ns);
+    first = last;
   }
 
   ++ticks;
@@ -265,6 +244,63 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
   window.add(std::chrono::duration<double, std::micro>(done - woke).count(),
              std::chrono::duration<double, std::micro>(woke - due_time).count());
   update_snapshot();
+}
+
+void Server::Impl::send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int64_t time_ns) {
+  // Instances of one clip side by side: they read the same compiled keys back to back.
+  order.resize(chunk.size());
+  for (std::size_t i = 0; i < chunk.size(); ++i) order[i] = std::uint32_t(i);
+  std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return chunk[a].subscription->clip.get() < chunk[b].subscription->clip.get();
+  });
+  instances.resize(chunk.size());
+  for (std::size_t k = 0; k < chunk.size(); ++k) {
+    Due& d = chunk[order[k]];
+    Subscription& sub = *d.subscription;
+    d.instance = std::uint32_t(k);
+    instances[k] = {sub.clip->prepared.get(), &sub.clip->skeleton(), &sub.state, d.clip_time_s,
+                    sub.space == protocol::Space::Model};
+  }
+  evaluator.evaluate(instances);
+
+  flatbuffers::FlatBufferBuilder& b = frame_builder;
+  for (const Due& d : chunk) {
+    Subscription& sub = *d.subscription;
+    const std::size_t n = sub.joints.size();
+    b.Clear();
+    flatbuffers::Offset<flatbuffers::Vector<const protocol::Transform*>> local;
+    flatbuffers::Offset<flatbuffers::Vector<const protocol::Affine*>> model;
+    if (sub.space == protocol::Space::Local) {
+      protocol::Transform* out = nullptr;
+      local = b.CreateUninitializedVectorOfStructs(n, &out);
+      const std::span<const Transform> pose = evaluator.local(d.instance);
+      if (sub.requested_joints.empty()) {
+        // Every joint in skeleton order (most subscriptions): no index to look up.
+        assert(n == pose.size());
+        for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(pose[k]);
+      } else {
+        for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(pose[sub.joints[k]]);
+      }
+    } else {
+      protocol::Affine* out = nullptr;
+      model = b.CreateUninitializedVectorOfStructs(n, &out);
+      const std::span<const glm::mat4> matrices = evaluator.model(d.instance);
+      for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(matrices[sub.joints[k]]);
+    }
+    const std::span<const float> floats = evaluator.floats(d.instance);
+    flatbuffers::Offset<flatbuffers::Vector<float>> float_vector;
+    if (!floats.empty()) float_vector = b.CreateVector(floats.data(), floats.size());
+    const auto frame = protocol::CreatePoseFrame(b, sub.id, sub.sequence++, tick, time_ns,
+                                                 d.clip_time_s, local, model, float_vector);
+    protocol::finish_envelope(b, 0, frame);
+    d.connection->put_frame(sub.id, b.GetBufferSpan());
+  }
+  // The chunk holds whole connections, each contiguous.
+  for (std::size_t i = 0; i < chunk.size(); ++i) {
+    if (i + 1 == chunk.size() || chunk[i + 1].connection != chunk[i].connection) {
+      chunk[i].connection->flush();
+    }
+  }
 }
 
 void Server::Impl::reap_closed() {

@@ -61,7 +61,12 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // Queues a control message; closes the connection if its queue overflows.
   void push_control(Message message);
   // Queues the latest frame of a subscription (replacing an unsent one, counted as dropped).
+  // The frame goes out on the next flush().
   void put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message);
+  // Writes what the socket takes now, without waiting, when the writer is idle; whatever does
+  // not fit is left to the writer. The tick calls it as soon as a connection's frames are
+  // encoded, so the client reads them while the server encodes the next connection's.
+  void flush();
   void wake_writer();
 
   // Handshake, idle and linger deadlines; called by the server's housekeeping.
@@ -81,6 +86,11 @@ class Connection : public std::enable_shared_from_this<Connection> {
  private:
   asio::awaitable<void> read_loop(std::shared_ptr<Connection> self);
   asio::awaitable<void> write_loop(std::shared_ptr<Connection> self);
+  // The batch being written: taken from the outbox, then advanced by each write's progress.
+  void begin_batch();
+  std::span<const asio::const_buffer> unwritten() const;
+  void advance(std::size_t written);
+  bool batch_done() const { return in_flight_first_ == in_flight_buffers_.size(); }
   asio::awaitable<void> discard_until_closed();
   void on_read_error(const std::error_code& ec);
 
@@ -109,13 +119,17 @@ class Connection : public std::enable_shared_from_this<Connection> {
   asio::steady_timer reader_wake_;
   Outbox outbox_;
   OutboxBatch in_flight_;
+  std::vector<asio::const_buffer> in_flight_buffers_;
+  std::size_t in_flight_first_ = 0;
   std::vector<std::uint8_t> read_buffer_;
   std::map<std::uint32_t, std::unique_ptr<Subscription>> subs_;
   std::uint32_t next_subscription_id_ = 1;
   bool welcomed_ = false;
   bool failing_ = false;
   bool closed_ = false;
+  // The writer is in async_write_some (the idle clock runs), or parked waiting for messages.
   bool writing_ = false;
+  bool writer_parked_ = false;
   Clock::time_point connected_at_;
   Clock::time_point last_write_progress_;
   Clock::time_point linger_deadline_;
@@ -125,6 +139,15 @@ class Connection : public std::enable_shared_from_this<Connection> {
 
 struct Server::Impl {
   Impl(ServerConfig config, ClipLibrary library);
+
+  // A subscription due on the tick being run.
+  struct Due {
+    Connection* connection;
+    Subscription* subscription;
+    double clip_time_s;
+    std::uint32_t instance;  // its index in the evaluator's pass
+  };
+
 
   // The instant of tick n, and the tick whose interval holds t.
   Clock::time_point tick_time(std::uint64_t n) const;
@@ -138,6 +161,8 @@ struct Server::Impl {
   asio::awaitable<void> housekeeping_loop();
   void wait_for_signal();
   void run_tick(std::uint64_t tick, Clock::time_point due, Clock::time_point woke);
+  // Evaluates, encodes and flushes the frames of chunk (whole connections, each contiguous).
+  void send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int64_t time_ns);
   void reap_closed();
   void begin_shutdown();
   void start_reload();
@@ -196,12 +221,8 @@ struct Server::Impl {
   ServerSnapshot snapshot;
 
   // Scratch reused by every tick.
-  struct Due {
-    Connection* connection;
-    Subscription* subscription;
-    double clip_time_s;
-  };
   std::vector<Due> due;
+  std::vector<std::uint32_t> order;
   std::vector<TickEvaluator::Instance> instances;
   flatbuffers::FlatBufferBuilder frame_builder{16 * 1024};
   // Scratch for replies.

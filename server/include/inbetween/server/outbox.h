@@ -31,7 +31,8 @@ class Outbox {
   std::size_t control_count() const { return control_.size(); }
 
   // Stores the latest frame of a subscription (a copy of message). Returns true when an unsent
-  // frame of that subscription was replaced, which the caller counts as dropped.
+  // frame of that subscription was replaced, which the caller counts as dropped. Allocates only
+  // for a subscription's first frame, or a frame larger than any its buffers held before.
   bool put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message);
 
   // Discards the unsent frame of a subscription, if any (unsubscribe, reload). Returns true when
@@ -47,15 +48,22 @@ class Outbox {
   void recycle(OutboxBatch& batch);
 
   bool empty() const { return control_.empty() && frame_order_.empty(); }
-  std::size_t pending_frames() const { return frames_.size(); }
+  std::size_t pending_frames() const { return frame_order_.size(); }
   // Bytes held unsent (control messages and frames, not the batch being written).
   std::size_t pending_bytes() const { return pending_bytes_; }
 
  private:
   Message spare_buffer();
 
+  // A subscription's place, kept from its first frame until discard_frame(): the steady state
+  // of a tick neither inserts nor erases.
+  struct FrameSlot {
+    Message bytes;
+    bool pending = false;
+  };
+
   std::deque<Message> control_;
-  std::unordered_map<std::uint32_t, Message> frames_;
+  std::unordered_map<std::uint32_t, FrameSlot> frames_;
   std::deque<std::uint32_t> frame_order_;
   std::vector<Message> spares_;
   std::size_t pending_bytes_ = 0;
