@@ -1,5 +1,6 @@
 # inbetween::server — the pose server library (the `inbetween serve` command is in tools/).
 add_library(inbetween_server
+  src/buffer_pool.cpp
   src/clip_library.cpp
   src/connection.cpp
   src/outbox.cpp

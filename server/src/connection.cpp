@@ -33,10 +33,8 @@ std::string describe(const std::error_code& ec) {
   return ec.message();
 }
 
-Message copy_of(const flatbuffers::FlatBufferBuilder& b) {
-  const auto span = b.GetBufferSpan();
-  return Message(span.begin(), span.end());
-}
+// Replies are built in the server's shared reply builder, so each is copied out of it.
+Message copy_of(const flatbuffers::FlatBufferBuilder& b) { return message_copy(b.GetBufferSpan()); }
 
 }  // namespace
 
@@ -115,9 +113,9 @@ void Connection::push_control(Message message) {
   wake_writer();
 }
 
-void Connection::put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message) {
+void Connection::put_frame(std::uint32_t subscription_id, Message message) {
   if (!active()) return;
-  if (outbox_.put_frame(subscription_id, message)) {
+  if (outbox_.put_frame(subscription_id, std::move(message))) {
     ++frames_dropped_;
     ++server_.frames_dropped;
   }
@@ -273,7 +271,7 @@ void Connection::begin_batch() {
   if (outbox_.control_count() < server_.config.max_queued_replies) reader_wake_.cancel();
   in_flight_buffers_.clear();
   for (const Message& message : in_flight_.messages) {
-    in_flight_buffers_.push_back(asio::buffer(message));
+    in_flight_buffers_.push_back(asio::buffer(message.data(), message.size()));
   }
   in_flight_first_ = 0;
   last_write_progress_ = Clock::now();

@@ -2,55 +2,42 @@
 
 #include <algorithm>
 #include <cassert>
+#include <cstring>
 
 namespace inbetween::server {
 
-namespace {
-// Spare buffers kept for reuse. Buffers only become spares after holding a pending or in-flight
-// message, so their number is bounded by the connection's subscriptions anyway; this cap only
-// stops a burst of control messages from being kept forever.
-constexpr std::size_t kMaxSpares = 4096;
-}  // namespace
+Message message_copy(std::span<const std::uint8_t> bytes) {
+  auto* p = new std::uint8_t[bytes.size()];
+  if (!bytes.empty()) std::memcpy(p, bytes.data(), bytes.size());
+  // No allocator: DetachedBuffer frees it with delete[].
+  return Message(nullptr, false, p, bytes.size(), p, bytes.size());
+}
 
 void Outbox::push_control(Message message) {
   pending_bytes_ += message.size();
   control_.push_back(std::move(message));
 }
 
-Message Outbox::spare_buffer() {
-  if (spares_.empty()) return {};
-  Message buffer = std::move(spares_.back());
-  spares_.pop_back();
-  return buffer;
-}
-
-bool Outbox::put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message) {
-  FrameSlot& slot = frames_[subscription_id];
-  const bool replaced = slot.pending;
+bool Outbox::put_frame(std::uint32_t subscription_id, Message message) {
+  Message& slot = frames_[subscription_id];
+  const bool replaced = slot.data() != nullptr;
   if (replaced) {
-    pending_bytes_ -= slot.bytes.size();
+    pending_bytes_ -= slot.size();
   } else {
-    // The slot's last buffer went out with a batch; a recycled one has the capacity already.
-    if (slot.bytes.capacity() == 0) slot.bytes = spare_buffer();
-    slot.pending = true;
     frame_order_.push_back(subscription_id);
   }
-  slot.bytes.assign(message.begin(), message.end());
   pending_bytes_ += message.size();
+  slot = std::move(message);
   return replaced;
 }
 
 bool Outbox::discard_frame(std::uint32_t subscription_id) {
   auto it = frames_.find(subscription_id);
   if (it == frames_.end()) return false;
-  const bool was_pending = it->second.pending;
+  const bool was_pending = it->second.data() != nullptr;
   if (was_pending) {
-    pending_bytes_ -= it->second.bytes.size();
+    pending_bytes_ -= it->second.size();
     frame_order_.erase(std::find(frame_order_.begin(), frame_order_.end(), subscription_id));
-  }
-  if (spares_.size() < kMaxSpares && it->second.bytes.capacity() > 0) {
-    it->second.bytes.clear();
-    spares_.push_back(std::move(it->second.bytes));
   }
   frames_.erase(it);
   return was_pending;
@@ -69,13 +56,11 @@ void Outbox::take(OutboxBatch& batch, std::size_t max_bytes) {
     control_.pop_front();
   }
   while (!frame_order_.empty()) {
-    FrameSlot& slot = frames_.find(frame_order_.front())->second;
-    assert(slot.pending);
-    if (!fits(slot.bytes.size())) break;
-    batch.bytes += slot.bytes.size();
-    batch.messages.push_back(std::move(slot.bytes));
-    slot.bytes = Message();  // moved-from: make "no buffer" explicit
-    slot.pending = false;
+    Message& slot = frames_.find(frame_order_.front())->second;
+    assert(slot.data() != nullptr);
+    if (!fits(slot.size())) break;
+    batch.bytes += slot.size();
+    batch.messages.push_back(std::move(slot));  // leaves the slot empty
     ++batch.frames;
     frame_order_.pop_front();
   }
@@ -83,11 +68,6 @@ void Outbox::take(OutboxBatch& batch, std::size_t max_bytes) {
 }
 
 void Outbox::recycle(OutboxBatch& batch) {
-  for (Message& message : batch.messages) {
-    if (spares_.size() >= kMaxSpares) break;
-    message.clear();
-    spares_.push_back(std::move(message));
-  }
   batch.messages.clear();
   batch.frames = 0;
   batch.bytes = 0;

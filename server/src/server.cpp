@@ -263,11 +263,17 @@ void Server::Impl::send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int
   }
   evaluator.evaluate(instances);
 
-  flatbuffers::FlatBufferBuilder& b = frame_builder;
   for (const Due& d : chunk) {
     Subscription& sub = *d.subscription;
     const std::size_t n = sub.joints.size();
-    b.Clear();
+    const std::span<const float> floats = evaluator.floats(d.instance);
+    // Built in a pooled buffer big enough for the whole frame and the builder's scratch, which
+    // then moves into the outbox as it is: one allocation from the pool, no copy.
+    const std::size_t joint_bytes = sub.space == protocol::Space::Local
+                                        ? sizeof(protocol::Transform)
+                                        : sizeof(protocol::Affine);
+    flatbuffers::FlatBufferBuilder b(n * joint_bytes + floats.size() * sizeof(float) + 512,
+                                     &frame_pool);
     flatbuffers::Offset<flatbuffers::Vector<const protocol::Transform*>> local;
     flatbuffers::Offset<flatbuffers::Vector<const protocol::Affine*>> model;
     if (sub.space == protocol::Space::Local) {
@@ -287,13 +293,12 @@ void Server::Impl::send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int
       const std::span<const glm::mat4> matrices = evaluator.model(d.instance);
       for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(matrices[sub.joints[k]]);
     }
-    const std::span<const float> floats = evaluator.floats(d.instance);
     flatbuffers::Offset<flatbuffers::Vector<float>> float_vector;
     if (!floats.empty()) float_vector = b.CreateVector(floats.data(), floats.size());
     const auto frame = protocol::CreatePoseFrame(b, sub.id, sub.sequence++, tick, time_ns,
                                                  d.clip_time_s, local, model, float_vector);
     protocol::finish_envelope(b, 0, frame);
-    d.connection->put_frame(sub.id, b.GetBufferSpan());
+    d.connection->put_frame(sub.id, b.Release());
   }
   // The chunk holds whole connections, each contiguous.
   for (std::size_t i = 0; i < chunk.size(); ++i) {

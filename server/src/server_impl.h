@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "inbetween/protocol/wire.h"
+#include "inbetween/server/buffer_pool.h"
 #include "inbetween/server/clip_library.h"
 #include "inbetween/server/outbox.h"
 #include "inbetween/server/playback.h"
@@ -62,7 +63,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void push_control(Message message);
   // Queues the latest frame of a subscription (replacing an unsent one, counted as dropped).
   // The frame goes out on the next flush().
-  void put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message);
+  void put_frame(std::uint32_t subscription_id, Message message);
   // Writes what the socket takes now, without waiting, when the writer is idle; whatever does
   // not fit is left to the writer. The tick calls it as soon as a connection's frames are
   // encoded, so the client reads them while the server encodes the next connection's.
@@ -175,6 +176,9 @@ struct Server::Impl {
 
   ServerConfig config;
   std::shared_ptr<spdlog::logger> log;
+  // Every frame's memory: declared before the connections and the I/O context (whose pending
+  // handlers hold connections), so it outlives every frame in an outbox.
+  BufferPool frame_pool;
   asio::io_context io{1};
   tcp::acceptor acceptor{io};
   asio::signal_set signals{io};
@@ -224,7 +228,6 @@ struct Server::Impl {
   std::vector<Due> due;
   std::vector<std::uint32_t> order;
   std::vector<TickEvaluator::Instance> instances;
-  flatbuffers::FlatBufferBuilder frame_builder{16 * 1024};
   // Scratch for replies.
   flatbuffers::FlatBufferBuilder reply_builder{4 * 1024};
 };

@@ -5,12 +5,18 @@
 namespace inbetween::server {
 namespace {
 
-Message bytes(std::uint8_t tag, std::size_t size) { return Message(size, tag); }
+Message bytes(std::uint8_t tag, std::size_t size) {
+  return message_copy(std::vector<std::uint8_t>(size, tag));
+}
 
 std::vector<std::uint8_t> tags_of(const OutboxBatch& batch) {
   std::vector<std::uint8_t> tags;
-  for (const Message& m : batch.messages) tags.push_back(m.front());
+  for (const Message& m : batch.messages) tags.push_back(m.data()[0]);
   return tags;
+}
+
+std::vector<std::uint8_t> contents(const Message& m) {
+  return std::vector<std::uint8_t>(m.data(), m.data() + m.size());
 }
 
 TEST(Outbox, SendsControlMessagesBeforeFramesInOrder) {
@@ -75,17 +81,34 @@ TEST(Outbox, DiscardedFramesAreNeitherSentNorCountedAsReplaced) {
   EXPECT_EQ(tags_of(batch), (std::vector<std::uint8_t>{20, 11}));
 }
 
-TEST(Outbox, RecycledBuffersComeBackWithTheNewContent) {
+TEST(Outbox, ASubscriptionSendsAgainAfterItsFrameWentOut) {
   Outbox box;
   (void)box.put_frame(1, bytes(10, 64));
   OutboxBatch batch;
   box.take(batch, 1000);
   box.recycle(batch);
   EXPECT_TRUE(batch.messages.empty());
-  (void)box.put_frame(1, bytes(12, 8));
+  // Not a replacement: the previous frame was taken.
+  EXPECT_FALSE(box.put_frame(1, bytes(12, 8)));
+  EXPECT_EQ(box.pending_bytes(), 8u);
   box.take(batch, 1000);
   ASSERT_EQ(batch.messages.size(), 1u);
-  EXPECT_EQ(batch.messages[0], bytes(12, 8));
+  EXPECT_EQ(contents(batch.messages[0]), std::vector<std::uint8_t>(8, 12));
+}
+
+TEST(Outbox, MovesMessagesWithoutCopyingThem) {
+  Outbox box;
+  Message control = bytes(1, 16);
+  Message frame = bytes(2, 32);
+  const std::uint8_t* control_bytes = control.data();
+  const std::uint8_t* frame_bytes = frame.data();
+  box.push_control(std::move(control));
+  (void)box.put_frame(5, std::move(frame));
+  OutboxBatch batch;
+  box.take(batch, 1000);
+  ASSERT_EQ(batch.messages.size(), 2u);
+  EXPECT_EQ(batch.messages[0].data(), control_bytes);
+  EXPECT_EQ(batch.messages[1].data(), frame_bytes);
 }
 
 }  // namespace

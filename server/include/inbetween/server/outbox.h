@@ -9,13 +9,23 @@
 #include <cstddef>
 #include <cstdint>
 #include <deque>
+#include <flatbuffers/detached_buffer.h>
 #include <span>
 #include <unordered_map>
 #include <vector>
 
 namespace inbetween::server {
 
-using Message = std::vector<std::uint8_t>;
+// A finished size-prefixed message in the buffer it was built in (FlatBufferBuilder::Release()):
+// the outbox moves it, never copies it. Freeing it returns the memory to its allocator.
+using Message = flatbuffers::DetachedBuffer;
+
+// A message holding a copy of bytes (heap memory).
+Message message_copy(std::span<const std::uint8_t> bytes);
+
+inline std::span<const std::uint8_t> bytes_of(const Message& message) {
+  return {message.data(), message.size()};
+}
 
 // Messages taken for one write, in order.
 struct OutboxBatch {
@@ -26,17 +36,16 @@ struct OutboxBatch {
 
 class Outbox {
  public:
-  // Appends a control message (a size-prefixed buffer).
+  // Appends a control message.
   void push_control(Message message);
   std::size_t control_count() const { return control_.size(); }
 
-  // Stores the latest frame of a subscription (a copy of message). Returns true when an unsent
-  // frame of that subscription was replaced, which the caller counts as dropped. Allocates only
-  // for a subscription's first frame, or a frame larger than any its buffers held before.
-  bool put_frame(std::uint32_t subscription_id, std::span<const std::uint8_t> message);
+  // Stores the latest frame of a subscription. Returns true when an unsent frame of that
+  // subscription was replaced (and freed), which the caller counts as dropped.
+  bool put_frame(std::uint32_t subscription_id, Message message);
 
-  // Discards the unsent frame of a subscription, if any (unsubscribe, reload). Returns true when
-  // there was one.
+  // Discards the unsent frame of a subscription, if any, and forgets the subscription
+  // (unsubscribe, reload). Returns true when there was one.
   bool discard_frame(std::uint32_t subscription_id);
 
   // Moves the next messages into batch (which must be empty): control messages first, then
@@ -44,7 +53,7 @@ class Outbox {
   // pass max_bytes (at least one message is taken when any is pending).
   void take(OutboxBatch& batch, std::size_t max_bytes);
 
-  // Gives the buffers of a written batch back for reuse, and clears it.
+  // Frees the messages of a written batch, and clears it.
   void recycle(OutboxBatch& batch);
 
   bool empty() const { return control_.empty() && frame_order_.empty(); }
@@ -53,19 +62,11 @@ class Outbox {
   std::size_t pending_bytes() const { return pending_bytes_; }
 
  private:
-  Message spare_buffer();
-
-  // A subscription's place, kept from its first frame until discard_frame(): the steady state
-  // of a tick neither inserts nor erases.
-  struct FrameSlot {
-    Message bytes;
-    bool pending = false;
-  };
-
   std::deque<Message> control_;
-  std::unordered_map<std::uint32_t, FrameSlot> frames_;
+  // A subscription's unsent frame (empty when none), kept from its first frame until
+  // discard_frame(): the steady state of a tick neither inserts nor erases.
+  std::unordered_map<std::uint32_t, Message> frames_;
   std::deque<std::uint32_t> frame_order_;
-  std::vector<Message> spares_;
   std::size_t pending_bytes_ = 0;
 };
 
