@@ -13,10 +13,9 @@ namespace {
 
 // How often housekeeping checks deadlines; timeouts are honoured to within this.
 constexpr std::chrono::milliseconds kHousekeepingPeriod{20};
-// A tick evaluates and sends whole connections at a time, at least this many subscriptions at
-// once (fewer only at the end): big enough to amortise a batch pass, small enough that its
-// poses stay in cache and the first frames leave early.
-constexpr std::size_t kTickChunk = 128;
+// A tick evaluates, encodes and sends this many subscriptions at a time: enough to amortise a
+// batch pass, few enough that their poses stay in cache and the first frames leave early.
+constexpr std::size_t kTickChunk = 64;
 
 Status check_config(const ServerConfig& c) {
   if (!std::isfinite(c.tick_hz) || c.tick_hz <= 0.0 || c.tick_hz > 10000.0) {
@@ -225,18 +224,12 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
       due.push_back({connection.get(), sub.get(), t, 0});
     }
   }
-  // Evaluate, encode and send in chunks of whole connections: the first clients read their
-  // frames while the server still encodes the others', and a chunk's poses are still in cache
-  // when they are encoded.
+  // Evaluate, encode and send in chunks: the first clients read their frames while the server
+  // still encodes the others', and a chunk's poses are still in cache when they are encoded.
   const std::int64_t time_ns = clock_ns(due_time);
-  for (std::size_t first = 0; first < due.size();) {
-    std::size_t last = first;
-    while (last < due.size() && last - first < kTickChunk) {
-      const Connection* connection = due[last].connection;
-      while (last < due.size() && due[last].connection == connection) ++last;
-    }
-    send_chunk(std::span<Due>(due).subspan(first, last - first), tick, time_ns);
-    first = last;
+  for (std::size_t first = 0; first < due.size(); first += kTickChunk) {
+    const std::size_t count = std::min(kTickChunk, due.size() - first);
+    send_chunk(std::span<Due>(due).subspan(first, count), tick, time_ns);
   }
 
   ++ticks;
@@ -247,6 +240,11 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
 }
 
 void Server::Impl::send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int64_t time_ns) {
+  // A flush of an earlier chunk may have closed a connection (a write error), which ended its
+  // subscriptions: their entries are dropped before anything reads them.
+  const auto open_end = std::remove_if(chunk.begin(), chunk.end(),
+                                       [](const Due& d) { return !d.connection->active(); });
+  chunk = chunk.first(std::size_t(open_end - chunk.begin()));
   // Instances of one clip side by side: they read the same compiled keys back to back.
   order.resize(chunk.size());
   for (std::size_t i = 0; i < chunk.size(); ++i) order[i] = std::uint32_t(i);
@@ -300,7 +298,8 @@ void Server::Impl::send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int
     protocol::finish_envelope(b, 0, frame);
     d.connection->put_frame(sub.id, b.Release());
   }
-  // The chunk holds whole connections, each contiguous.
+  // Each connection's subscriptions are contiguous in the chunk (collected connection by
+  // connection, remove_if keeps the order); one that goes on into the next chunk is flushed again.
   for (std::size_t i = 0; i < chunk.size(); ++i) {
     if (i + 1 == chunk.size() || chunk[i + 1].connection != chunk[i].connection) {
       chunk[i].connection->flush();

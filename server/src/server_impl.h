@@ -162,7 +162,8 @@ struct Server::Impl {
   asio::awaitable<void> housekeeping_loop();
   void wait_for_signal();
   void run_tick(std::uint64_t tick, Clock::time_point due, Clock::time_point woke);
-  // Evaluates, encodes and flushes the frames of chunk (whole connections, each contiguous).
+  // Evaluates, encodes and flushes the frames of chunk (each connection's subscriptions
+  // contiguous).
   void send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int64_t time_ns);
   void reap_closed();
   void begin_shutdown();
