@@ -134,6 +134,31 @@ TEST_F(AbruptDisconnect, ResetWhileFramesAreBeingWritten) {
   expect_server_unharmed();
 }
 
+TEST_F(AbruptDisconnect, ResetWhileATickIsStillSendingTheConnectionsFrames) {
+  // 600 subscriptions on one connection span several of a tick's chunks, each flushed as soon as
+  // it is encoded. The reset comes the moment a tick's first bytes arrive, while the server is
+  // still encoding the later chunks: the write that meets it closes the connection, and the
+  // server must then skip the ended subscriptions instead of reading them (ASan checks that).
+  constexpr int kSubscriptions = 600;
+  for (int round = 0; round < 4; ++round) {
+    RawSocket socket(server_.port());
+    flatbuffers::FlatBufferBuilder hello = hello_message();
+    ASSERT_TRUE(socket.send(hello));
+    for (int i = 0; i < kSubscriptions; ++i) {
+      flatbuffers::FlatBufferBuilder subscribe = subscribe_walk(std::uint32_t(2 + i));
+      ASSERT_TRUE(socket.send(subscribe)) << server_.log().all();
+    }
+    // Read until the stream pauses between two ticks (or give up waiting for a pause).
+    const auto deadline = std::chrono::steady_clock::now() + 3s;
+    while (std::chrono::steady_clock::now() < deadline &&
+           !socket.receive_exactly(std::size_t(1) << 20, 4ms).empty()) {
+    }
+    ASSERT_EQ(socket.receive_exactly(1, 3s).size(), 1u) << "no frames after the pause";
+    socket.reset();
+  }
+  expect_server_unharmed();
+}
+
 TEST_F(AbruptDisconnect, ManyConnectionsThatVanishAtOnce) {
   for (int i = 0; i < 40; ++i) {
     RawSocket socket(server_.port());
