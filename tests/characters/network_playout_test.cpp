@@ -10,34 +10,16 @@
 #include "inbetween/demo_rig.h"
 #include "inbetween/reference_evaluator.h"
 #include "inbetween/server/server.h"
+#include "support/running_server.h"
 #include "support/impaired_relay.h"
 
 namespace inbetween::characters {
 namespace {
 
+using testing::RunningServer;
+
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
-
-class RunningServer {
- public:
-  RunningServer() {
-    server::ServerConfig config;
-    config.port = 0;
-    auto created = server::Server::create(config, server::ClipLibrary::demo());
-    if (!created) ADD_FAILURE() << created.error().message;
-    server_ = std::move(*created);
-    thread_ = std::thread([this] { server_->run(); });
-  }
-  ~RunningServer() {
-    server_->stop();
-    thread_.join();
-  }
-  std::uint16_t port() const { return server_->port(); }
-
- private:
-  std::unique_ptr<server::Server> server_;
-  std::thread thread_;
-};
 
 struct PlayoutErrors {
   double max_translation_m = 0.0;  // over interpolated samples

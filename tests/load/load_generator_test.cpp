@@ -7,35 +7,22 @@
 #include <nlohmann/json.hpp>
 
 #include "inbetween/server/server.h"
+#include "support/running_server.h"
 
 namespace inbetween::load {
 namespace {
 
-class RunningServer {
- public:
-  explicit RunningServer(double tick_hz = 60.0) {
-    server::ServerConfig config;
-    config.port = 0;
-    config.tick_hz = tick_hz;
-    config.stats_interval = std::chrono::milliseconds(500);
-    auto created = server::Server::create(config, server::ClipLibrary::demo());
-    if (!created) ADD_FAILURE() << created.error().message;
-    server_ = std::move(*created);
-    thread_ = std::thread([this] { server_->run(); });
-  }
-  ~RunningServer() {
-    server_->stop();
-    thread_.join();
-  }
-  std::uint16_t port() const { return server_->port(); }
+using testing::RunningServer;
 
- private:
-  std::unique_ptr<server::Server> server_;
-  std::thread thread_;
-};
+// Pong stats come from the last completed window: make one complete within a short run.
+server::ServerConfig short_stats_window() {
+  server::ServerConfig config = RunningServer::on_port();
+  config.stats_interval = std::chrono::milliseconds(500);
+  return config;
+}
 
 TEST(LoadGenerator, CountsEveryFrameOfEverySubscription) {
-  RunningServer server;
+  RunningServer server(short_stats_window());
   LoadOptions options;
   options.port = server.port();
   options.connections = 3;
@@ -71,7 +58,7 @@ TEST(LoadGenerator, CountsEveryFrameOfEverySubscription) {
 }
 
 TEST(LoadGenerator, EveryListedClipWhenNoneAreNamed) {
-  RunningServer server;
+  RunningServer server(short_stats_window());
   LoadOptions options;
   options.port = server.port();
   options.subscriptions_per_connection = 3;
@@ -84,7 +71,7 @@ TEST(LoadGenerator, EveryListedClipWhenNoneAreNamed) {
 }
 
 TEST(LoadGenerator, UnknownClipIsAClearError) {
-  RunningServer server;
+  RunningServer server(short_stats_window());
   LoadOptions options;
   options.port = server.port();
   options.clips = {"DemoRig/nope"};
@@ -98,7 +85,7 @@ TEST(LoadGenerator, UnknownClipIsAClearError) {
 TEST(LoadGenerator, RefusedConnectionIsAClearError) {
   std::uint16_t port = 0;
   {
-    RunningServer server;  // a port that was just free: nothing listens on it afterwards
+    RunningServer server(short_stats_window());  // a port that was just free: nothing listens on it afterwards
     port = server.port();
   }
   LoadOptions options;

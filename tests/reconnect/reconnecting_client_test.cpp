@@ -7,34 +7,12 @@
 #include <gtest/gtest.h>
 
 #include "inbetween/server/server.h"
+#include "support/running_server.h"
 
 namespace inbetween::client {
 namespace {
 
-class RunningServer {
- public:
-  explicit RunningServer(std::uint16_t port = 0) {
-    server::ServerConfig config;
-    config.port = port;
-    auto created = server::Server::create(config, server::ClipLibrary::demo());
-    if (!created) {
-      ADD_FAILURE() << created.error().message;
-      return;
-    }
-    server_ = std::move(*created);
-    thread_ = std::thread([this] { server_->run(); });
-  }
-  ~RunningServer() {
-    if (!server_) return;
-    server_->stop();
-    thread_.join();
-  }
-  std::uint16_t port() const { return server_ ? server_->port() : 0; }
-
- private:
-  std::unique_ptr<server::Server> server_;
-  std::thread thread_;
-};
+using testing::RunningServer;
 
 TEST(ReconnectingClient, ResubscribesAfterTheServerRestartsAndKeepsHandles) {
   auto server = std::make_unique<RunningServer>();
@@ -66,7 +44,7 @@ TEST(ReconnectingClient, ResubscribesAfterTheServerRestartsAndKeepsHandles) {
   server.reset();
   std::thread restart([&] {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    server = std::make_unique<RunningServer>(port);
+    server = std::make_unique<RunningServer>(RunningServer::on_port(port));
   });
   bool saw_walk = false, saw_wave = false;
   double resumed_walk_time = -1.0;

@@ -10,33 +10,15 @@
 #include "inbetween/record/recording.h"
 #include "inbetween/reference_evaluator.h"
 #include "inbetween/server/server.h"
+#include "support/running_server.h"
 
 namespace inbetween::record {
 namespace {
 
+using testing::RunningServer;
+
 namespace fs = std::filesystem;
 const std::string kInbetween = std::string(INBETWEEN_BINARY_DIR) + "/tools/inbetween";
-
-class RunningServer {
- public:
-  RunningServer() {
-    server::ServerConfig config;
-    config.port = 0;
-    auto created = server::Server::create(config, server::ClipLibrary::demo());
-    if (!created) ADD_FAILURE() << created.error().message;
-    server_ = std::move(*created);
-    thread_ = std::thread([this] { server_->run(); });
-  }
-  ~RunningServer() {
-    server_->stop();
-    thread_.join();
-  }
-  std::string address() const { return "127.0.0.1:" + std::to_string(server_->port()); }
-
- private:
-  std::unique_ptr<server::Server> server_;
-  std::thread thread_;
-};
 
 // Runs a command, returns its exit status and stdout.
 std::pair<int, std::string> run(const std::string& command) {
