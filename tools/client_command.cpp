@@ -1,10 +1,12 @@
 // `inbetween client list --server HOST:PORT`
 //   One clip per line: name, a tab, duration in seconds, a tab, joint count.
-// `inbetween client watch CLIP --server HOST:PORT [--count N] [--json]`
+// `inbetween client watch CLIP --server HOST:PORT [--count N] [--json] [--reconnect]`
 //   Subscribes to CLIP (local space, every joint) and prints frames. With --json one object per
 //   line, {"clip": NAME, "sequence": N, "clip_time": T, "joints": [{"name": NAME, "translation":
 //   [x,y,z], "rotation": [x,y,z,w], "scale": [x,y,z]}, …]}, joints in skeleton order; without it a
-//   compact human-readable line per frame.
+//   compact human-readable line per frame. With --reconnect a lost server is reconnected (with
+//   back-off, within --timeout per frame) and the clip resumes at the time its last frame showed;
+//   each reconnect is said on stderr, and the new subscription's sequence starts again at 0.
 //
 // Other files add subcommands to `client` (record, replay, …): each finds or creates the `client`
 // command (find_or_add_subcommand), so registration order does not matter. The JSON line is
@@ -17,6 +19,7 @@
 #include "command_registry.h"
 #include "frame_json.h"
 #include "inbetween/client/client.h"
+#include "inbetween/client/reconnecting_client.h"
 
 namespace inbetween::tools {
 namespace {
@@ -26,12 +29,16 @@ namespace {
   throw CLI::RuntimeError(1);
 }
 
-client::Client connect_or_fail(const std::string& server, double timeout_s) {
+client::ClientOptions client_options(double timeout_s) {
   client::ClientOptions options;
   options.client_name = "inbetween-client-cli";
   options.connect_timeout = client::Duration(std::int64_t(timeout_s * 1000.0));
   options.request_timeout = options.connect_timeout;
-  Result<client::Client> connected = client::Client::connect(server, options);
+  return options;
+}
+
+client::Client connect_or_fail(const std::string& server, double timeout_s) {
+  Result<client::Client> connected = client::Client::connect(server, client_options(timeout_s));
   if (!connected) fail(connected.error().message);
   return std::move(*connected);
 }
@@ -59,6 +66,7 @@ struct WatchOptions {
   std::string loop = "loop";
   float rate = 1.0f;
   double timeout_s = 5.0;
+  bool reconnect = false;
 };
 
 std::string frame_json(const client::Frame& frame) {
@@ -86,27 +94,54 @@ std::string frame_line(const client::Frame& frame) {
   return text;
 }
 
+void print_frame(const WatchOptions& options, const client::Frame& frame) {
+  std::cout << (options.json ? frame_json(frame) : frame_line(frame)) << '\n';
+  std::cout.flush();
+}
+
+void run_watch_reconnecting(const WatchOptions& options, const client::SubscribeOptions& subscribe) {
+  Result<client::HostPort> address = client::parse_host_port(options.server);
+  if (!address) fail(address.error().message);
+  client::ReconnectOptions reconnect;
+  reconnect.client = client_options(options.timeout_s);
+  Result<client::ReconnectingClient> connected =
+      client::ReconnectingClient::connect(*address, reconnect);
+  if (!connected) fail(connected.error().message);
+  client::ReconnectingClient& client = *connected;
+  Result<std::uint32_t> handle = client.subscribe(subscribe);
+  if (!handle) fail(handle.error().message);
+  const auto frame_timeout = client::Duration(std::int64_t(options.timeout_s * 1000.0));
+  std::uint64_t reconnects = 0;
+  for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
+    Result<client::HandleFrame> frame = client.next_frame(frame_timeout);
+    if (!frame) fail(frame.error().message);
+    if (client.reconnects() != reconnects) {
+      reconnects = client.reconnects();
+      std::fprintf(stderr, "inbetween client: the connection was lost; reconnected to %s (%llu)\n",
+                   options.server.c_str(), static_cast<unsigned long long>(reconnects));
+    }
+    print_frame(options, frame->frame);
+  }
+  (void)client.unsubscribe(*handle);
+}
+
 void run_watch(const WatchOptions& options) {
   Result<LoopMode> loop = parse_loop_mode(options.loop);
   if (!loop) fail(loop.error().message);
-  client::Client client = connect_or_fail(options.server, options.timeout_s);
   client::SubscribeOptions subscribe;
   subscribe.clip = options.clip;
   subscribe.loop = *loop;
   subscribe.rate = options.rate;
   subscribe.space = client::Space::kLocal;
+  if (options.reconnect) return run_watch_reconnecting(options, subscribe);
+  client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
   if (!sub) fail(sub.error().message);
   const auto frame_timeout = client::Duration(std::int64_t(options.timeout_s * 1000.0));
   for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
     Result<client::Frame> frame = client.next_frame(frame_timeout);
     if (!frame) fail(frame.error().message);
-    if (options.json) {
-      std::cout << frame_json(*frame) << '\n';
-    } else {
-      std::cout << frame_line(*frame) << '\n';
-    }
-    std::cout.flush();
+    print_frame(options, *frame);
   }
   // Polite, not required: the server ends the subscription when the connection closes anyway.
   (void)client.unsubscribe((*sub)->id);
@@ -138,6 +173,8 @@ const CommandRegistration registration([](CLI::App& app) {
                    "Seconds to wait for the server and for each frame")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  watch_cmd->add_flag("--reconnect", watch->reconnect,
+                      "Reconnect to a lost server and resume the clip where it was");
   watch_cmd->callback([watch] { run_watch(*watch); });
 });
 

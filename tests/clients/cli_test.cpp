@@ -13,9 +13,11 @@
 #include <array>
 #include <charconv>
 #include <cstdio>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "inbetween/demo_rig.h"
@@ -221,6 +223,58 @@ TEST(Cli, ServeListWatchAndGracefulShutdown) {
   EXPECT_EQ(run("client list --server " + address).exit_code, 0);
   serve.signal(SIGTERM);
   EXPECT_EQ(serve.wait(), 0);
+}
+
+TEST(Cli, WatchWithReconnectSurvivesAServerRestartAndResumesTheClip) {
+  auto serve = std::make_unique<ServeProcess>(
+      std::vector<std::string>{"--listen", "127.0.0.1:0", "--log-level", "error"});
+  const std::string address = start(*serve);
+  ASSERT_FALSE(address.empty());
+  constexpr int kFrames = 120;
+  CommandResult watch;
+  std::thread watcher([&] {
+    watch = run("client watch DemoRig/idle --server " + address + " --count " +
+                    std::to_string(kFrames) + " --json --loop clamp --reconnect --timeout 15",
+                true);
+  });
+  // Stop the server part-way through, then start a new one on the same port.
+  std::this_thread::sleep_for(700ms);
+  serve->signal(SIGTERM);
+  EXPECT_EQ(serve->wait(), 0);
+  serve = std::make_unique<ServeProcess>(
+      std::vector<std::string>{"--listen", address, "--log-level", "error"});
+  EXPECT_EQ(start(*serve), address);
+  watcher.join();
+
+  ASSERT_EQ(watch.exit_code, 0) << watch.out;
+  std::vector<nlohmann::json> frames;
+  int reconnect_notes = 0;
+  for (const std::string& line : lines_of(watch.out)) {
+    if (line.rfind("inbetween client: the connection was lost; reconnected to " + address, 0) ==
+        0) {
+      ++reconnect_notes;
+    } else {
+      frames.push_back(nlohmann::json::parse(line));
+    }
+  }
+  EXPECT_EQ(reconnect_notes, 1) << watch.out;
+  ASSERT_EQ(frames.size(), std::size_t(kFrames));
+  // One new subscription (its sequence starts again), and the clip resumes where it was: clamped
+  // clip time never goes back, and the frame after the restart is within a tick of the last.
+  int restarts = 0;
+  for (std::size_t k = 1; k < frames.size(); ++k) {
+    EXPECT_EQ(frames[k]["clip"], "DemoRig/idle");
+    const double before = frames[k - 1]["clip_time"], after = frames[k]["clip_time"];
+    EXPECT_GE(after, before - 1e-6) << "frame " << k;
+    if (frames[k]["sequence"] < frames[k - 1]["sequence"]) {
+      ++restarts;
+      EXPECT_EQ(frames[k]["sequence"], 0);
+      EXPECT_LE(after - before, 1.0 / 60.0 + 1e-6) << "the clip restarted instead of resuming";
+    }
+  }
+  EXPECT_EQ(restarts, 1);
+  serve->signal(SIGTERM);
+  EXPECT_EQ(serve->wait(), 0);
 }
 
 TEST(Cli, ServeNamesLibraryClipsAfterTheFileStem) {
