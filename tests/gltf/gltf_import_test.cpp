@@ -334,69 +334,40 @@ TEST(GltfImport, InterleavedBufferViewWithByteStride) {
   expect_values(asset->clips[0].channels()[0].track.values(), {1, 2, 3, 4, 5, 6});
 }
 
+// A channel whose output is a sparse SCALAR float accessor of four elements: the given indices
+// (of Index's component type) and values, over zeros or over a dense base.
+template <class Index>
+GltfBuilder sparse_weights(std::vector<Index> indices, std::vector<float> values,
+                           std::vector<float> base = {}) {
+  constexpr int index_type = sizeof(Index) == 1 ? testing::kUnsignedByte : testing::kUnsignedShort;
+  return one_channel("weights", [=](GltfBuilder& g) {
+    Json accessor = {{"componentType", testing::kFloat}, {"count", 4}, {"type", "SCALAR"}};
+    if (!base.empty()) accessor["bufferView"] = g.add_view(bytes_of(base));
+    const int index_view = g.add_view(bytes_of(indices));
+    const int value_view = g.add_view(bytes_of(values));
+    accessor["sparse"] = {{"count", indices.size()},
+                          {"indices", {{"bufferView", index_view}, {"componentType", index_type}}},
+                          {"values", {{"bufferView", value_view}}}};
+    return g.add_accessor(accessor);
+  });
+}
+
 TEST(GltfImport, SparseAccessors) {
   // Zeros (no bufferView) with elements 1 and 2 replaced.
-  GltfBuilder b = one_channel("weights", [](GltfBuilder& g) {
-    const int indices = g.add_view(bytes_of(std::vector<std::uint8_t>{1, 2}));
-    const int values = g.add_view(bytes_of(std::vector<float>{0.5f, 0.75f}));
-    return g.add_accessor(
-        {{"componentType", testing::kFloat},
-         {"count", 4},
-         {"type", "SCALAR"},
-         {"sparse",
-          {{"count", 2},
-           {"indices", {{"bufferView", indices}, {"componentType", testing::kUnsignedByte}}},
-           {"values", {{"bufferView", values}}}}}});
-  });
-  Result<Asset> asset = load_text(b.gltf_text());
+  Result<Asset> asset =
+      load_text(sparse_weights<std::uint8_t>({1, 2}, {0.5f, 0.75f}).gltf_text());
   ASSERT_TRUE(asset.ok()) << asset.error().message;
   expect_values(asset->clips[0].channels()[0].track.values(), {0, 0.5f, 0.75f, 0});
 
   // Dense data with elements 0 and 3 replaced.
-  GltfBuilder dense = one_channel("weights", [](GltfBuilder& g) {
-    const int base = g.add_view(bytes_of(std::vector<float>{1, 2, 3, 4}));
-    const int indices = g.add_view(bytes_of(std::vector<std::uint16_t>{0, 3}));
-    const int values = g.add_view(bytes_of(std::vector<float>{9, 8}));
-    return g.add_accessor(
-        {{"bufferView", base},
-         {"componentType", testing::kFloat},
-         {"count", 4},
-         {"type", "SCALAR"},
-         {"sparse",
-          {{"count", 2},
-           {"indices", {{"bufferView", indices}, {"componentType", testing::kUnsignedShort}}},
-           {"values", {{"bufferView", values}}}}}});
-  });
-  asset = load_text(dense.gltf_text());
+  asset = load_text(sparse_weights<std::uint16_t>({0, 3}, {9, 8}, {1, 2, 3, 4}).gltf_text());
   ASSERT_TRUE(asset.ok()) << asset.error().message;
   expect_values(asset->clips[0].channels()[0].track.values(), {9, 2, 3, 8});
 
   // Broken sparse data.
-  GltfBuilder bad = one_channel("weights", [](GltfBuilder& g) {
-    const int indices = g.add_view(bytes_of(std::vector<std::uint8_t>{1, 4}));
-    const int values = g.add_view(bytes_of(std::vector<float>{0.5f, 0.75f}));
-    return g.add_accessor(
-        {{"componentType", testing::kFloat},
-         {"count", 4},
-         {"type", "SCALAR"},
-         {"sparse",
-          {{"count", 2},
-           {"indices", {{"bufferView", indices}, {"componentType", testing::kUnsignedByte}}},
-           {"values", {{"bufferView", values}}}}}});
-  });
-  expect_error(load_text(bad.gltf_text()), {"sparse index 1 is 4, out of range"});
-  GltfBuilder unsorted = one_channel("weights", [](GltfBuilder& g) {
-    const int indices = g.add_view(bytes_of(std::vector<std::uint8_t>{2, 1}));
-    const int values = g.add_view(bytes_of(std::vector<float>{0.5f, 0.75f}));
-    return g.add_accessor(
-        {{"componentType", testing::kFloat},
-         {"count", 4},
-         {"type", "SCALAR"},
-         {"sparse",
-          {{"count", 2},
-           {"indices", {{"bufferView", indices}, {"componentType", testing::kUnsignedByte}}},
-           {"values", {{"bufferView", values}}}}}});
-  });
+  expect_error(load_text(sparse_weights<std::uint8_t>({1, 4}, {0.5f, 0.75f}).gltf_text()),
+               {"sparse index 1 is 4, out of range"});
+  const GltfBuilder unsorted = sparse_weights<std::uint8_t>({2, 1}, {0.5f, 0.75f});
   expect_error(load_text(unsorted.gltf_text()), {"sparse indices must be strictly increasing"});
   Json short_values = unsorted.gltf();
   short_values["accessors"][1]["sparse"]["count"] = 3;

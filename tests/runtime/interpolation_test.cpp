@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -82,26 +83,19 @@ TEST(Lerp, EndPointsAreExact) {
   EXPECT_EQ(lerp(glm::vec3(0, 2, 4), glm::vec3(4, 2, 0), 0.5f), glm::vec3(2, 2, 2));
 }
 
+// The four basis functions, or their slopes, in the order h00, h10, h01, h11.
+std::array<double, 4> values_of(const HermiteBasis<double>& b) {
+  return {b.h00, b.h10, b.h01, b.h11};
+}
+std::array<double, 4> slopes_of(const BasisDerivative& d) { return {d.d00, d.d10, d.d01, d.d11}; }
+
 TEST(HermiteBasis, MeetsEndConditions) {
-  const HermiteBasis<double> at0 = hermite_basis(0.0), at1 = hermite_basis(1.0);
-  EXPECT_EQ(at0.h00, 1.0);
-  EXPECT_EQ(at0.h10, 0.0);
-  EXPECT_EQ(at0.h01, 0.0);
-  EXPECT_EQ(at0.h11, 0.0);
-  EXPECT_EQ(at1.h00, 0.0);
-  EXPECT_EQ(at1.h10, 0.0);
-  EXPECT_EQ(at1.h01, 1.0);
-  EXPECT_EQ(at1.h11, 0.0);
-  // Derivatives at the ends: only h10 has slope 1 at 0, only h11 slope 1 at 1.
-  const BasisDerivative d0 = hermite_basis_derivative(0.0), d1 = hermite_basis_derivative(1.0);
-  EXPECT_EQ(d0.d00, 0.0);
-  EXPECT_EQ(d0.d10, 1.0);
-  EXPECT_EQ(d0.d01, 0.0);
-  EXPECT_EQ(d0.d11, 0.0);
-  EXPECT_EQ(d1.d00, 0.0);
-  EXPECT_EQ(d1.d10, 0.0);
-  EXPECT_EQ(d1.d01, 0.0);
-  EXPECT_EQ(d1.d11, 1.0);
+  // C(0) = P0 and C(1) = P1: at each end only the matching point's function is 1.
+  EXPECT_EQ(values_of(hermite_basis(0.0)), (std::array<double, 4>{1, 0, 0, 0}));
+  EXPECT_EQ(values_of(hermite_basis(1.0)), (std::array<double, 4>{0, 0, 1, 0}));
+  // C'(0) = T0 and C'(1) = T1: only h10 has slope 1 at 0, only h11 slope 1 at 1.
+  EXPECT_EQ(slopes_of(hermite_basis_derivative(0.0)), (std::array<double, 4>{0, 1, 0, 0}));
+  EXPECT_EQ(slopes_of(hermite_basis_derivative(1.0)), (std::array<double, 4>{0, 0, 0, 1}));
 }
 
 TEST(HermiteBasis, AnalyticDerivativeMatchesFiniteDifferences) {
@@ -110,12 +104,12 @@ TEST(HermiteBasis, AnalyticDerivativeMatchesFiniteDifferences) {
   const double h = 1e-5;
   for (int i = 0; i <= 100; ++i) {
     const double s = i / 100.0;
-    const HermiteBasis<double> p = hermite_basis(s + h), m = hermite_basis(s - h);
-    const BasisDerivative d = hermite_basis_derivative(s);
-    EXPECT_NEAR((p.h00 - m.h00) / (2 * h), d.d00, 1e-8) << s;
-    EXPECT_NEAR((p.h10 - m.h10) / (2 * h), d.d10, 1e-8) << s;
-    EXPECT_NEAR((p.h01 - m.h01) / (2 * h), d.d01, 1e-8) << s;
-    EXPECT_NEAR((p.h11 - m.h11) / (2 * h), d.d11, 1e-8) << s;
+    const std::array<double, 4> p = values_of(hermite_basis(s + h));
+    const std::array<double, 4> m = values_of(hermite_basis(s - h));
+    const std::array<double, 4> d = slopes_of(hermite_basis_derivative(s));
+    for (std::size_t k = 0; k < 4; ++k) {
+      EXPECT_NEAR((p[k] - m[k]) / (2 * h), d[k], 1e-8) << "function " << k << " at " << s;
+    }
   }
 }
 
