@@ -10,7 +10,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <array>
 #include <charconv>
 #include <cstdio>
 #include <memory>
@@ -23,6 +22,7 @@
 #include "inbetween/demo_rig.h"
 #include "inbetween/gltf_export.h"
 #include "server/server_test_support.h"
+#include "support/run_command.h"
 
 extern char** environ;
 
@@ -96,25 +96,10 @@ class ServeProcess {
   std::string text_;
 };
 
-struct CommandResult {
-  int exit_code = -1;
-  std::string out;
-};
-
 // Runs `inbetween ARGS` with a hard time limit, capturing stdout (stderr joins it when asked).
 CommandResult run(const std::string& args, bool with_stderr = false) {
-  const std::string command = std::string("timeout 20 '") + INBETWEEN_TOOL + "' " + args +
-                              (with_stderr ? " 2>&1" : " 2>/dev/null");
-  CommandResult result;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) return result;
-  std::array<char, 4096> buffer;
-  std::size_t n = 0;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0)
-    result.out.append(buffer.data(), n);
-  const int status = ::pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
+  return run_command(std::string("timeout 20 '") + INBETWEEN_TOOL + "' " + args +
+                     (with_stderr ? " 2>&1" : " 2>/dev/null"));
 }
 
 std::vector<std::string> lines_of(const std::string& text) {

@@ -2,10 +2,7 @@
 // `scripts/run` pipeline (`inbetween demo` then `inbetween sample … --animation walk`), whose
 // numbers must be the reference evaluator's on the in-memory demo asset.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -16,29 +13,16 @@
 #include "demo/test_assets.h"
 #include "inbetween/demo_rig.h"
 #include "inbetween/reference_evaluator.h"
+#include "support/run_command.h"
 
 namespace inbetween {
 namespace {
 
 using testing_assets::TempDir;
 
-struct ProcessResult {
-  int exit_code = -1;
-  std::string out;  // stdout; stderr goes to the test log
-};
-
-ProcessResult run(const std::string& arguments) {
-  const std::string command = std::string("'") + INBETWEEN_TOOL + "' " + arguments;
-  ProcessResult result;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) return result;
-  std::array<char, 4096> buffer;
-  std::size_t n = 0;
-  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0)
-    result.out.append(buffer.data(), n);
-  const int status = ::pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
+// `inbetween ARGUMENTS`: its stdout captured; stderr goes to the test log.
+testing::CommandResult run(const std::string& arguments) {
+  return testing::run_command(std::string("'") + INBETWEEN_TOOL + "' " + arguments);
 }
 
 std::string read_file(const std::filesystem::path& path) {
@@ -49,7 +33,7 @@ std::string read_file(const std::filesystem::path& path) {
 TEST(DemoCommand, WritesDemoRigGlbIntoANewDirectoryAndPrintsItsPath) {
   const TempDir dir;
   const std::filesystem::path out = dir.path() / "nested" / "demo";
-  const ProcessResult r = run("demo --out '" + out.string() + "'");
+  const testing::CommandResult r = run("demo --out '" + out.string() + "'");
   ASSERT_EQ(r.exit_code, 0);
   EXPECT_EQ(r.out, (out / "DemoRig.glb").string() + "\n");
   const std::string bytes = read_file(out / "DemoRig.glb");
@@ -62,7 +46,7 @@ TEST(DemoCommand, WritesDemoRigGlbIntoANewDirectoryAndPrintsItsPath) {
 
 TEST(DemoCommand, WritesEmbeddedGltfOnRequest) {
   const TempDir dir;
-  const ProcessResult r = run("demo --out '" + dir.path().string() + "' --format gltf");
+  const testing::CommandResult r = run("demo --out '" + dir.path().string() + "' --format gltf");
   ASSERT_EQ(r.exit_code, 0);
   EXPECT_EQ(r.out, (dir.path() / "DemoRig.gltf").string() + "\n");
   const auto json = nlohmann::json::parse(read_file(dir.path() / "DemoRig.gltf"));
@@ -74,7 +58,7 @@ TEST(DemoCommand, WritesEmbeddedGltfOnRequest) {
 TEST(DemoCommand, FailsWithoutStdoutWhenTheDirectoryCannotBeMade) {
   const TempDir dir;
   std::ofstream(dir.path() / "file") << "not a directory";
-  const ProcessResult r = run("demo --out '" + (dir.path() / "file").string() + "' 2>/dev/null");
+  const testing::CommandResult r = run("demo --out '" + (dir.path() / "file").string() + "' 2>/dev/null");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_TRUE(r.out.empty()) << r.out;
   EXPECT_NE(run("demo --out '" + dir.path().string() + "' --format obj 2>/dev/null").exit_code, 0);
@@ -85,7 +69,7 @@ TEST(DemoCommand, SampledWalkEqualsTheReferenceEvaluatorOnTheInMemoryAsset) {
   if (!INBETWEEN_HAS_SAMPLE_COMMAND) GTEST_SKIP() << "this tree has no `inbetween sample` yet";
   const TempDir dir;
   ASSERT_EQ(run("demo --out '" + dir.path().string() + "'").exit_code, 0);
-  const ProcessResult r =
+  const testing::CommandResult r =
       run("sample '" + (dir.path() / "DemoRig.glb").string() + "' --animation walk");
   ASSERT_EQ(r.exit_code, 0);
   const auto json = nlohmann::json::parse(r.out);

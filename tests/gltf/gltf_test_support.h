@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "inbetween/result.h"
+#include "support/temp_dir.h"
 
 namespace inbetween::testing {
 
@@ -260,41 +261,5 @@ void expect_error(const Result<T>& result, std::initializer_list<std::string_vie
         << "message: " << message << "\nmissing: " << piece;
   }
 }
-
-// A fresh, empty directory under the system temp directory, removed when the object dies.
-class TempDir {
- public:
-  explicit TempDir(const std::string& tag) {
-    path_ =
-        std::filesystem::temp_directory_path() /
-        ("inbetween_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter()++));
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::filesystem::path& path() const { return path_; }
-
-  std::filesystem::path write(const std::string& name, const Bytes& bytes) const {
-    const std::filesystem::path file = path_ / name;
-    std::ofstream out(file, std::ios::binary);
-    out.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
-    return file;
-  }
-  std::filesystem::path write(const std::string& name, std::string_view text) const {
-    return write(name, bytes_of(text));
-  }
-
- private:
-  static int& counter() {
-    static int value = 0;
-    return value;
-  }
-  std::filesystem::path path_;
-};
 
 }  // namespace inbetween::testing

@@ -10,6 +10,8 @@
 #include "inbetween/record/recording.h"
 #include "inbetween/reference_evaluator.h"
 #include "inbetween/server/server.h"
+#include "support/run_command.h"
+#include "support/temp_dir.h"
 #include "support/running_server.h"
 
 namespace inbetween::record {
@@ -22,25 +24,14 @@ const std::string kInbetween = std::string(INBETWEEN_BINARY_DIR) + "/tools/inbet
 
 // Runs a command, returns its exit status and stdout.
 std::pair<int, std::string> run(const std::string& command) {
-  std::string out;
-  FILE* pipe = popen((command + " 2>/dev/null").c_str(), "r");
-  if (!pipe) return {-1, out};
-  char buffer[4096];
-  while (std::size_t n = std::fread(buffer, 1, sizeof buffer, pipe)) out.append(buffer, n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+  testing::CommandResult result = testing::run_command(command + " 2>/dev/null");
+  return {result.exit_code, std::move(result.out)};
 }
 
 class RecordReplay : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("inbetween_record_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
+  const testing::TempDir temp_{"record"};
+  const fs::path& dir_ = temp_.path();
   RunningServer server_;
 };
 

@@ -30,6 +30,7 @@
 #include "inbetween/protocol/wire.h"
 #include "inbetween/reference_evaluator.h"
 #include "inbetween/server/server.h"
+#include "support/temp_dir.h"
 
 namespace inbetween::testing {
 
@@ -398,25 +399,5 @@ inline std::optional<client::Frame> next_frame(client::Client& c,
   }
   return std::move(*frame);
 }
-
-// A fresh directory under the build tree, removed at the end.
-class TempDir {
- public:
-  TempDir() {
-    static int counter = 0;
-    path_ = std::filesystem::path(INBETWEEN_BINARY_DIR) / "test-tmp" /
-            ("server-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-};
 
 }  // namespace inbetween::testing
