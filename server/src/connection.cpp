@@ -2,7 +2,8 @@
 // size prefix, refuses it against the maximum before reading the body, verifies the buffer and
 // dispatches it; the writer drains the bounded outbox with gathered writes, so a slow client
 // never blocks a producer and never makes the server buffer more than one frame per
-// subscription.
+// subscription. The tick also writes directly (flush()) while the writer is parked, never
+// waiting: what the socket does not take at once is the writer's.
 #include <algorithm>
 #include <array>
 #include <cmath>

@@ -3,9 +3,10 @@
 // One I/O thread runs everything that touches connections and subscriptions (Asio, C++20
 // coroutines), so none of that state needs a lock: a reader and a writer coroutine per
 // connection, the tick loop, housekeeping (timeouts, stats, file watching) and signals. Each tick
-// samples every due subscription in one batch pass on `threads` threads, encodes the frames and
-// hands them to the connections' bounded outboxes; the writers drain them. File reloads are
-// loaded and compiled on a separate loader thread and swapped in on the I/O thread.
+// takes the due subscriptions 64 at a time: samples them in one batch pass on `threads` threads,
+// encodes their frames into pooled buffers, hands those to the connections' bounded outboxes and
+// writes what each socket takes at once; the writers drain the rest. File reloads are loaded and
+// compiled on a separate loader thread and swapped in on the I/O thread.
 #pragma once
 
 #include <chrono>
