@@ -99,7 +99,8 @@ void print_frame(const WatchOptions& options, const client::Frame& frame) {
   std::cout.flush();
 }
 
-void run_watch_reconnecting(const WatchOptions& options, const client::SubscribeOptions& subscribe) {
+void run_watch_reconnecting(const WatchOptions& options,
+                            const client::SubscribeOptions& subscribe) {
   Result<client::HostPort> address = client::parse_host_port(options.server);
   if (!address) fail(address.error().message);
   client::ReconnectOptions reconnect;

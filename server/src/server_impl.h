@@ -149,7 +149,6 @@ struct Server::Impl {
     std::uint32_t instance;  // its index in the evaluator's pass
   };
 
-
   // The instant of tick n, and the tick whose interval holds t.
   Clock::time_point tick_time(std::uint64_t n) const;
   std::uint64_t tick_at(Clock::time_point t) const;

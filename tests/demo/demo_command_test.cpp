@@ -58,7 +58,8 @@ TEST(DemoCommand, WritesEmbeddedGltfOnRequest) {
 TEST(DemoCommand, FailsWithoutStdoutWhenTheDirectoryCannotBeMade) {
   const TempDir dir;
   std::ofstream(dir.path() / "file") << "not a directory";
-  const testing::CommandResult r = run("demo --out '" + (dir.path() / "file").string() + "' 2>/dev/null");
+  const testing::CommandResult r =
+      run("demo --out '" + (dir.path() / "file").string() + "' 2>/dev/null");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_TRUE(r.out.empty()) << r.out;
   EXPECT_NE(run("demo --out '" + dir.path().string() + "' --format obj 2>/dev/null").exit_code, 0);

@@ -354,8 +354,7 @@ GltfBuilder sparse_weights(std::vector<Index> indices, std::vector<float> values
 
 TEST(GltfImport, SparseAccessors) {
   // Zeros (no bufferView) with elements 1 and 2 replaced.
-  Result<Asset> asset =
-      load_text(sparse_weights<std::uint8_t>({1, 2}, {0.5f, 0.75f}).gltf_text());
+  Result<Asset> asset = load_text(sparse_weights<std::uint8_t>({1, 2}, {0.5f, 0.75f}).gltf_text());
   ASSERT_TRUE(asset.ok()) << asset.error().message;
   expect_values(asset->clips[0].channels()[0].track.values(), {0, 0.5f, 0.75f, 0});
 

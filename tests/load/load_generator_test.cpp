@@ -85,7 +85,7 @@ TEST(LoadGenerator, UnknownClipIsAClearError) {
 TEST(LoadGenerator, RefusedConnectionIsAClearError) {
   std::uint16_t port = 0;
   {
-    RunningServer server(short_stats_window());  // a port that was just free: nothing listens on it afterwards
+    RunningServer server;  // a port that was just free: nothing listens on it afterwards
     port = server.port();
   }
   LoadOptions options;
