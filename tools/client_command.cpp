@@ -99,6 +99,21 @@ void print_frame(const WatchOptions& options, const client::Frame& frame) {
   std::cout.flush();
 }
 
+const client::Frame& frame_of(const client::Frame& frame) { return frame; }
+const client::Frame& frame_of(const client::HandleFrame& frame) { return frame.frame; }
+
+// Prints frames until --count of them (forever at 0); next_frame(timeout) returns a Result of
+// the next one, plain or reconnecting.
+template <class NextFrame>
+void print_frames(const WatchOptions& options, NextFrame next_frame) {
+  const auto frame_timeout = client::Duration(std::int64_t(options.timeout_s * 1000.0));
+  for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
+    auto frame = next_frame(frame_timeout);
+    if (!frame) fail(frame.error().message);
+    print_frame(options, frame_of(*frame));
+  }
+}
+
 void run_watch_reconnecting(const WatchOptions& options,
                             const client::SubscribeOptions& subscribe) {
   Result<client::HostPort> address = client::parse_host_port(options.server);
@@ -111,18 +126,16 @@ void run_watch_reconnecting(const WatchOptions& options,
   client::ReconnectingClient& client = *connected;
   Result<std::uint32_t> handle = client.subscribe(subscribe);
   if (!handle) fail(handle.error().message);
-  const auto frame_timeout = client::Duration(std::int64_t(options.timeout_s * 1000.0));
   std::uint64_t reconnects = 0;
-  for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
-    Result<client::HandleFrame> frame = client.next_frame(frame_timeout);
-    if (!frame) fail(frame.error().message);
-    if (client.reconnects() != reconnects) {
+  print_frames(options, [&](client::Duration timeout) {
+    Result<client::HandleFrame> frame = client.next_frame(timeout);
+    if (frame && client.reconnects() != reconnects) {
       reconnects = client.reconnects();
       std::fprintf(stderr, "inbetween client: the connection was lost; reconnected to %s (%llu)\n",
                    options.server.c_str(), static_cast<unsigned long long>(reconnects));
     }
-    print_frame(options, frame->frame);
-  }
+    return frame;
+  });
   (void)client.unsubscribe(*handle);
 }
 
@@ -138,12 +151,7 @@ void run_watch(const WatchOptions& options) {
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
   if (!sub) fail(sub.error().message);
-  const auto frame_timeout = client::Duration(std::int64_t(options.timeout_s * 1000.0));
-  for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
-    Result<client::Frame> frame = client.next_frame(frame_timeout);
-    if (!frame) fail(frame.error().message);
-    print_frame(options, *frame);
-  }
+  print_frames(options, [&](client::Duration timeout) { return client.next_frame(timeout); });
   // Polite, not required: the server ends the subscription when the connection closes anyway.
   (void)client.unsubscribe((*sub)->id);
 }
