@@ -12,6 +12,12 @@ endif()
 # Asserts check contracts (broken invariants are bugs): keep them on in every build but Release.
 string(REPLACE "-DNDEBUG" "" CMAKE_CXX_FLAGS_RELWITHDEBINFO "${CMAKE_CXX_FLAGS_RELWITHDEBINFO}")
 
+# ccache (Debian) makes rebuilds of a clean checkout cheap; used when present.
+find_program(INBETWEEN_CCACHE ccache)
+if(INBETWEEN_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${INBETWEEN_CCACHE})
+endif()
+
 option(INBETWEEN_WERROR "Treat warnings as errors (CI)" OFF)
 set(INBETWEEN_SANITIZE "" CACHE STRING
     "Comma-separated sanitizers for every target, e.g. address,undefined or thread")
