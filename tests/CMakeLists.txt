@@ -15,7 +15,8 @@ function(inbetween_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-foreach(module runtime gltf demo batch schema server clients characters load record reconnect python tools)
+foreach(module runtime gltf demo batch schema server clients characters load record reconnect python tools
+               setup)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
