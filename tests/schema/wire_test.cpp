@@ -221,19 +221,31 @@ TEST(VerifyEnvelope, SurvivesRandomCorruptionAndEveryAcceptedBufferIsReadable) {
 
 TEST(VerifyEnvelope, RandomBytesNeverVerify) {
   std::mt19937 rng(99);
+  int refused = 0;
   for (int trial = 0; trial < 20000; ++trial) {
     std::vector<std::uint8_t> body(12 + rng() % 120);
     for (auto& byte : body) byte = std::uint8_t(rng());
-    // Random bytes are vanishingly unlikely to carry a matching prefix and the identifier.
+    // Random bytes would almost never carry a matching prefix and the identifier, which would
+    // test only the first two checks: give them both, so the Verifier itself has to say no.
     const std::uint32_t body_bytes = std::uint32_t(body.size() - kSizePrefixBytes);
     std::memcpy(body.data(), &body_bytes, sizeof body_bytes);
     std::memcpy(body.data() + 8, "INBT", 4);
+    // Every other trial the root offset points inside the buffer (4-byte aligned, past the
+    // identifier), so the Verifier gets as far as the random table and its vtable.
+    if (trial % 2 == 1 && body_bytes >= 12) {
+      const std::uint32_t root = 8 + 4 * std::uint32_t(rng() % ((body_bytes - 8) / 4));
+      std::memcpy(body.data() + kSizePrefixBytes, &root, sizeof root);
+    }
     const Result<const Envelope*> envelope = verify_envelope(body);
-    if (envelope.ok()) {
-      // Whatever passes must be readable; the tag may be unknown.
-      (void)message_name((*envelope)->message_type());
+    EXPECT_FALSE(envelope.ok()) << "trial " << trial << ": " << body.size()
+                                << " random bytes verified as a "
+                                << message_name((*envelope)->message_type());
+    if (!envelope.ok()) {
+      EXPECT_FALSE(envelope.error().message.empty()) << "trial " << trial;
+      ++refused;
     }
   }
+  EXPECT_EQ(refused, 20000);
 }
 
 TEST(VerifyEnvelope, PassesUnknownUnionTagsForTheReceiverToRefuse) {
