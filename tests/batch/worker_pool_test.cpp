@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstring>
 #include <random>
 
@@ -100,9 +101,36 @@ TEST_P(WorkerPoolTest, RunsEqualOneThreadForSmallAndBigInstances) {
 }
 
 TEST(WorkerPool, AnEmptyJobReturnsAtOnce) {
-  WorkerPool pool(2);
-  pool.run(SampleJob{});
-  pool.run(LocalToModelJob{});
+  // An empty job gives the workers nothing to do, so a run of one must come straight back: a
+  // run that waited on a worker it never needed (a missed wake-up, a sleep, a gate left shut)
+  // costs at least a scheduler tick, and 400 of them would take far longer than the bound. The
+  // bound is loose because this machine is shared; a healthy run takes microseconds.
+  WorkerPool pool(3);
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < 200; ++i) {
+    pool.run(SampleJob{});
+    pool.run(LocalToModelJob{});
+  }
+  const auto elapsed = std::chrono::steady_clock::now() - start;
+  EXPECT_LT(elapsed, std::chrono::seconds(1))
+      << "400 empty runs took "
+      << std::chrono::duration_cast<std::chrono::milliseconds>(elapsed).count() << " ms";
+
+  // And the empty runs leave the pool as they found it: the next real job still gives what the
+  // same job gives on one thread.
+  Rng rng(23);
+  testing::RandomClipOptions options;
+  options.min_joints = 20;
+  options.max_joints = 40;
+  const testing::RandomAsset asset = testing::random_asset(rng, options);
+  const std::vector<std::shared_ptr<const CompiledClip>> clips = {
+      *CompiledClip::compile(asset.clip, asset.skeleton)};
+  Rng times_a(3), times_b(3);
+  Instances serial = make_instances(clips, 50, times_a);
+  Instances parallel = make_instances(clips, 50, times_b);
+  SampleJob{serial.list}.run();
+  pool.run(SampleJob{parallel.list});
+  EXPECT_TRUE(same_bits(serial, parallel));
 }
 
 }  // namespace
