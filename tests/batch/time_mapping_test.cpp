@@ -17,7 +17,11 @@ TEST(FastMapTime, IsMapTimeBitForBit) {
   std::uniform_real_distribution<float> start(-2.0f, 2.0f);
   std::uniform_real_distribution<float> duration(0.001f, 10.0f);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  long checked = 0;
+  // Which of fast_map_time's ways each case takes (its own conditions, restated): inside the
+  // clip, the fmod-free loop, or the fall-back to map_time (clamped, negative, or too many
+  // periods away). The cases must reach all three, and the exact period boundaries where a
+  // rounded quotient would go wrong, or bit-for-bit equality proves less than it says.
+  long inside = 0, looped = 0, fallen_back = 0, on_a_boundary = 0;
   for (int i = 0; i < 200000; ++i) {
     const float s = i % 7 == 0 ? 0.0f : start(rng);
     const float d = i % 11 == 0 ? 1.0f / 30.0f : duration(rng);
@@ -50,10 +54,22 @@ TEST(FastMapTime, IsMapTimeBitForBit) {
       ASSERT_EQ(std::bit_cast<std::uint64_t>(got), std::bit_cast<std::uint64_t>(want))
           << "time " << t << " start " << s << " duration " << d << " mode " << to_string(mode)
           << ": " << got << " vs " << want;
-      ++checked;
+      const double local = t - double(s);
+      if (local >= 0.0 && local < double(d)) {
+        ++inside;
+      } else if (mode != LoopMode::kClamp && local >= 0.0 &&
+                 local / (mode == LoopMode::kLoop ? double(d) : 2.0 * double(d)) < 536870912.0) {
+        ++looped;
+        if (want == double(s)) ++on_a_boundary;
+      } else {
+        ++fallen_back;
+      }
     }
   }
-  EXPECT_EQ(checked, 600000);
+  EXPECT_GT(inside, 50000);
+  EXPECT_GT(looped, 100000);
+  EXPECT_GT(fallen_back, 100000);
+  EXPECT_GT(on_a_boundary, 10000);
   // A clip of zero duration maps everything to its start.
   EXPECT_EQ(detail::fast_map_time(5.0, 1.0f, 0.0f, LoopMode::kLoop), 1.0);
 }
