@@ -9,7 +9,9 @@ add_library(inbetween_server
   src/tick_stats.cpp
 )
 add_library(inbetween::server ALIAS inbetween_server)
-target_include_directories(inbetween_server PUBLIC include)
+# The server's internals (outbox, buffer pool, playback clock, tick statistics) are private headers
+# under src/; only the server tests reach them, as white-box tests.
+target_include_directories(inbetween_server PUBLIC include PRIVATE src)
 # spdlog is public: ServerConfig takes the logger to write to.
 target_link_libraries(inbetween_server
   PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog

@@ -6,3 +6,5 @@ inbetween_add_test(server_tests
   SOURCES ${server_test_sources}
   LIBS inbetween::server inbetween::client inbetween::schema_v1_0 inbetween::demo inbetween::gltf
        spdlog::spdlog)
+# White-box tests of the server's internals (outbox, buffer pool, playback, tick stats).
+target_include_directories(server_tests PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
