@@ -14,8 +14,6 @@ target_link_libraries(inbetween_runtime PUBLIC glm::glm)
 inbetween_warnings(inbetween_runtime)
 
 # Modules on top of the core, each in its own folder with its own CMakeLists.txt.
-foreach(module gltf demo batch)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${module}/CMakeLists.txt)
-    add_subdirectory(src/${module})
-  endif()
-endforeach()
+add_subdirectory(src/gltf)
+add_subdirectory(src/demo)
+add_subdirectory(src/batch)

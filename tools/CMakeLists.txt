@@ -1,12 +1,17 @@
-# The `inbetween` executable: main.cpp plus every *_command.cpp in this folder.
-file(GLOB command_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_command.cpp)
-add_executable(inbetween main.cpp ${command_sources})
+# The `inbetween` executable: main.cpp plus one *_command.cpp per subcommand (a new one is added
+# here; each registers itself, see command_registry.h).
+add_executable(inbetween
+  main.cpp
+  characters_command.cpp
+  client_command.cpp
+  demo_command.cpp
+  load_command.cpp
+  record_command.cpp
+  sample_command.cpp
+  serve_command.cpp
+)
 target_link_libraries(inbetween PRIVATE CLI11::CLI11 inbetween::runtime nlohmann_json::nlohmann_json)
-# Module libraries, linked when the module exists.
-foreach(lib inbetween_gltf inbetween_demo inbetween_batch inbetween_server inbetween_client
-            inbetween_load inbetween_characters inbetween_record)
-  if(TARGET ${lib})
-    target_link_libraries(inbetween PRIVATE ${lib})
-  endif()
-endforeach()
+target_link_libraries(inbetween PRIVATE inbetween::gltf inbetween::demo inbetween::batch
+                                        inbetween::server inbetween::client inbetween::load
+                                        inbetween::characters inbetween::record)
 inbetween_warnings(inbetween)

@@ -1,4 +1,11 @@
-file(GLOB batch_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+set(batch_test_sources
+  compiled_clip_test.cpp
+  local_to_model_job_test.cpp
+  sample_job_test.cpp
+  simd_target_test.cpp
+  time_mapping_test.cpp
+  worker_pool_test.cpp
+)
 inbetween_add_test(batch_tests SOURCES ${batch_test_sources} LIBS inbetween::batch)
 # White-box tests of the module's private helpers (time_mapping_test.cpp) include its headers.
 target_include_directories(batch_tests PRIVATE ${CMAKE_SOURCE_DIR}/runtime/src/batch)

@@ -1,4 +1,8 @@
-file(GLOB gltf_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+set(gltf_test_sources
+  gltf_import_test.cpp
+  gltf_models_test.cpp
+  sample_command_test.cpp
+)
 inbetween_add_test(gltf_tests SOURCES ${gltf_test_sources}
                    LIBS inbetween::gltf nlohmann_json::nlohmann_json)
 # sample_command_test.cpp runs the built `inbetween` executable.

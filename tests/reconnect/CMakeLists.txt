@@ -1,3 +1,5 @@
-file(GLOB reconnect_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+set(reconnect_test_sources
+  reconnecting_client_test.cpp
+)
 inbetween_add_test(reconnect_tests SOURCES ${reconnect_test_sources}
                    LIBS inbetween::client inbetween::server)

@@ -1,2 +1,10 @@
-file(GLOB runtime_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+set(runtime_test_sources
+  clip_test.cpp
+  interpolation_test.cpp
+  math_test.cpp
+  pose_test.cpp
+  reference_evaluator_test.cpp
+  skeleton_test.cpp
+  track_test.cpp
+)
 inbetween_add_test(runtime_tests SOURCES ${runtime_test_sources} LIBS inbetween::runtime)

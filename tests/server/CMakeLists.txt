@@ -1,7 +1,18 @@
 # Server tests: the pure parts (playback clock, outbox, tick statistics, clip library) and
 # integration tests that start the real server in-process on an ephemeral loopback port and talk
 # to it over real sockets, including as a client built on the frozen 1.0 schema.
-file(GLOB server_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+set(server_test_sources
+  buffer_pool_test.cpp
+  clip_library_test.cpp
+  errors_test.cpp
+  old_client_test.cpp
+  outbox_test.cpp
+  playback_test.cpp
+  reload_test.cpp
+  server_test.cpp
+  slow_client_test.cpp
+  tick_stats_test.cpp
+)
 inbetween_add_test(server_tests
   SOURCES ${server_test_sources}
   LIBS inbetween::server inbetween::client inbetween::schema_v1_0 inbetween::demo inbetween::gltf
