@@ -19,6 +19,7 @@ endfunction()
 # rename cannot silently drop a suite. A new folder is added here.
 add_subdirectory(runtime)
 add_subdirectory(gltf)
+add_subdirectory(bvh)
 add_subdirectory(demo)
 add_subdirectory(batch)
 add_subdirectory(schema)

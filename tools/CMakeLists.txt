@@ -11,6 +11,8 @@ add_executable(inbetween
   serve_command.cpp
 )
 target_link_libraries(inbetween PRIVATE CLI11::CLI11 inbetween::runtime nlohmann_json::nlohmann_json)
+# `sample` and `serve` load every animation format through inbetween::loader.
+target_link_libraries(inbetween PRIVATE inbetween::loader)
 target_link_libraries(inbetween PRIVATE inbetween::gltf inbetween::demo inbetween::batch
                                         inbetween::server inbetween::client inbetween::load
                                         inbetween::characters inbetween::record)

@@ -1,12 +1,16 @@
-// `inbetween sample FILE [--animation NAME|INDEX] [--times T1,T2,…] [--loop clamp|loop|pingpong]`
+// `inbetween sample FILE [--animation NAME|INDEX] [--times T1,T2,…] [--loop clamp|loop|pingpong]
+//                  [--bvh-scale S]`
 //
-// Samples one animation of a glTF file with the scalar reference evaluator and prints one JSON
-// object to stdout — the contract other tools rely on:
+// Samples one animation of a glTF (.gltf/.glb) or BVH (.bvh) file with the scalar reference
+// evaluator and prints one JSON object to stdout — the contract other tools rely on:
 //   {"animation": NAME, "duration": SECONDS,
 //    "samples": [{"time": T, "channels": [{"node": INDEX, "name": NODE_NAME,
 //                 "path": "translation"|"rotation"|"scale"|"weights", "value": [numbers]}]}]}
 // - One channel entry per animated channel, in the file's channel order; rotations are [x, y, z, w]
-//   (glTF order); weights have one value per morph target. node is the glTF node index.
+//   (glTF order); weights have one value per morph target. node is the glTF node index, or for a
+//   BVH file the joint's index in file order (End Sites are not joints). A BVH file has one
+//   animation, named after the file's stem; --bvh-scale multiplies its offsets and positions
+//   (0.01: centimetres to metres).
 // - duration is the clip's time line length, [min(0, first key), last key], as glTF viewers use.
 // - Times are seconds on the file's own time line, any real number (write negative ones as
 //   --times=-1,0.5 or --times -1,0.5), printed back exactly as given. Each is mapped onto the clip
@@ -26,7 +30,7 @@
 #include <vector>
 
 #include "command_registry.h"
-#include "inbetween/gltf_import.h"
+#include "inbetween/loader/load_animation_file.h"
 #include "inbetween/reference_evaluator.h"
 
 namespace inbetween::tools {
@@ -41,6 +45,7 @@ struct SampleArguments {
   std::string times;
   bool times_given = false;  // --times was on the command line (an empty list is an error)
   std::string loop = "clamp";
+  float bvh_scale = 1.0f;
 };
 
 [[noreturn]] void fail(const std::string& message) {
@@ -117,7 +122,9 @@ void run_sample(const SampleArguments& args) {
     times = std::move(*parsed);
   }
 
-  Result<Asset> asset = gltf::load_file(args.file);
+  loader::LoadOptions load_options;
+  load_options.bvh.scale = args.bvh_scale;
+  Result<Asset> asset = loader::load_animation_file(args.file, load_options);
   if (!asset) fail(asset.error().message);
   if (asset->clips.empty()) fail(args.file + " has no animations");
   std::size_t clip_index = 0;
@@ -177,8 +184,9 @@ void run_sample(const SampleArguments& args) {
 const CommandRegistration kSampleRegistration([](CLI::App& app) {
   auto args = std::make_shared<SampleArguments>();
   CLI::App* command = app.add_subcommand(
-      "sample", "Sample an animation of a glTF file (.gltf/.glb) and print the values as JSON");
-  command->add_option("FILE", args->file, "The .gltf or .glb file")->required();
+      "sample",
+      "Sample an animation of a glTF (.gltf/.glb) or BVH (.bvh) file and print it as JSON");
+  command->add_option("FILE", args->file, "The .gltf, .glb or .bvh file")->required();
   command->add_option("--animation", args->animation,
                       "Animation name or index (default: the first)");
   CLI::Option* times =
@@ -186,6 +194,9 @@ const CommandRegistration kSampleRegistration([](CLI::App& app) {
                           "Comma-separated times in seconds on the file's time line, e.g. "
                           "--times=-1,0.5 (default: 30 uniform times over the clip)");
   command->add_option("--loop", args->loop, "Time mapping: clamp (default), loop or pingpong");
+  command->add_option("--bvh-scale", args->bvh_scale,
+                      "BVH files: multiply offsets and positions by this (default 1; 0.01 turns "
+                      "centimetres into metres)");
   command->callback([args, times] {
     args->times_given = times->count() > 0;
     run_sample(*args);
