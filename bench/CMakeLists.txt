@@ -4,3 +4,11 @@ add_executable(bench_batch batch/bench_batch.cpp)
 target_link_libraries(bench_batch PRIVATE inbetween::batch benchmark::benchmark)
 set_target_properties(bench_batch PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 inbetween_warnings(bench_batch)
+
+# Sampling real motion capture (../shared/data/bvh, found through INBETWEEN_SHARED_DIR; every case
+# skips with a message without it).
+add_executable(bench_bvh bvh/bench_bvh.cpp)
+target_link_libraries(bench_bvh PRIVATE inbetween::batch inbetween::bvh benchmark::benchmark)
+target_compile_definitions(bench_bvh PRIVATE INBETWEEN_SHARED_DIR="${INBETWEEN_SHARED_DIR}")
+set_target_properties(bench_bvh PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+inbetween_warnings(bench_bvh)
