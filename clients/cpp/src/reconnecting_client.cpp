@@ -31,11 +31,32 @@ Status ReconnectingClient::unsubscribe(std::uint32_t handle) {
   return client_->unsubscribe(server_id);
 }
 
+Result<PlaybackState> ReconnectingClient::change_playback(std::uint32_t handle,
+                                                          const PlaybackChange& change) {
+  auto it = subscriptions_.find(handle);
+  if (it == subscriptions_.end()) return make_error("no subscription with handle ", handle);
+  Result<PlaybackState> state = client_->change_playback(it->second.server_id, change);
+  if (!state) return state.error();
+  Subscription& sub = it->second;
+  sub.options.paused = state->paused;
+  sub.options.rate = state->rate;
+  if (change.seek_time_s) sub.last_clip_time_s = *change.seek_time_s;
+  return state;
+}
+
+std::shared_ptr<const SubscriptionInfo> ReconnectingClient::subscription(
+    std::uint32_t handle) const {
+  auto it = subscriptions_.find(handle);
+  if (it == subscriptions_.end() || !client_) return nullptr;
+  return client_->subscription(it->second.server_id);
+}
+
 Status ReconnectingClient::repair(Clock::time_point deadline) {
   Duration backoff = options_.initial_backoff;
   std::string last_error = "the connection was lost";
   for (int attempt = 1;; ++attempt) {
-    if (options_.max_attempts > 0 && attempt > options_.max_attempts) {
+    gave_up_ = options_.max_attempts > 0 && attempt > options_.max_attempts;
+    if (gave_up_) {
       return make_error("gave up reconnecting to ", address_.host, ":", address_.port, " after ",
                         options_.max_attempts, " attempts: ", last_error);
     }

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 
 #include "inbetween/client/client.h"
@@ -34,6 +35,11 @@ class ReconnectingClient {
   // Subscribes and remembers the request, to repeat it after a reconnect. Returns a handle.
   Result<std::uint32_t> subscribe(const SubscribeOptions& options);
   Status unsubscribe(std::uint32_t handle);
+  // Changes a subscription's playback and remembers the pause and rate, so that a reconnect
+  // resumes it as it was last set (the clip time comes from its last frame, or the seek).
+  Result<PlaybackState> change_playback(std::uint32_t handle, const PlaybackChange& change);
+  // The current version of a subscription (its skeleton and joints) by handle, or null.
+  std::shared_ptr<const SubscriptionInfo> subscription(std::uint32_t handle) const;
 
   // The next frame of any subscription. A lost connection is repaired on the way (within
   // timeout); an error on timeout, on a subscription ended by the server, or when reconnecting
@@ -41,6 +47,9 @@ class ReconnectingClient {
   Result<HandleFrame> next_frame(Duration timeout);
 
   std::uint64_t reconnects() const { return reconnects_; }
+  // Whether reconnecting gave up after options.max_attempts failed attempts in a row: the
+  // connection is then lost for good (a later next_frame tries again from the first attempt).
+  bool gave_up() const { return gave_up_; }
   Client& client() { return *client_; }
 
  private:
@@ -60,6 +69,7 @@ class ReconnectingClient {
   std::map<std::uint32_t, Subscription> subscriptions_;  // by handle
   std::uint32_t next_handle_ = 1;
   std::uint64_t reconnects_ = 0;
+  bool gave_up_ = false;
 };
 
 }  // namespace inbetween::client
