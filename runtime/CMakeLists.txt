@@ -9,7 +9,8 @@ add_library(inbetween_runtime
   src/reference_evaluator.cpp
 )
 add_library(inbetween::runtime ALIAS inbetween_runtime)
-target_include_directories(inbetween_runtime PUBLIC include)
+target_include_directories(inbetween_runtime PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(inbetween_runtime PUBLIC glm::glm)
 inbetween_warnings(inbetween_runtime)
 

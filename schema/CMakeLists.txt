@@ -34,9 +34,11 @@ inbetween_flatc(schema_header SCHEMA ${INBETWEEN_SCHEMA_FILE}
 
 add_library(inbetween_schema src/wire.cpp ${schema_header})
 add_library(inbetween::schema ALIAS inbetween_schema)
-target_include_directories(inbetween_schema PUBLIC include)
+target_include_directories(inbetween_schema PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 # Generated code is not ours to warn about: include it as a system directory.
-target_include_directories(inbetween_schema SYSTEM PUBLIC ${schema_gen_dir})
+# Installed beside the schema headers (cmake/install.cmake).
+target_include_directories(inbetween_schema SYSTEM PUBLIC $<BUILD_INTERFACE:${schema_gen_dir}>)
 target_link_libraries(inbetween_schema PUBLIC flatbuffers::flatbuffers inbetween::runtime)
 # FlatBuffers uses std::span only when <span> happened to be included before its headers, else a
 # span of its own: FlatBufferBuilder::GetBufferSpan() would then return different types in

@@ -6,7 +6,8 @@ add_library(inbetween_client
   src/reconnecting_client.cpp
 )
 add_library(inbetween::client ALIAS inbetween_client)
-target_include_directories(inbetween_client PUBLIC include)
+target_include_directories(inbetween_client PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(inbetween_client
   PUBLIC inbetween::runtime inbetween::schema
   PRIVATE inbetween::asio)

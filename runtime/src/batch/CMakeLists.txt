@@ -12,7 +12,9 @@ add_library(inbetween_batch
   kernels.cpp
 )
 add_library(inbetween::batch ALIAS inbetween_batch)
-target_include_directories(inbetween_batch PUBLIC include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(inbetween_batch
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(inbetween_batch PUBLIC inbetween::runtime PRIVATE hwy::hwy Threads::Threads)
 inbetween_warnings(inbetween_batch)
 # kernels.cpp is every kernel for every SIMD target: full debug information makes its object
