@@ -12,9 +12,10 @@ add_library(inbetween::server ALIAS inbetween_server)
 # The server's internals (outbox, buffer pool, playback clock, tick statistics) are private headers
 # under src/; only the server tests reach them, as white-box tests.
 target_include_directories(inbetween_server PUBLIC include PRIVATE src)
-# spdlog is public: ServerConfig takes the logger to write to.
+# spdlog is public: ServerConfig takes the logger to write to; inbetween::loader too: ClipLibrary
+# takes its LoadOptions.
 target_link_libraries(inbetween_server
-  PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog
+  PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog inbetween::loader
   PRIVATE inbetween::asio inbetween::batch inbetween::demo inbetween::gltf)
 target_compile_definitions(inbetween_server PRIVATE
   INBETWEEN_SERVER_VERSION="${PROJECT_VERSION}")

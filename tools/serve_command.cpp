@@ -1,5 +1,5 @@
 // `inbetween serve [--library DIR|FILE…] [--listen HOST:PORT] [--tick-hz N] [--threads N]
-//                  [--log-level L] [--watch]`: the pose server.
+//                  [--log-level L] [--watch] [--bvh-scale S]`: the pose server.
 //
 // Its first line on stdout is always
 //   inbetween serve: listening on HOST:PORT (N clips, HZ Hz)
@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "command_registry.h"
+#include "inbetween/loader/load_animation_file.h"
 #include "inbetween/server/server.h"
 
 namespace inbetween::tools {
@@ -27,6 +28,7 @@ struct ServeOptions {
   std::size_t threads = 1;
   std::string log_level = "info";
   bool watch = false;
+  float bvh_scale = 1.0f;  // BVH files' offsets and positions are multiplied by it
   std::size_t max_connections = 256;
   std::size_t max_subscriptions = 1024;
   double idle_timeout_s = 10.0;
@@ -82,7 +84,9 @@ void run_serve(const ServeOptions& options) {
   } else {
     std::vector<std::filesystem::path> sources(options.library.begin(), options.library.end());
     std::vector<std::string> problems;
-    library = server::ClipLibrary::load(std::move(sources), problems);
+    loader::LoadOptions load_options;
+    load_options.bvh.scale = options.bvh_scale;
+    library = server::ClipLibrary::load(std::move(sources), problems, load_options);
     for (const std::string& problem : problems) logger->warn("{} (skipped)", problem);
   }
   if (library.size() == 0 && !options.watch) {
@@ -123,7 +127,8 @@ const CommandRegistration registration([](CLI::App& app) {
   auto options = std::make_shared<ServeOptions>();
   CLI::App* cmd = app.add_subcommand("serve", "Serve the clip library over TCP (the pose server)");
   cmd->add_option("--library", options->library,
-                  "glTF files (.gltf/.glb) and directories of them; default: the demo library")
+                  "glTF (.gltf/.glb) and BVH (.bvh) files and directories of them; default: "
+                  "the demo library")
       ->expected(1, -1);
   cmd->add_option("--listen", options->listen, "HOST:PORT to listen on (port 0: any free port)")
       ->capture_default_str();
@@ -137,6 +142,11 @@ const CommandRegistration registration([](CLI::App& app) {
                   "trace, debug, info, warn, error, critical or off")
       ->capture_default_str();
   cmd->add_flag("--watch", options->watch, "Reload library files when they change");
+  cmd->add_option("--bvh-scale", options->bvh_scale,
+                  "BVH files: multiply offsets and positions by this (0.01: centimetres to "
+                  "metres)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--max-connections", options->max_connections, "Connection limit")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();

@@ -7,7 +7,7 @@
 #include <system_error>
 
 #include "inbetween/demo_rig.h"
-#include "inbetween/gltf_import.h"
+#include "inbetween/loader/load_animation_file.h"
 
 namespace inbetween::server {
 
@@ -81,11 +81,12 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::p
   return std::shared_ptr<const LibraryFile>(std::move(file));
 }
 
-Result<std::shared_ptr<const LibraryFile>> load_library_file(const fs::path& path) {
+Result<std::shared_ptr<const LibraryFile>> load_library_file(const fs::path& path,
+                                                             const loader::LoadOptions& options) {
   Result<FileStamp> stamp = stamp_of(path);
   if (!stamp) return stamp.error();
   // The importer's messages start with the file name already.
-  Result<Asset> asset = gltf::load_file(path);
+  Result<Asset> asset = loader::load_animation_file(path, options);
   if (!asset) return asset.error();
   Result<std::shared_ptr<const LibraryFile>> file =
       build_library_file(std::move(*asset), path, *stamp);
@@ -105,16 +106,19 @@ ClipLibrary ClipLibrary::demo() {
   return library;
 }
 
-ClipLibrary ClipLibrary::load(std::vector<fs::path> sources, std::vector<std::string>& problems) {
+ClipLibrary ClipLibrary::load(std::vector<fs::path> sources, std::vector<std::string>& problems,
+                              const loader::LoadOptions& options) {
   ClipLibrary library;
   library.sources_ = std::move(sources);
+  library.load_options_ = options;
   for (const fs::path& source : library.sources_) {
     std::error_code ec;
     if (!fs::exists(source, ec))
       problems.push_back(source.string() + ": no such file or directory");
   }
   for (const fs::path& path : library.files_of_sources()) {
-    Result<std::shared_ptr<const LibraryFile>> file = load_library_file(path);
+    Result<std::shared_ptr<const LibraryFile>> file =
+        load_library_file(path, library.load_options_);
     if (!file) {
       problems.push_back(file.error().message);
       if (Result<FileStamp> stamp = stamp_of(path)) library.note_failure(path, *stamp);
@@ -135,7 +139,9 @@ std::vector<fs::path> ClipLibrary::files_of_sources() const {
     if (fs::is_directory(source, ec)) {
       std::vector<fs::path> in_dir;
       for (fs::directory_iterator it(source, ec), end; !ec && it != end; it.increment(ec)) {
-        if (it->is_regular_file(ec) && is_gltf_path(it->path())) in_dir.push_back(it->path());
+        if (it->is_regular_file(ec) && loader::is_animation_file(it->path())) {
+          in_dir.push_back(it->path());
+        }
       }
       std::sort(in_dir.begin(), in_dir.end());
       files.insert(files.end(), in_dir.begin(), in_dir.end());

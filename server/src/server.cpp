@@ -378,10 +378,12 @@ void Server::Impl::start_reload() {
   if (changed.empty()) return;
   reloading = true;
   // Load and compile off the I/O thread; swap in on it.
-  asio::post(loader, [this, changed = std::move(changed)] {
+  asio::post(loader, [this, changed = std::move(changed), options = library.load_options()] {
     auto results = std::make_shared<std::vector<
         std::pair<std::filesystem::path, Result<std::shared_ptr<const LibraryFile>>>>>();
-    for (const auto& path : changed) results->emplace_back(path, load_library_file(path));
+    for (const auto& path : changed) {
+      results->emplace_back(path, load_library_file(path, options));
+    }
     asio::post(io, [this, results] {
       for (auto& [path, file] : *results) {
         if (!file) {

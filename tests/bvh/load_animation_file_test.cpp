@@ -1,5 +1,5 @@
-// The one entry point for every animation format (inbetween::loader), and BVH files where glTF
-// files load: `inbetween sample` (the built executable, end to end) and the server's clip library.
+// The one entry point for every animation format (inbetween::loader), and `inbetween sample` and
+// `inbetween serve` (the built executable, end to end) on BVH files.
 #include "inbetween/loader/load_animation_file.h"
 
 #include <gtest/gtest.h>
@@ -99,6 +99,22 @@ TEST(LoadAnimationFile, SampleCommandPrintsABvhClipWithItsScale) {
   EXPECT_EQ(failed.exit_code, 1);
   EXPECT_NE(failed.out.find("broken.bvh line 15: frame 2 has 3 values"), std::string::npos)
       << failed.out;
+}
+
+TEST(LoadAnimationFile, ServeRefusesAScaleThatIsNotPositive) {
+  // Refused while reading the options, before the server starts (`timeout` bounds the test if
+  // it ever did start).
+  const testing::TempDir dir("bvh_serve_scale");
+  dir.write("walk.bvh", kWalk);
+  const std::string inbetween = std::string(INBETWEEN_BINARY_DIR) + "/tools/inbetween";
+  for (const char* scale : {"0", "-1", "x"}) {
+    const testing::CommandResult run = testing::run_command(
+        "timeout 20 " + quoted(inbetween) + " serve --listen 127.0.0.1:0 --library " +
+        quoted(dir.path().string()) + " --bvh-scale " + scale + " 2>&1");
+    EXPECT_NE(run.exit_code, 0) << scale << ": " << run.out;
+    EXPECT_NE(run.exit_code, 124) << scale << ": the server started";  // timeout's exit status
+    EXPECT_NE(run.out.find("--bvh-scale"), std::string::npos) << run.out;
+  }
 }
 
 }  // namespace

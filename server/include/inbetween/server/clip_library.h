@@ -1,4 +1,4 @@
-// The clips a server plays: loaded from glTF files (or the built-in demo), named
+// The clips a server plays: loaded from glTF and BVH files (or the built-in demo), named
 // "FILE-STEM/ANIMATION", compiled once for the batch evaluator, and replaced file by file on
 // reload. A file is loaded and validated completely before it replaces anything; a file that
 // fails keeps its previous version.
@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "inbetween/asset.h"
+#include "inbetween/loader/load_animation_file.h"
 #include "inbetween/result.h"
 #include "inbetween/server/tick_evaluator.h"
 
@@ -59,7 +60,9 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset,
 
 // Reads the stamp, then loads and builds a glTF file. Thread-safe (touches no library), so the
 // server runs it off the tick thread. The error names the file.
-Result<std::shared_ptr<const LibraryFile>> load_library_file(const std::filesystem::path& path);
+// Every format inbetween::loader reads loads here (.gltf, .glb, .bvh), with options.
+Result<std::shared_ptr<const LibraryFile>> load_library_file(
+    const std::filesystem::path& path, const loader::LoadOptions& options = {});
 
 // The stamp of a file now, or an error when it cannot be read.
 Result<FileStamp> stamp_of(const std::filesystem::path& path);
@@ -74,11 +77,13 @@ class ClipLibrary {
   // The built-in demo library: "DemoRig/walk", "DemoRig/wave", "DemoRig/idle".
   static ClipLibrary demo();
 
-  // Loads every file given, and every .gltf/.glb file in each directory given (not recursive),
-  // in sorted order. A source that fails is reported in problems ("PATH: what") and skipped;
-  // the rest serve. The sources are kept for changed_files().
+  // Loads every file given, and every .gltf/.glb/.bvh file in each directory given (not
+  // recursive), in sorted order, each with options (kept for reloads: load_options()). A source
+  // that fails is reported in problems ("PATH: what") and skipped; the rest serve. The sources
+  // are kept for changed_files().
   static ClipLibrary load(std::vector<std::filesystem::path> sources,
-                          std::vector<std::string>& problems);
+                          std::vector<std::string>& problems,
+                          const loader::LoadOptions& options = {});
 
   // Adds (or replaces, for the same path) a file's clips. Clips whose name another file already
   // serves are refused and reported in problems. Returns the names of clips that were replaced
@@ -99,11 +104,14 @@ class ClipLibrary {
   void note_failure(const std::filesystem::path& path, FileStamp stamp);
 
   const std::vector<std::filesystem::path>& sources() const { return sources_; }
+  // What load() was given, for loading the sources' files again.
+  const loader::LoadOptions& load_options() const { return load_options_; }
 
  private:
   std::vector<std::filesystem::path> files_of_sources() const;
 
   std::vector<std::filesystem::path> sources_;
+  loader::LoadOptions load_options_;
   std::map<std::filesystem::path, std::shared_ptr<const LibraryFile>> files_;
   std::map<std::filesystem::path, FileStamp> failed_;
   std::map<std::string, std::shared_ptr<const LibraryClip>, std::less<>> clips_;
