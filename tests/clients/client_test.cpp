@@ -153,8 +153,43 @@ TEST(Connect, APeerThatIsNotAnInbetweenServerIsRefused) {
   options.max_message_bytes = 1 << 20;
   Result<client::Client> c = client::Client::connect(http.address(), options);
   ASSERT_FALSE(c.ok());
-  // "HTTP" read as a little-endian size prefix is far beyond the limit.
-  EXPECT_NE(c.error().message.find("more than the limit"), std::string::npos) << c.error().message;
+  // Not "a message of 1347703880 bytes": "HTTP" is text, and the error says what came.
+  EXPECT_NE(c.error().message.find("the peer at " + http.address() +
+                                   " answered with text, not the Inbetween protocol: "
+                                   "'HTTP/1.1 400 Bad Request…' (is this an HTTP server?)"),
+            std::string::npos)
+      << c.error().message;
+  EXPECT_EQ(c.error().message.find("more than the limit"), std::string::npos) << c.error().message;
+}
+
+TEST(Connect, APeerThatGreetsWithTextIsNamedEvenWithAHugeLimit) {
+  // An SSH server speaks first; with a limit above what four printable bytes announce, the size
+  // check alone would wait for half a gigabyte.
+  FakeServer ssh([](int fd) {
+    const std::string greeting = "SSH-2.0-OpenSSH_9.2p1 Debian-2\r\n";
+    write_all(fd,
+              std::span(reinterpret_cast<const std::uint8_t*>(greeting.data()), greeting.size()));
+    std::this_thread::sleep_for(300ms);
+  });
+  client::ClientOptions options = quick();
+  options.max_message_bytes = 0xffffffffu;
+  Result<client::Client> c = client::Client::connect(ssh.address(), options);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.error().message.find("answered with text, not the Inbetween protocol: "
+                                   "'SSH-2.0-OpenSSH_9.2p1 Debian-2' (is this an SSH server?)"),
+            std::string::npos)
+      << c.error().message;
+
+  // Three bytes and a hang-up: too short for a size prefix, and still text.
+  FakeServer terse([](int fd) {
+    (void)read_message(fd);
+    write_all(fd, std::span(reinterpret_cast<const std::uint8_t*>("OK\n"), 3));
+  });
+  Result<client::Client> t = client::Client::connect(terse.address(), quick());
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.error().message.find("answered with text, not the Inbetween protocol: 'OK'"),
+            std::string::npos)
+      << t.error().message;
 }
 
 TEST(MessageStream, AReceiveThatTimesOutLosesNothing) {

@@ -1,5 +1,6 @@
 #include "inbetween/client/message_stream.h"
 
+#include <algorithm>
 #include <asio.hpp>
 #include <charconv>
 #include <cstring>
@@ -32,6 +33,44 @@ Result<HostPort> parse_host_port(std::string_view text) {
   return HostPort{std::string(host), std::uint16_t(port)};
 }
 
+namespace {
+
+bool is_text_byte(std::uint8_t c) {
+  return (c >= 0x20 && c < 0x7f) || c == '\r' || c == '\n' || c == '\t';
+}
+
+// Whether the bytes a peer sent before its first message look like a line of text rather than
+// a size prefix: a prefix of four printable bytes would announce at least 0x20202020 bytes
+// (514 MiB), and no message of this protocol comes near that.
+bool looks_like_text(std::span<const std::uint8_t> bytes) {
+  const std::size_t n = std::min<std::size_t>(bytes.size(), protocol::kSizePrefixBytes);
+  return n > 0 && std::all_of(bytes.begin(), bytes.begin() + std::ptrdiff_t(n), is_text_byte);
+}
+
+// The error for a peer that answered with text, quoting its first line (at most 60 bytes, and
+// "…" when more followed) and naming the kind of server the usual greetings give away.
+Error text_reply_error(const std::string& peer, std::span<const std::uint8_t> bytes) {
+  std::string quoted;
+  std::size_t k = 0;
+  for (; k < bytes.size() && quoted.size() < 60; ++k) {
+    const auto c = char(bytes[k]);
+    if (c == '\r' || c == '\n' || !is_text_byte(bytes[k])) break;
+    quoted += c;
+  }
+  // "…" when more came than the quoted line and its line end.
+  std::size_t line_end = k;
+  if (line_end < bytes.size() && bytes[line_end] == '\r') ++line_end;
+  if (line_end < bytes.size() && bytes[line_end] == '\n') ++line_end;
+  const bool cut = line_end < bytes.size();
+  const char* hint = "";
+  if (quoted.rfind("HTTP/", 0) == 0) hint = " (is this an HTTP server?)";
+  if (quoted.rfind("SSH-", 0) == 0) hint = " (is this an SSH server?)";
+  return Error{"the peer at " + peer + " answered with text, not the Inbetween protocol: '" +
+               quoted + (cut ? "…" : "") + "'" + hint};
+}
+
+}  // namespace
+
 struct MessageStream::Impl {
   asio::io_context io{1};
   tcp::socket socket{io};
@@ -42,6 +81,7 @@ struct MessageStream::Impl {
   std::size_t begin = 0;
   std::size_t end = 0;
   std::uint64_t bytes_received = 0;
+  std::uint64_t messages_received = 0;
 
   // Runs one asynchronous operation to completion or until the deadline. Returns its error, or
   // asio::error::timed_out after cancelling it.
@@ -153,6 +193,11 @@ Result<std::optional<ReceivedMessage>> MessageStream::receive(Duration timeout) 
   for (;;) {
     const std::size_t available = m.end - m.begin;
     std::size_t needed = kPrefix;
+    const std::span<const std::uint8_t> unread(m.buffer.data() + m.begin, available);
+    if (m.messages_received == 0 && available >= kPrefix && looks_like_text(unread)) {
+      m.close();
+      return text_reply_error(m.peer, unread);
+    }
     if (available >= kPrefix) {
       const std::uint32_t size = protocol::read_size_prefix(
           std::span<const std::uint8_t, kPrefix>(m.buffer.data() + m.begin, kPrefix));
@@ -174,6 +219,7 @@ Result<std::optional<ReceivedMessage>> MessageStream::receive(Duration timeout) 
           return make_error("malformed message from ", m.peer, ": ", envelope.error().message);
         }
         message.envelope_ = *envelope;
+        ++m.messages_received;
         return std::optional<ReceivedMessage>(std::move(message));
       }
     }
@@ -194,7 +240,14 @@ Result<std::optional<ReceivedMessage>> MessageStream::receive(Duration timeout) 
     if (ec == asio::error::timed_out) return std::optional<ReceivedMessage>();
     if (ec) {
       m.close();
-      if (ec == asio::error::eof) return make_error("the server closed the connection");
+      if (ec == asio::error::eof) {
+        // A short line of text and a hang-up ("OK\n") is a text answer too.
+        const std::span<const std::uint8_t> rest(m.buffer.data() + m.begin, m.end - m.begin);
+        if (m.messages_received == 0 && looks_like_text(rest)) {
+          return text_reply_error(m.peer, rest);
+        }
+        return make_error("the server closed the connection");
+      }
       return make_error("receiving from ", m.peer, " failed: ", ec.message());
     }
   }
