@@ -1,7 +1,11 @@
 // `inbetween load`: the load generator (see clients/load). Prints a live progress line on a
-// terminal and a final summary (text, or one JSON object with --json).
+// terminal and a final summary (text, or one JSON object with --json). SIGINT (Ctrl-C) or
+// SIGTERM ends the measurement early: the summary of the time measured so far is printed all the
+// same, marked interrupted, with exit status 0.
+#include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cstdio>
 #include <string>
 
@@ -41,6 +45,36 @@ bool parse_server(const std::string& text, load::LoadOptions& options) {
   return true;
 }
 
+// Set by the signal handler (a lock-free atomic store is async-signal-safe), read by the
+// generator every 50 ms.
+std::atomic<bool> interrupted{false};
+static_assert(std::atomic<bool>::is_always_lock_free);
+
+extern "C" void on_stop_signal(int) { interrupted.store(true, std::memory_order_relaxed); }
+
+// Routes SIGINT and SIGTERM to the flag while it lives, and restores what was there before.
+class StopOnSignals {
+ public:
+  StopOnSignals() {
+    struct sigaction action = {};
+    action.sa_handler = on_stop_signal;
+    action.sa_flags = SA_RESETHAND;  // a second Ctrl-C ends the process at once
+    sigemptyset(&action.sa_mask);
+    sigaction(SIGINT, &action, &previous_int_);
+    sigaction(SIGTERM, &action, &previous_term_);
+  }
+  ~StopOnSignals() {
+    sigaction(SIGINT, &previous_int_, nullptr);
+    sigaction(SIGTERM, &previous_term_, nullptr);
+  }
+  StopOnSignals(const StopOnSignals&) = delete;
+  StopOnSignals& operator=(const StopOnSignals&) = delete;
+
+ private:
+  struct sigaction previous_int_ = {};
+  struct sigaction previous_term_ = {};
+};
+
 void run(const LoadArgs& args_in) {
   LoadArgs args = args_in;
   if (!parse_server(args.server, args.options)) throw CLI::RuntimeError(2);
@@ -57,7 +91,12 @@ void run(const LoadArgs& args_in) {
                  p.frames_per_second, (unsigned long long)p.dropped, p.latency_p99_ms);
     std::fflush(stderr);
   };
-  Result<load::LoadReport> report = load::run_load(args.options, progress);
+  interrupted = false;
+  args.options.stop = &interrupted;
+  Result<load::LoadReport> report = [&] {
+    const StopOnSignals stop_on_signals;
+    return load::run_load(args.options, progress);
+  }();
   if (terminal) std::fprintf(stderr, "\n");
   if (!report) {
     std::fprintf(stderr, "inbetween load: %s\n", report.error().message.c_str());

@@ -1,18 +1,161 @@
-// The load generator against the real server, in-process on an ephemeral loopback port.
+// The load generator against the real server, in-process on an ephemeral loopback port, and
+// against a scripted fake server that skips ticks, which only the clock can see.
 #include "inbetween/load/load_generator.h"
 
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstring>
+#include <nlohmann/json.hpp>
 #include <thread>
 
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-
+#include "inbetween/protocol/wire.h"
 #include "inbetween/server/server.h"
+#include "support/run_command.h"
 #include "support/running_server.h"
 
 namespace inbetween::load {
 namespace {
 
 using testing::RunningServer;
+using namespace std::chrono_literals;
+namespace proto = inbetween::protocol;
+
+std::int64_t monotonic_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+// A server that announces 100 Hz but sends a frame only every other tick, as a server that falls
+// behind and skips every second tick does: the sequence numbers have no gaps, and its Pong says
+// one more tick skipped per frame sent (from 1000 skipped before the run). One connection, on
+// its own thread, until the client closes it or 10 s pass.
+class SkippingServer {
+ public:
+  static constexpr double kTickHz = 100.0;
+  static constexpr std::uint64_t kSkippedBefore = 1000;
+
+  SkippingServer() {
+    listen_fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::bind(listen_fd_, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
+    EXPECT_EQ(::listen(listen_fd_, 4), 0);
+    socklen_t length = sizeof address;
+    ::getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&address), &length);
+    port_ = ntohs(address.sin_port);
+    thread_ = std::thread([this] { serve(); });
+  }
+  ~SkippingServer() {
+    thread_.join();
+    ::close(listen_fd_);
+  }
+  std::uint16_t port() const { return port_; }
+
+ private:
+  void send(int fd, std::span<const std::uint8_t> bytes) {
+    for (std::size_t sent = 0; sent < bytes.size();) {
+      const ssize_t n = ::send(fd, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
+      if (n <= 0) return;
+      sent += std::size_t(n);
+    }
+  }
+
+  // Answers every whole message in buffer; false when the client said something unexpected.
+  bool answer(int fd, std::vector<std::uint8_t>& buffer) {
+    while (buffer.size() >= proto::kSizePrefixBytes) {
+      std::uint32_t size = 0;
+      std::memcpy(&size, buffer.data(), sizeof size);
+      if (buffer.size() < proto::kSizePrefixBytes + size) return true;
+      const std::vector<std::uint8_t> message(buffer.begin(),
+                                              buffer.begin() + std::ptrdiff_t(4 + size));
+      buffer.erase(buffer.begin(), buffer.begin() + std::ptrdiff_t(4 + size));
+      Result<const proto::Envelope*> envelope = proto::verify_envelope(message);
+      if (!envelope) return false;
+      const std::uint32_t rid = (*envelope)->request_id();
+      flatbuffers::FlatBufferBuilder b;
+      switch ((*envelope)->message_type()) {
+        case proto::Message::Hello:
+          proto::finish_envelope(
+              b, rid,
+              proto::CreateWelcome(b, proto::kProtocolMajor, proto::kProtocolMinor,
+                                   b.CreateString("fake"), b.CreateString("0"), kTickHz));
+          break;
+        case proto::Message::Subscribe: {
+          const std::uint32_t id = std::uint32_t(sequences_.size() + 1);
+          sequences_.push_back(0);
+          proto::SubscribedBuilder subscribed(b);
+          subscribed.add_subscription_id(id);
+          subscribed.add_send_hz(kTickHz);
+          proto::finish_envelope(b, rid, subscribed.Finish());
+          break;
+        }
+        case proto::Message::Ping: {
+          const auto stats =
+              proto::CreateServerStats(b, 1.0, tick_, kSkippedBefore + skipped_, 10.f, 20.f, 30.f);
+          proto::finish_envelope(b, rid, proto::CreatePong(b, 0, monotonic_ns(), tick_, stats));
+          break;
+        }
+        default:
+          return false;
+      }
+      send(fd, b.GetBufferSpan());
+    }
+    return true;
+  }
+
+  void serve() {
+    pollfd listening{listen_fd_, POLLIN, 0};
+    if (::poll(&listening, 1, 5000) <= 0) return;
+    const int fd = ::accept(listen_fd_, nullptr, nullptr);
+    if (fd < 0) return;
+    const auto end = std::chrono::steady_clock::now() + 10s;
+    const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double>(2.0 / kTickHz));
+    auto next_frame = std::chrono::steady_clock::now();
+    std::vector<std::uint8_t> buffer;
+    while (std::chrono::steady_clock::now() < end) {
+      pollfd p{fd, POLLIN, 0};
+      if (::poll(&p, 1, 1) > 0) {
+        std::uint8_t chunk[4096];
+        const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
+        if (n <= 0) break;  // the client is done
+        buffer.insert(buffer.end(), chunk, chunk + n);
+        if (!answer(fd, buffer)) break;
+      }
+      // Two ticks pass per frame, and one of them is skipped; a late frame goes out at once, so
+      // the rate holds on a busy machine.
+      if (!sequences_.empty() && std::chrono::steady_clock::now() >= next_frame) {
+        next_frame += period;
+        tick_ += 2;
+        ++skipped_;
+        for (std::size_t k = 0; k < sequences_.size(); ++k) {
+          flatbuffers::FlatBufferBuilder b;
+          proto::finish_envelope(b, 0,
+                                 proto::CreatePoseFrame(b, std::uint32_t(k + 1), sequences_[k]++,
+                                                        tick_, monotonic_ns(), 0.0));
+          send(fd, b.GetBufferSpan());
+        }
+      }
+    }
+    ::close(fd);
+  }
+
+  int listen_fd_ = -1;
+  std::uint16_t port_ = 0;
+  std::thread thread_;
+  std::vector<std::uint64_t> sequences_;  // per subscription id − 1
+  std::uint64_t tick_ = 0;
+  std::uint64_t skipped_ = 0;
+};
 
 // Pong stats come from the last completed window: make one complete within a short run.
 server::ServerConfig short_stats_window() {
@@ -39,6 +182,9 @@ TEST(LoadGenerator, CountsEveryFrameOfEverySubscription) {
   EXPECT_NEAR(double(report->frames_received), 720.0, 12.0 * 2);
   EXPECT_EQ(report->frames_expected, report->frames_received + report->dropped);
   EXPECT_EQ(report->dropped, 0u);  // a dozen subscriptions on loopback never fall behind
+  // By the clock too, unless the server skipped ticks (12 frames each) on this busy machine.
+  EXPECT_NEAR(double(report->frames_expected_by_clock), 720.0, 12.0 * 2);
+  EXPECT_LE(report->missing, 12 * report->server.ticks_skipped_during_run + 24);
   EXPECT_GT(report->latency.p50_ms, 0.0);
   EXPECT_LE(report->latency.p50_ms, report->latency.p99_ms);
   EXPECT_LE(report->latency.p99_ms, report->latency.max_ms);
@@ -55,6 +201,92 @@ TEST(LoadGenerator, CountsEveryFrameOfEverySubscription) {
   }
   EXPECT_EQ(j["latency_ms"]["p99"].get<double>(), report->latency.p99_ms);
   EXPECT_EQ(j["subscriptions"].get<int>(), 12);
+  EXPECT_EQ(j["frames_expected_by_clock"].get<std::uint64_t>(), report->frames_expected_by_clock);
+  EXPECT_EQ(j["missing"].get<std::uint64_t>(), report->missing);
+  EXPECT_EQ(j["interrupted"].get<bool>(), false);
+  EXPECT_EQ(j["server"]["ticks_skipped_during_run"].get<std::uint64_t>(),
+            report->server.ticks_skipped_during_run);
+}
+
+TEST(LoadGenerator, SkippedTicksShowAsMissingFramesAndThisRunsSkips) {
+  SkippingServer server;
+  LoadOptions options;
+  options.port = server.port();
+  options.subscriptions_per_connection = 2;
+  options.clips = {"Fake/clip"};
+  options.seconds = 1.0;
+  options.warmup_s = 0.2;
+  Result<LoadReport> report = run_load(options);
+  ASSERT_TRUE(report.ok()) << report.error().message;
+  // Every frame sent arrived and no sequence number was skipped: the sequence count sees nothing.
+  EXPECT_EQ(report->dropped, 0u);
+  EXPECT_EQ(report->frames_expected, report->frames_received);
+  // 2 subscriptions × 100 Hz × 1 s should have come (less the ticks before each one's first
+  // frame, a few on a busy machine); half of that did.
+  EXPECT_NEAR(double(report->frames_expected_by_clock), 200.0, 2 * 5.0);
+  EXPECT_NEAR(double(report->frames_received), 100.0, 2 * 5.0);
+  EXPECT_EQ(report->missing, report->frames_expected_by_clock - report->frames_received);
+  EXPECT_NEAR(double(report->missing), double(report->frames_expected_by_clock) / 2, 2 * 5.0);
+  // The server's count grew by about 50 ticks while measuring, whatever it was before.
+  ASSERT_TRUE(report->server.present);
+  EXPECT_GE(report->server.ticks_skipped, SkippingServer::kSkippedBefore);
+  EXPECT_NEAR(double(report->server.ticks_skipped_during_run), 50.0, 5.0);
+  const std::string text = to_text(*report);
+  EXPECT_NE(text.find("by the clock: " + std::to_string(report->frames_expected_by_clock) +
+                      " expected, " + std::to_string(report->missing) + " missing"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("skipped " + std::to_string(report->server.ticks_skipped_during_run) +
+                      " ticks (since it started"),
+            std::string::npos)
+      << text;
+}
+
+TEST(LoadGenerator, AStopRequestEndsTheRunWithAReportOfWhatItMeasured) {
+  RunningServer server(short_stats_window());
+  std::atomic<bool> stop{false};
+  LoadOptions options;
+  options.port = server.port();
+  options.subscriptions_per_connection = 3;
+  options.clips = {"DemoRig/walk"};
+  options.seconds = 30.0;
+  options.warmup_s = 0.2;
+  options.stop = &stop;
+  const auto started = std::chrono::steady_clock::now();
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(1200ms);
+    stop = true;
+  });
+  Result<LoadReport> report = run_load(options);
+  const auto took = std::chrono::steady_clock::now() - started;
+  stopper.join();
+  ASSERT_TRUE(report.ok()) << report.error().message;
+  EXPECT_LT(took, 5s);
+  EXPECT_TRUE(report->interrupted);
+  EXPECT_GT(report->seconds, 0.5);
+  EXPECT_LT(report->seconds, 2.0);
+  EXPECT_GT(report->frames_received, 0u);
+  EXPECT_NEAR(double(report->frames_expected_by_clock), 3 * 60.0 * report->seconds, 3 * 2.0);
+  EXPECT_TRUE(report->server.present);
+  EXPECT_NE(to_text(*report).find("(interrupted)"), std::string::npos);
+}
+
+// `inbetween load` on SIGINT stops measuring and still prints its summary, with exit status 0.
+TEST(LoadCommand, SigintPrintsTheSummaryOfTheRunSoFar) {
+  RunningServer server(short_stats_window());
+  const std::string tool = std::string(INBETWEEN_BINARY_DIR) + "/tools/inbetween";
+  const auto started = std::chrono::steady_clock::now();
+  const testing::CommandResult result = testing::run_command(
+      "timeout --preserve-status -s INT 1.5 '" + tool + "' load --server " + server.address() +
+      " --clips DemoRig/walk --subscriptions-per-connection 2 --seconds 30 --warmup 0.2 --json"
+      " 2>/dev/null");
+  EXPECT_LT(std::chrono::steady_clock::now() - started, 10s);
+  ASSERT_EQ(result.exit_code, 0) << result.out;
+  const nlohmann::json j = nlohmann::json::parse(result.out);
+  EXPECT_EQ(j["interrupted"].get<bool>(), true);
+  EXPECT_EQ(j["subscriptions"].get<int>(), 2);
+  EXPECT_GT(j["frames_received"].get<std::uint64_t>(), 0u);
+  EXPECT_LT(j["seconds"].get<double>(), 2.0);
 }
 
 TEST(LoadGenerator, EveryListedClipWhenNoneAreNamed) {

@@ -1,17 +1,17 @@
 #include "inbetween/load/load_generator.h"
 
 #include <algorithm>
+#include <asio.hpp>
+#include <asio/experimental/as_tuple.hpp>
+#include <asio/experimental/awaitable_operators.hpp>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <memory>
-#include <optional>
-
-#include <asio.hpp>
-#include <asio/experimental/as_tuple.hpp>
-#include <asio/experimental/awaitable_operators.hpp>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "inbetween/protocol/wire.h"
 
@@ -32,11 +32,17 @@ std::int64_t now_ns() {
 
 struct SubscriptionCounters {
   std::uint32_t id = 0;
+  double send_hz = 0.0;  // from Subscribed: frames per second the server means to send
   bool any = false;
+  std::int64_t first_received_ns = 0;  // the first frame in the window
   std::uint64_t first_sequence = 0;
   std::uint64_t last_sequence = 0;
   std::uint64_t received = 0;
 };
+
+// The request ids of the two Pings that bracket the measured window.
+constexpr std::uint32_t kStartPing = 3;
+constexpr std::uint32_t kEndPing = 4;
 
 // Everything measured, shared by all connections (one thread: no locks).
 struct Measurement {
@@ -64,7 +70,10 @@ class Connection {
   std::span<const SubscriptionCounters> subscriptions() const { return subs_; }
   double tick_hz() const { return tick_hz_; }
   bool welcomed() const { return welcomed_; }
-  const std::optional<ServerFigures>& server_figures() const { return server_; }
+  // The server's figures from the Pong to the Ping with request id kStartPing or kEndPing.
+  const std::optional<ServerFigures>& server_figures(std::uint32_t ping) const {
+    return ping == kStartPing ? server_at_start_ : server_at_end_;
+  }
   const std::vector<std::string>& listed_clips() const { return listed_; }
   bool listed() const { return list_done_; }
 
@@ -146,7 +155,7 @@ class Connection {
       case proto::Message::Subscribed: {
         const auto* s = envelope.message_as_Subscribed();
         if (s->reason() == proto::SubscribedReason::Subscribed) {
-          subs_.push_back({s->subscription_id()});
+          subs_.push_back({s->subscription_id(), s->send_hz() > 0.0 ? s->send_hz() : tick_hz_});
         }
         return;
       }
@@ -160,7 +169,8 @@ class Connection {
           figures.frames_dropped = stats->frames_dropped();
           figures.ticks_skipped = stats->ticks_skipped();
         }
-        server_ = figures;
+        if (envelope.request_id() == kStartPing) server_at_start_ = figures;
+        if (envelope.request_id() == kEndPing) server_at_end_ = figures;
         return;
       }
       case proto::Message::Error: {
@@ -182,6 +192,7 @@ class Connection {
     if (sub == subs_.end()) return;
     if (!sub->any) {
       sub->any = true;
+      sub->first_received_ns = received_ns;
       sub->first_sequence = frame.sequence();
     }
     sub->last_sequence = std::max(sub->last_sequence, frame.sequence());
@@ -199,7 +210,8 @@ class Connection {
   bool list_done_ = false;
   std::vector<std::string> listed_;
   std::vector<SubscriptionCounters> subs_;
-  std::optional<ServerFigures> server_;
+  std::optional<ServerFigures> server_at_start_;
+  std::optional<ServerFigures> server_at_end_;
 };
 
 std::vector<std::uint8_t> hello_message() {
@@ -220,9 +232,27 @@ std::vector<std::uint8_t> subscribe_message(const std::string& clip, std::uint32
   return proto::encode_envelope(b, request_id, subscribe);
 }
 
-std::vector<std::uint8_t> ping_message() {
+std::vector<std::uint8_t> ping_message(std::uint32_t request_id) {
   flatbuffers::FlatBufferBuilder b;
-  return proto::encode_envelope(b, 3, proto::CreatePing(b, now_ns()));
+  return proto::encode_envelope(b, request_id, proto::CreatePing(b, now_ns()));
+}
+
+bool stop_requested(const LoadOptions& options) {
+  return options.stop != nullptr && options.stop->load(std::memory_order_relaxed);
+}
+
+// Waits until the instant end_ns (the now_ns() clock), in steps short enough to notice a stop
+// request or a failure soon; false when one of those cut the wait short.
+asio::awaitable<bool> sleep_until(std::int64_t end_ns, const LoadOptions& options,
+                                  const Measurement& m) {
+  constexpr std::int64_t kStepNs = 50'000'000;
+  asio::steady_timer timer(co_await asio::this_coro::executor);
+  for (std::int64_t t = now_ns(); t < end_ns; t = now_ns()) {
+    if (m.failure || stop_requested(options)) co_return false;
+    timer.expires_after(std::chrono::nanoseconds(std::min(kStepNs, end_ns - t)));
+    co_await timer.async_wait(use_tuple);
+  }
+  co_return !m.failure && !stop_requested(options);
 }
 
 // Waits until done() holds, the run failed, or the deadline passes (checked every millisecond).
@@ -327,15 +357,24 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
   const std::int64_t start = now_ns() + std::int64_t(options.warmup_s * 1e9);
   m.window_start_ns = start;
   m.window_end_ns = start + std::int64_t(options.seconds * 1e9);
-  asio::steady_timer timer(executor);
+  // A stop during the warm-up leaves an empty window; one while measuring ends it there.
+  auto stop_now = [&] {
+    report.interrupted = true;
+    m.window_end_ns = std::max(m.window_start_ns, std::min(m.window_end_ns, now_ns()));
+  };
+  if (!co_await sleep_until(start, options, m)) {
+    if (m.failure) co_return;
+    stop_now();
+  }
+  // The server's counters as the window opens; its answer is read while frames are measured.
+  co_await first.send(ping_message(kStartPing));
   std::uint64_t last_received = 0;
   std::int64_t last_ns = start;
-  timer.expires_after(std::chrono::duration_cast<Clock::duration>(
-      std::chrono::duration<double>(options.warmup_s)));
-  co_await timer.async_wait(use_tuple);
-  while (!m.failure && now_ns() < m.window_end_ns) {
-    timer.expires_after(std::chrono::seconds(1));
-    co_await timer.async_wait(use_tuple);
+  while (!report.interrupted && now_ns() < m.window_end_ns) {
+    const bool slept =
+        co_await sleep_until(std::min(last_ns + 1'000'000'000, m.window_end_ns), options, m);
+    if (m.failure) co_return;
+    if (!slept) stop_now();
     if (on_progress) {
       const std::int64_t t = std::min(now_ns(), m.window_end_ns);
       std::vector<float> recent(m.latencies_ms.end() -
@@ -354,15 +393,26 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
                    dropped, l.p99_ms});
       last_received = m.received;
       last_ns = t;
+    } else {
+      last_ns = std::min(now_ns(), m.window_end_ns);
     }
   }
-  if (m.failure) co_return;
 
-  // The server's own figures.
-  co_await first.send(ping_message());
-  (void)co_await wait_until([&] { return first.server_figures().has_value(); }, m,
+  // The server's own figures, and how its counters grew while this run measured.
+  co_await first.send(ping_message(kEndPing));
+  (void)co_await wait_until([&] { return first.server_figures(kEndPing).has_value(); }, m,
                             Clock::now() + timeout);
-  if (first.server_figures()) report.server = *first.server_figures();
+  if (first.server_figures(kEndPing)) {
+    report.server = *first.server_figures(kEndPing);
+    if (const auto& at_start = first.server_figures(kStartPing)) {
+      report.server.frames_dropped_during_run =
+          report.server.frames_dropped -
+          std::min(report.server.frames_dropped, at_start->frames_dropped);
+      report.server.ticks_skipped_during_run =
+          report.server.ticks_skipped -
+          std::min(report.server.ticks_skipped, at_start->ticks_skipped);
+    }
+  }
   report.tick_hz = first.tick_hz();
 }
 
@@ -397,12 +447,19 @@ Result<LoadReport> run_load(const LoadOptions& options,
     for (const auto& s : c->subscriptions()) {
       ++report.subscriptions;
       if (s.any) report.frames_expected += s.last_sequence - s.first_sequence + 1;
+      // The ticks from its first frame (which counts) to the window's end, at its send rate.
+      const std::int64_t from = s.any ? s.first_received_ns : m.window_start_ns;
+      const double span_s = double(std::max<std::int64_t>(0, m.window_end_ns - from)) * 1e-9;
+      report.frames_expected_by_clock += std::uint64_t(std::ceil(span_s * s.send_hz));
     }
   }
   report.frames_received = m.received;
   report.dropped = report.frames_expected - std::min(report.frames_expected, m.received);
-  report.frames_per_second = double(m.received) / report.seconds;
-  report.bytes_per_second = double(m.bytes) / report.seconds;
+  report.missing =
+      report.frames_expected_by_clock - std::min(report.frames_expected_by_clock, m.received);
+  const double seconds = std::max(report.seconds, 1e-9);
+  report.frames_per_second = report.seconds > 0.0 ? double(m.received) / seconds : 0.0;
+  report.bytes_per_second = report.seconds > 0.0 ? double(m.bytes) / seconds : 0.0;
   report.latency = summarize(m.latencies_ms);
   return report;
 }
@@ -417,37 +474,53 @@ std::string to_json(const LoadReport& r) {
       {"frames_received", r.frames_received},
       {"dropped", r.dropped},
       {"frames_per_second", r.frames_per_second},
-      {"latency_ms", {{"p50", r.latency.p50_ms}, {"p99", r.latency.p99_ms},
-                      {"max", r.latency.max_ms}}},
+      {"latency_ms",
+       {{"p50", r.latency.p50_ms}, {"p99", r.latency.p99_ms}, {"max", r.latency.max_ms}}},
       {"bytes_per_second", r.bytes_per_second},
+      {"frames_expected_by_clock", r.frames_expected_by_clock},
+      {"missing", r.missing},
+      {"interrupted", r.interrupted},
   };
   if (r.server.present) {
-    j["server"] = {{"tick_time_us", {{"p50", r.server.tick_time_p50_us},
-                                     {"p99", r.server.tick_time_p99_us},
-                                     {"max", r.server.tick_time_max_us}}},
+    j["server"] = {{"tick_time_us",
+                    {{"p50", r.server.tick_time_p50_us},
+                     {"p99", r.server.tick_time_p99_us},
+                     {"max", r.server.tick_time_max_us}}},
                    {"frames_dropped", r.server.frames_dropped},
-                   {"ticks_skipped", r.server.ticks_skipped}};
+                   {"ticks_skipped", r.server.ticks_skipped},
+                   {"frames_dropped_during_run", r.server.frames_dropped_during_run},
+                   {"ticks_skipped_during_run", r.server.ticks_skipped_during_run}};
   }
   return j.dump();
 }
 
 std::string to_text(const LoadReport& r) {
   char text[1024];
+  const double missing_percent =
+      r.frames_expected_by_clock > 0
+          ? 100.0 * double(r.missing) / double(r.frames_expected_by_clock)
+          : 0.0;
   std::snprintf(text, sizeof text,
-                "%d connections, %d subscriptions at %.0f Hz for %.1f s\n"
+                "%d connections, %d subscriptions at %.0f Hz for %.1f s%s\n"
                 "frames: %.0f/s received, %llu expected, %llu received, %llu dropped\n"
+                "by the clock: %llu expected, %llu missing (%.1f %%)\n"
                 "latency (tick to receive): p50 %.3f ms, p99 %.3f ms, max %.3f ms\n"
                 "bandwidth: %.2f MB/s\n",
-                r.connections, r.subscriptions, r.tick_hz, r.seconds, r.frames_per_second,
+                r.connections, r.subscriptions, r.tick_hz, r.seconds,
+                r.interrupted ? " (interrupted)" : "", r.frames_per_second,
                 (unsigned long long)r.frames_expected, (unsigned long long)r.frames_received,
-                (unsigned long long)r.dropped, r.latency.p50_ms, r.latency.p99_ms,
+                (unsigned long long)r.dropped, (unsigned long long)r.frames_expected_by_clock,
+                (unsigned long long)r.missing, missing_percent, r.latency.p50_ms, r.latency.p99_ms,
                 r.latency.max_ms, r.bytes_per_second / 1e6);
   std::string out = text;
   if (r.server.present) {
     std::snprintf(text, sizeof text,
-                  "server tick time: p50 %.1f us, p99 %.1f us, max %.1f us; server dropped %llu "
-                  "frames, skipped %llu ticks\n",
+                  "server tick time: p50 %.1f us, p99 %.1f us, max %.1f us; during the run the "
+                  "server dropped %llu frames and skipped %llu ticks (since it started: %llu and "
+                  "%llu)\n",
                   r.server.tick_time_p50_us, r.server.tick_time_p99_us, r.server.tick_time_max_us,
+                  (unsigned long long)r.server.frames_dropped_during_run,
+                  (unsigned long long)r.server.ticks_skipped_during_run,
                   (unsigned long long)r.server.frames_dropped,
                   (unsigned long long)r.server.ticks_skipped);
     out += text;

@@ -4,6 +4,7 @@
 // bandwidth — then asks the server for its own tick-time figures.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -24,6 +25,9 @@ struct LoadOptions {
   double warmup_s = 1.0;  // frames in the first warmup_s after subscribing are not counted
   double connect_timeout_s = 5.0;
   std::uint32_t max_message_bytes = 16u << 20;
+  // When set, checked every 50 ms: once it reads true the measured window ends there (a Ctrl-C),
+  // and the report covers the time until then. Not owned; it must outlive run_load.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 struct LatencySummary {
@@ -38,8 +42,13 @@ struct ServerFigures {
   double tick_time_p50_us = 0.0;
   double tick_time_p99_us = 0.0;
   double tick_time_max_us = 0.0;
+  // The server's totals since it started.
   std::uint64_t frames_dropped = 0;
   std::uint64_t ticks_skipped = 0;
+  // The same counters' growth from the start of the measured window to its end (a Ping at each
+  // end): what this run saw, whatever ran on the server before it.
+  std::uint64_t frames_dropped_during_run = 0;
+  std::uint64_t ticks_skipped_during_run = 0;
 };
 
 struct LoadReport {
@@ -48,10 +57,20 @@ struct LoadReport {
   double tick_hz = 0.0;
   double seconds = 0.0;  // measured wall time
   // Per subscription, the frames its sequence numbers say were sent in the measured window
-  // (last − first + 1), summed; received counts those that arrived; dropped is the difference.
+  // (last − first + 1), summed; received counts those that arrived; dropped is the difference:
+  // frames the server sent, or replaced unsent, that never arrived.
   std::uint64_t frames_expected = 0;
   std::uint64_t frames_received = 0;
   std::uint64_t dropped = 0;
+  // Per subscription, the frames the clock says it should have had: the time from its first
+  // frame in the window (or the window's start, when none came) to the window's end, times the
+  // send rate its Subscribed announced, summed. A tick the server skipped leaves no sequence
+  // gap, so only this count sees it: missing is frames_expected_by_clock − frames_received
+  // (0 when more arrived), and includes dropped.
+  std::uint64_t frames_expected_by_clock = 0;
+  std::uint64_t missing = 0;
+  // The run was stopped early (LoadOptions::stop); seconds is the time it did measure.
+  bool interrupted = false;
   double frames_per_second = 0.0;
   double bytes_per_second = 0.0;
   LatencySummary latency;
@@ -71,8 +90,11 @@ struct Progress {
 Result<LoadReport> run_load(const LoadOptions& options,
                             const std::function<void(const Progress&)>& on_progress = {});
 
-// The report as one JSON object (subscriptions, frames_expected, frames_received, dropped,
-// latency_ms {p50, p99, max}, bytes_per_second, and more).
+// The report as one JSON object: connections, subscriptions, tick_hz, seconds, frames_expected,
+// frames_received, dropped, frames_per_second, latency_ms {p50, p99, max}, bytes_per_second,
+// frames_expected_by_clock, missing, interrupted, and when the server sent its figures server
+// {tick_time_us {p50, p99, max}, frames_dropped, ticks_skipped (both since the server started),
+// frames_dropped_during_run, ticks_skipped_during_run}.
 std::string to_json(const LoadReport& report);
 // A few human-readable lines.
 std::string to_text(const LoadReport& report);
