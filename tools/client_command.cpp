@@ -1,20 +1,23 @@
 // `inbetween client list --server HOST:PORT`
-//   One clip per line: name, a tab, duration in seconds, a tab, joint count.
-// `inbetween client watch CLIP --server HOST:PORT [--count N] [--json] [--reconnect]`
-//   Subscribes to CLIP (local space, every joint) and prints frames. With --json one object per
-//   line, {"clip": NAME, "sequence": N, "clip_time": T, "joints": [{"name": NAME, "translation":
-//   [x,y,z], "rotation": [x,y,z,w], "scale": [x,y,z]}, …]}, joints in skeleton order; without it a
-//   compact human-readable line per frame. With --reconnect a lost server is reconnected (with
-//   back-off, within --timeout per frame) and the clip resumes at the time its last frame showed;
-//   each reconnect is said on stderr, and the new subscription's sequence starts again at 0.
+//   One clip per line: name, a tab, duration in seconds, a tab, joint count, a tab, float count
+//   (morph weights and float properties). A server with no clips prints nothing on stdout and
+//   says so on stderr.
+// `inbetween client watch CLIP --server HOST:PORT [--count N] [--json] [--space local|model]
+//                          [--joints A,B,…] [--reconnect]`
+//   Subscribes to CLIP (every joint in skeleton order, or the --joints named, in local or model
+//   space) and prints frames, as JSON lines with --json or a compact line each without: the
+//   formats are frame_json.h's, which `client replay` prints with too. With --reconnect a lost
+//   server is reconnected (with back-off, within --timeout per frame) and the clip resumes at the
+//   time its last frame showed; each reconnect is said on stderr, and the new subscription's
+//   sequence starts again at 0.
 //
 // Other files add subcommands to `client` (record, replay, …): each finds or creates the `client`
-// command (find_or_add_subcommand), so registration order does not matter. The JSON line is
-// frame_json.h's, shared with `client replay --json`.
+// command (find_or_add_subcommand), so registration order does not matter.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "command_registry.h"
 #include "frame_json.h"
@@ -52,9 +55,15 @@ void run_list(const ListOptions& options) {
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::vector<client::ClipInfo>> clips = client.list_clips();
   if (!clips) fail(clips.error().message);
+  if (clips->empty()) {
+    // Not on stdout, which stays one clip per line for scripts.
+    std::fprintf(stderr, "inbetween client: the server at %s serves no clips\n",
+                 client.stream().peer().c_str());
+    return;
+  }
   for (const client::ClipInfo& clip : *clips) {
-    std::printf("%s\t%s\t%u\n", clip.name.c_str(), float_text(float(clip.duration_s)).c_str(),
-                clip.joint_count);
+    std::printf("%s\t%s\t%u\t%u\n", clip.name.c_str(), float_text(float(clip.duration_s)).c_str(),
+                clip.joint_count, clip.float_count);
   }
 }
 
@@ -67,37 +76,9 @@ struct WatchOptions {
   float rate = 1.0f;
   double timeout_s = 5.0;
   bool reconnect = false;
+  std::string space = "local";
+  std::vector<std::string> joints;
 };
-
-std::string frame_json(const client::Frame& frame) {
-  const client::SubscriptionInfo& sub = *frame.subscription;
-  return frame_json_line(
-      sub.clip, frame.sequence, frame.clip_time_s, frame.local,
-      [&sub](std::size_t k) { return sub.skeleton.joint_names()[sub.joints[k]]; });
-}
-
-std::string frame_line(const client::Frame& frame) {
-  const client::SubscriptionInfo& sub = *frame.subscription;
-  char line[256];
-  std::snprintf(line, sizeof line, "%s  seq %llu  tick %llu  clip %.3f s  %zu joints",
-                sub.clip.c_str(), static_cast<unsigned long long>(frame.sequence),
-                static_cast<unsigned long long>(frame.tick), frame.clip_time_s, frame.local.size());
-  std::string text = line;
-  if (!frame.local.empty()) {
-    const Transform& root = frame.local.front();
-    std::snprintf(line, sizeof line, "  %s t(%.3f, %.3f, %.3f) r(%.3f, %.3f, %.3f, %.3f)",
-                  sub.skeleton.joint_names()[sub.joints.front()].c_str(), root.translation.x,
-                  root.translation.y, root.translation.z, root.rotation.x, root.rotation.y,
-                  root.rotation.z, root.rotation.w);
-    text += line;
-  }
-  return text;
-}
-
-void print_frame(const WatchOptions& options, const client::Frame& frame) {
-  std::cout << (options.json ? frame_json(frame) : frame_line(frame)) << '\n';
-  std::cout.flush();
-}
 
 const client::Frame& frame_of(const client::Frame& frame) { return frame; }
 const client::Frame& frame_of(const client::HandleFrame& frame) { return frame.frame; }
@@ -107,10 +88,35 @@ const client::Frame& frame_of(const client::HandleFrame& frame) { return frame.f
 template <class NextFrame>
 void print_frames(const WatchOptions& options, NextFrame next_frame) {
   const auto frame_timeout = client::Duration(std::int64_t(options.timeout_s * 1000.0));
+  FramePrinter printer(options.json);
+  // The names of the joints a frame carries, in frame order: made again when a reload or a
+  // reconnect brings a new subscription.
+  std::shared_ptr<const client::SubscriptionInfo> named;  // held, so its address is not reused
+  std::vector<std::string> joint_names;
   for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
-    auto frame = next_frame(frame_timeout);
-    if (!frame) fail(frame.error().message);
-    print_frame(options, frame_of(*frame));
+    auto next = next_frame(frame_timeout);
+    if (!next) fail(next.error().message);
+    const client::Frame& frame = frame_of(*next);
+    const client::SubscriptionInfo& sub = *frame.subscription;
+    if (named != frame.subscription) {
+      joint_names.clear();
+      for (const std::uint32_t j : sub.joints) joint_names.push_back(sub.skeleton.joint_names()[j]);
+      named = frame.subscription;
+    }
+    PrintedFrame printed;
+    printed.clip = sub.clip;
+    printed.sequence = frame.sequence;
+    printed.tick = frame.tick;
+    printed.time_ns = frame.time_ns;
+    printed.clip_time_s = frame.clip_time_s;
+    printed.joint_names = joint_names;
+    printed.skeleton_joint_count = sub.skeleton.joint_count();
+    printed.local = frame.local;
+    printed.model = frame.model;
+    printed.float_names = sub.float_names;
+    printed.floats = frame.floats;
+    std::cout << printer.line(printed) << '\n';
+    std::cout.flush();
   }
 }
 
@@ -146,7 +152,8 @@ void run_watch(const WatchOptions& options) {
   subscribe.clip = options.clip;
   subscribe.loop = *loop;
   subscribe.rate = options.rate;
-  subscribe.space = client::Space::kLocal;
+  subscribe.space = options.space == "model" ? client::Space::kModel : client::Space::kLocal;
+  subscribe.joints = options.joints;
   if (options.reconnect) return run_watch_reconnecting(options, subscribe);
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
@@ -184,6 +191,16 @@ const CommandRegistration registration([](CLI::App& app) {
       ->capture_default_str();
   watch_cmd->add_flag("--reconnect", watch->reconnect,
                       "Reconnect to a lost server and resume the clip where it was");
+  watch_cmd
+      ->add_option("--space", watch->space,
+                   "local (each joint relative to its parent) or model (relative to the root)")
+      ->check(CLI::IsMember({"local", "model"}))
+      ->capture_default_str();
+  watch_cmd
+      ->add_option("--joints", watch->joints,
+                   "Comma-separated joint names to stream (default: every joint); the text "
+                   "line then shows each of them")
+      ->delimiter(',');
   watch_cmd->callback([watch] { run_watch(*watch); });
 });
 

@@ -1,7 +1,9 @@
 // `inbetween client record CLIP --server HOST:PORT --seconds S --out FILE` captures one
-// subscription's messages as they arrive (see clients/record/…/recording.h);
-// `inbetween client replay FILE [--json]` prints the recorded frames as `client watch` does, so
-// a capture can be replayed and diffed against another.
+// subscription's messages as they arrive (see clients/record/…/recording.h). FILE appears only
+// when the recording succeeded: a failed one leaves nothing behind.
+// `inbetween client replay FILE [--json]` prints the recorded frames through the same printer as
+// `client watch` (frame_json.h), so a replay of a stream prints what watching it printed. A
+// file that is not a recording, or holds no frame, is an error (exit 1) naming the file.
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -101,6 +103,7 @@ struct ReplayArgs {
 void run_replay(const ReplayArgs& args) {
   Result<record::FrameReader> reader = record::FrameReader::open(args.file);
   if (!reader) fail(reader.error().message);
+  FramePrinter printer(args.json);
   for (;;) {
     // Frames print as they are read, so a broken tail still shows every frame before it.
     Result<std::optional<record::ReplayedFrame>> next = reader->next();
@@ -110,17 +113,18 @@ void run_replay(const ReplayArgs& args) {
     }
     if (!*next) break;
     const record::ReplayedFrame& f = **next;
-    if (args.json) {
-      std::cout << frame_json_line(f.clip, f.sequence, f.clip_time_s, f.local,
-                                   [&](std::size_t k) { return f.joint_names[k]; })
-                << '\n';
-    } else {
-      char line[256];
-      std::snprintf(line, sizeof line, "%s  seq %llu  tick %llu  clip %.3f s  %zu joints",
-                    f.clip.c_str(), (unsigned long long)f.sequence, (unsigned long long)f.tick,
-                    f.clip_time_s, f.local.size());
-      std::cout << line << '\n';
-    }
+    PrintedFrame printed;
+    printed.clip = f.clip;
+    printed.sequence = f.sequence;
+    printed.tick = f.tick;
+    printed.time_ns = f.time_ns;
+    printed.clip_time_s = f.clip_time_s;
+    printed.joint_names = f.joint_names;
+    printed.skeleton_joint_count = f.skeleton_joint_count;
+    printed.local = f.local;
+    printed.float_names = f.float_names;
+    printed.floats = f.floats;
+    std::cout << printer.line(printed) << '\n';
   }
 }
 

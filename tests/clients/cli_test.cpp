@@ -1,11 +1,16 @@
 // The real `inbetween` executable: `serve` on a free port (it prints where it listens), then
 // `client list` and `client watch --json` against it, checked against the demo asset and the
-// reference evaluator; then SIGHUP (reload) and SIGTERM (graceful exit 0).
+// reference evaluator; then SIGHUP (reload) and SIGTERM (graceful exit 0). A scripted server
+// plays a stream with morph weights to `client watch`, and the same messages recorded replay to
+// the same lines.
+#include <arpa/inet.h>
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -21,6 +26,8 @@
 
 #include "inbetween/demo_rig.h"
 #include "inbetween/gltf_export.h"
+#include "inbetween/protocol/wire.h"
+#include "inbetween/record/recording.h"
 #include "server/server_test_support.h"
 #include "support/run_command.h"
 
@@ -130,8 +137,8 @@ std::string start(ServeProcess& serve) {
     return "";
   }
   const std::string address = "127.0.0.1:" + port;
-  EXPECT_NE(out.find("connect with:  inbetween client list --server " + address), std::string::npos)
-      << out;
+  // The executable's name may come with its path.
+  EXPECT_NE(out.find("client list --server " + address + "\n"), std::string::npos) << out;
   return address;
 }
 
@@ -147,7 +154,8 @@ TEST(Cli, ServeListWatchAndGracefulShutdown) {
   std::vector<std::string> expected;
   for (const Clip& clip : demo.clips) {
     expected.push_back("DemoRig/" + clip.name() + "\t" + float_text(clip.duration()) + "\t" +
-                       std::to_string(demo.skeleton.joint_count()));
+                       std::to_string(demo.skeleton.joint_count()) + "\t" +
+                       std::to_string(clip.float_count()));
   }
   std::sort(expected.begin(), expected.end());
   EXPECT_EQ(lines_of(list.out), expected);
@@ -165,7 +173,8 @@ TEST(Cli, ServeListWatchAndGracefulShutdown) {
     const nlohmann::ordered_json frame = nlohmann::ordered_json::parse(json_lines[i]);
     std::vector<std::string> keys;
     for (const auto& [key, value] : frame.items()) keys.push_back(key);
-    EXPECT_EQ(keys, (std::vector<std::string>{"clip", "sequence", "clip_time", "joints"}));
+    EXPECT_EQ(keys, (std::vector<std::string>{"clip", "sequence", "clip_time", "joints", "tick",
+                                              "time_ns", "floats"}));
     EXPECT_EQ(frame["clip"], "DemoRig/walk");
     EXPECT_EQ(frame["sequence"].get<std::uint64_t>(), i);
     const Pose pose = reference_pose(walk, demo.skeleton, frame["clip_time"].get<double>());
@@ -188,13 +197,46 @@ TEST(Cli, ServeListWatchAndGracefulShutdown) {
     }
   }
 
-  // Without --json: a compact line per frame.
+  // Without --json: a compact line per frame, the first showing the first joint and the next
+  // one that moves in a wave (never the still Hips).
   const CommandResult human = run("client watch DemoRig/wave --server " + address + " --count 2");
   ASSERT_EQ(human.exit_code, 0);
   const std::vector<std::string> human_lines = lines_of(human.out);
   ASSERT_EQ(human_lines.size(), 2u);
   EXPECT_EQ(human_lines[0].rfind("DemoRig/wave  seq 0  tick ", 0), 0u) << human_lines[0];
-  EXPECT_NE(human_lines[1].find("58 joints  Hips t("), std::string::npos) << human_lines[1];
+  EXPECT_NE(human_lines[0].find("58 joints  Hips t("), std::string::npos) << human_lines[0];
+  EXPECT_NE(human_lines[1].find("58 joints  "), std::string::npos) << human_lines[1];
+  EXPECT_EQ(human_lines[1].find("Hips t("), std::string::npos) << human_lines[1];
+
+  // --joints and --space model reach the protocol: only the named joints, as matrices whose
+  // last column is the joint's position, and the text line shows each of them.
+  const CommandResult model = run("client watch DemoRig/walk --server " + address +
+                                  " --count 1 --json --space model --joints LeftHand,Hips");
+  ASSERT_EQ(model.exit_code, 0);
+  const nlohmann::json model_frame = nlohmann::json::parse(model.out);
+  ASSERT_EQ(model_frame["joints"].size(), 2u);
+  EXPECT_EQ(model_frame["joints"][0]["name"], "LeftHand");
+  EXPECT_EQ(model_frame["joints"][1]["name"], "Hips");
+  ASSERT_EQ(model_frame["joints"][0]["matrix"].size(), 4u);
+  EXPECT_FALSE(model_frame["joints"][0].contains("translation"));
+  {
+    const Pose pose = reference_pose(walk, demo.skeleton, model_frame["clip_time"].get<double>());
+    std::vector<glm::mat4> expected_model(demo.skeleton.joint_count());
+    local_to_model(demo.skeleton, pose.local, expected_model);
+    const auto names = demo.skeleton.joint_names();
+    const std::size_t hand =
+        std::size_t(std::find(names.begin(), names.end(), "LeftHand") - names.begin());
+    ASSERT_LT(hand, names.size());
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(model_frame["joints"][0]["matrix"][3][c].get<double>(),
+                  expected_model[hand][3][c], 1e-4);
+    }
+  }
+  const CommandResult model_text = run("client watch DemoRig/walk --server " + address +
+                                       " --count 1 --space model --joints LeftHand,Hips");
+  ASSERT_EQ(model_text.exit_code, 0);
+  EXPECT_NE(model_text.out.find("2 joints  LeftHand p("), std::string::npos) << model_text.out;
+  EXPECT_NE(model_text.out.find(")  Hips p("), std::string::npos) << model_text.out;
 
   // Errors go to stderr with a non-zero exit.
   const CommandResult unknown =
@@ -264,7 +306,12 @@ TEST(Cli, WatchWithReconnectSurvivesAServerRestartAndResumesTheClip) {
 
 TEST(Cli, ServeNamesLibraryClipsAfterTheFileStem) {
   const TempDir dir;
-  ASSERT_TRUE(gltf::save_file(dir.path() / "Robot.glb", exportable_asset("ignored")).ok());
+  const Asset robot = exportable_asset("ignored");
+  ASSERT_TRUE(gltf::save_file(dir.path() / "Robot.glb", robot).ok());
+  // The last column counts the morph weights and float properties: "move" has some.
+  ASSERT_EQ(robot.clips[0].name(), "move");
+  ASSERT_EQ(robot.clips[0].float_count(), 2u);
+  ASSERT_EQ(robot.clips[1].float_count(), 0u);
   ServeProcess serve(
       {"--library", dir.path().string(), "--listen", "127.0.0.1:0", "--log-level", "error"});
   const std::string address = start(serve);
@@ -272,7 +319,7 @@ TEST(Cli, ServeNamesLibraryClipsAfterTheFileStem) {
   const CommandResult list = run("client list --server " + address);
   ASSERT_EQ(list.exit_code, 0);
   EXPECT_EQ(lines_of(list.out),
-            (std::vector<std::string>{"Robot/move\t2\t4", "Robot/still\t0\t4"}));
+            (std::vector<std::string>{"Robot/move\t2\t4\t2", "Robot/still\t0\t4\t0"}));
 
   // A new version of the file with a third animation, picked up on SIGHUP (not watching).
   Asset more = exportable_asset("ignored");
@@ -291,10 +338,218 @@ TEST(Cli, ServeNamesLibraryClipsAfterTheFileStem) {
     std::this_thread::sleep_for(20ms);
     after = lines_of(run("client list --server " + address).out);
   }
-  EXPECT_EQ(after, (std::vector<std::string>{"Robot/move\t2\t4", "Robot/pose\t0\t4",
-                                             "Robot/still\t0\t4"}));
+  EXPECT_EQ(after, (std::vector<std::string>{"Robot/move\t2\t4\t2", "Robot/pose\t0\t4\t0",
+                                             "Robot/still\t0\t4\t0"}));
   serve.signal(SIGINT);
   EXPECT_EQ(serve.wait(), 0);
+}
+
+// A pretend pose server on a loopback port that plays one scripted stream: a three-joint
+// skeleton (Root, Arm, Hand) with two morph weights, whose frames move the Hand a little and turn
+// the Arm a lot. It answers Hello, ListClips (with `clips`), Subscribe (Subscribed, then every
+// frame at once), Unsubscribe and nothing else, for each connection in turn until destroyed.
+class ScriptedServer {
+ public:
+  static constexpr int kFrames = 5;
+  static constexpr std::uint64_t kFirstTick = 100;
+
+  explicit ScriptedServer(bool with_clips = true) : with_clips_(with_clips) {
+    listen_fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::bind(listen_fd_, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
+    EXPECT_EQ(::listen(listen_fd_, 4), 0);
+    socklen_t length = sizeof address;
+    ::getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&address), &length);
+    port_ = ntohs(address.sin_port);
+    thread_ = std::thread([this] { accept_loop(); });
+  }
+  ~ScriptedServer() {
+    stop_ = true;
+    thread_.join();
+    ::close(listen_fd_);
+  }
+  std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+
+  // The Subscribed answer and the frames, as the server sends them (request_id: the Subscribe's).
+  static std::vector<std::uint8_t> subscribed(std::uint32_t request_id) {
+    flatbuffers::FlatBufferBuilder b;
+    const std::vector<flatbuffers::Offset<flatbuffers::String>> names = {
+        b.CreateString("Root"), b.CreateString("Arm"), b.CreateString("Hand")};
+    const std::vector<flatbuffers::Offset<flatbuffers::String>> float_names = {
+        b.CreateString("Hand/weights/0"), b.CreateString("Hand/weights/1")};
+    const std::vector<std::int32_t> parents = {-1, 0, 1};
+    const std::vector<protocol::Transform> rest(3, protocol::to_wire(Transform{}));
+    const std::vector<std::uint32_t> joints = {0, 1, 2};
+    return protocol::encode_envelope(
+        b, request_id,
+        protocol::CreateSubscribedDirect(b, 1, protocol::SubscribedReason::Subscribed,
+                                         "Scripted/wave", 1.0f, 0.0f, protocol::LoopMode::Loop,
+                                         protocol::Space::Local, &names, &parents, &rest, &joints,
+                                         &float_names, 60.0, 1.0f, false, kFirstTick));
+  }
+  static std::vector<std::uint8_t> frame(int k) {
+    std::vector<protocol::Transform> local;
+    local.push_back(protocol::to_wire(Transform{}));
+    Transform arm;
+    arm.rotation = glm::angleAxis(glm::radians(10.0f * float(k)), glm::vec3(0, 0, 1));
+    local.push_back(protocol::to_wire(arm));
+    Transform hand;
+    hand.translation = glm::vec3(0.01f * float(k), 0.5f, 0.0f);
+    local.push_back(protocol::to_wire(hand));
+    const std::vector<float> floats = {0.1f * float(k), 1.0f - 0.1f * float(k)};
+    flatbuffers::FlatBufferBuilder b;
+    return protocol::encode_envelope(
+        b, 0,
+        protocol::CreatePoseFrameDirect(b, 1, std::uint64_t(k), kFirstTick + std::uint64_t(k),
+                                        1'000'000'000 + std::int64_t(k) * 16'666'667,
+                                        double(k) / 60.0, &local, nullptr, &floats));
+  }
+
+ private:
+  static void send_all(int fd, std::span<const std::uint8_t> bytes) {
+    for (std::size_t sent = 0; sent < bytes.size();) {
+      const ssize_t n = ::send(fd, bytes.data() + sent, bytes.size() - sent, MSG_NOSIGNAL);
+      if (n <= 0) return;
+      sent += std::size_t(n);
+    }
+  }
+
+  void accept_loop() {
+    while (!stop_) {
+      pollfd p{listen_fd_, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      const int fd = ::accept(listen_fd_, nullptr, nullptr);
+      if (fd < 0) continue;
+      serve(fd);
+      ::close(fd);
+    }
+  }
+
+  void serve(int fd) {
+    std::vector<std::uint8_t> buffer;
+    const auto end = std::chrono::steady_clock::now() + 10s;
+    while (!stop_ && std::chrono::steady_clock::now() < end) {
+      pollfd p{fd, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      std::uint8_t chunk[4096];
+      const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
+      if (n <= 0) return;
+      buffer.insert(buffer.end(), chunk, chunk + n);
+      while (buffer.size() >= 4) {
+        std::uint32_t size = 0;
+        std::memcpy(&size, buffer.data(), 4);
+        if (buffer.size() < 4 + size) break;
+        const std::vector<std::uint8_t> message(buffer.begin(),
+                                                buffer.begin() + std::ptrdiff_t(4 + size));
+        buffer.erase(buffer.begin(), buffer.begin() + std::ptrdiff_t(4 + size));
+        Result<const protocol::Envelope*> envelope = protocol::verify_envelope(message);
+        if (!envelope) return;
+        const std::uint32_t rid = (*envelope)->request_id();
+        flatbuffers::FlatBufferBuilder b;
+        switch ((*envelope)->message_type()) {
+          case protocol::Message::Hello:
+            send_all(fd, protocol::encode_envelope(
+                             b, rid,
+                             protocol::CreateWelcome(
+                                 b, protocol::kProtocolMajor, protocol::kProtocolMinor,
+                                 b.CreateString("scripted"), b.CreateString("0"), 60.0)));
+            break;
+          case protocol::Message::ListClips: {
+            std::vector<flatbuffers::Offset<protocol::ClipInfo>> clips;
+            if (with_clips_) {
+              clips.push_back(protocol::CreateClipInfoDirect(b, "Scripted/wave", 1.0f, 3, 0.0f, 2));
+            }
+            send_all(fd,
+                     protocol::encode_envelope(b, rid, protocol::CreateClipListDirect(b, &clips)));
+            break;
+          }
+          case protocol::Message::Subscribe:
+            send_all(fd, subscribed(rid));
+            for (int k = 0; k < kFrames; ++k) send_all(fd, frame(k));
+            break;
+          case protocol::Message::Unsubscribe:
+            send_all(fd, protocol::encode_envelope(b, rid, protocol::CreateUnsubscribed(b, 1)));
+            break;
+          default:
+            return;
+        }
+      }
+    }
+  }
+
+  bool with_clips_;
+  int listen_fd_ = -1;
+  std::uint16_t port_ = 0;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+TEST(Cli, WatchShowsTheJointThatMovesTheFloatsByNameAndTheTick) {
+  ScriptedServer server;
+  const CommandResult text =
+      run("client watch Scripted/wave --server " + server.address() + " --count 5 --timeout 3");
+  ASSERT_EQ(text.exit_code, 0);
+  const std::vector<std::string> lines = lines_of(text.out);
+  ASSERT_EQ(lines.size(), 5u) << text.out;
+  // The first line has nothing to compare with and shows the first joint; later ones the Arm,
+  // which turns 10° a frame while the Hand moves 1 cm and the Root not at all.
+  EXPECT_EQ(lines[0],
+            "Scripted/wave  seq 0  tick 100  clip 0.000 s  3 joints  Root t(0.000, 0.000, 0.000) "
+            "r(0.000, 0.000, 0.000, 1.000)  floats Hand/weights/0=0.000 Hand/weights/1=1.000");
+  EXPECT_EQ(lines[2],
+            "Scripted/wave  seq 2  tick 102  clip 0.033 s  3 joints  Arm t(0.000, 0.000, 0.000) "
+            "r(0.000, 0.000, 0.174, 0.985)  floats Hand/weights/0=0.200 Hand/weights/1=0.800");
+
+  const CommandResult json = run("client watch Scripted/wave --server " + server.address() +
+                                 " --count 5 --timeout 3 --json");
+  ASSERT_EQ(json.exit_code, 0);
+  const std::vector<std::string> json_lines = lines_of(json.out);
+  ASSERT_EQ(json_lines.size(), 5u);
+  const nlohmann::ordered_json third = nlohmann::ordered_json::parse(json_lines[2]);
+  EXPECT_EQ(third["tick"].get<std::uint64_t>(), 102u);
+  EXPECT_EQ(third["time_ns"].get<std::int64_t>(), 1'000'000'000 + 2 * 16'666'667);
+  EXPECT_EQ(third["floats"].dump(), R"({"Hand/weights/0":0.2,"Hand/weights/1":0.8})");
+  EXPECT_EQ(third["joints"][2]["translation"].dump(), "[0.02,0.5,0.0]");
+}
+
+// `client replay` prints a recording through the same printer as `client watch`: the same
+// messages, recorded, replay to exactly the lines watching them printed, text and JSON.
+TEST(Cli, ReplayOfAStreamPrintsWhatWatchingItPrinted) {
+  const TempDir dir;
+  const std::filesystem::path file = dir.path() / "scripted.inbtrec";
+  {
+    Result<record::RecordingWriter> writer = record::RecordingWriter::create(file);
+    ASSERT_TRUE(writer.ok()) << writer.error().message;
+    ASSERT_TRUE(writer->append(0, ScriptedServer::subscribed(1)).ok());
+    for (int k = 0; k < ScriptedServer::kFrames; ++k) {
+      ASSERT_TRUE(writer->append(k * 16'666'667, ScriptedServer::frame(k)).ok());
+    }
+    ASSERT_TRUE(writer->close().ok());
+  }
+  ScriptedServer server;
+  for (const std::string json : {"", " --json"}) {
+    const CommandResult watched =
+        run("client watch Scripted/wave --timeout 3 --count 5 --server " + server.address() + json);
+    ASSERT_EQ(watched.exit_code, 0);
+    const CommandResult replayed = run("client replay " + file.string() + json);
+    ASSERT_EQ(replayed.exit_code, 0);
+    EXPECT_EQ(lines_of(watched.out).size(), 5u);
+    EXPECT_EQ(replayed.out, watched.out);
+  }
+}
+
+TEST(Cli, ListSaysWhenAServerHasNoClips) {
+  ScriptedServer empty(/*with_clips=*/false);
+  const CommandResult out = run("client list --server " + empty.address());
+  EXPECT_EQ(out.exit_code, 0);
+  EXPECT_EQ(out.out, "");
+  const CommandResult both = run("client list --server " + empty.address(), true);
+  EXPECT_EQ(both.out, "inbetween client: the server at " + empty.address() + " serves no clips\n");
+
+  ScriptedServer one;
+  EXPECT_EQ(run("client list --server " + one.address()).out, "Scripted/wave\t1\t3\t2\n");
 }
 
 TEST(Cli, ServeRefusesABadListenAddress) {

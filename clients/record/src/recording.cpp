@@ -1,6 +1,10 @@
 #include "inbetween/record/recording.h"
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstring>
+#include <utility>
 
 namespace inbetween::record {
 
@@ -9,11 +13,42 @@ namespace proto = inbetween::protocol;
 Result<RecordingWriter> RecordingWriter::create(const std::filesystem::path& path) {
   RecordingWriter writer;
   writer.path_ = path;
-  writer.out_.open(path, std::ios::binary | std::ios::trunc);
-  if (!writer.out_) return make_error(path.string(), ": cannot create the recording");
+  // Beside the target, so the final rename stays on one file system (and is atomic).
+  std::filesystem::path temporary = path;
+  temporary += ".partial-" + std::to_string(::getpid());
+  writer.out_.open(temporary, std::ios::binary | std::ios::trunc);
+  if (!writer.out_) {
+    return make_error(path.string(), ": cannot create the recording (", std::strerror(errno), ")");
+  }
+  writer.temporary_ = std::move(temporary);
   writer.out_.write(kMagic, sizeof kMagic);
   if (!writer.out_) return make_error(path.string(), ": cannot write the recording");
   return writer;
+}
+
+RecordingWriter::RecordingWriter(RecordingWriter&& other) noexcept
+    : out_(std::move(other.out_)),
+      path_(std::move(other.path_)),
+      temporary_(std::exchange(other.temporary_, {})) {}
+
+RecordingWriter& RecordingWriter::operator=(RecordingWriter&& other) noexcept {
+  if (this != &other) {
+    discard();
+    out_ = std::move(other.out_);
+    path_ = std::move(other.path_);
+    temporary_ = std::exchange(other.temporary_, {});
+  }
+  return *this;
+}
+
+RecordingWriter::~RecordingWriter() { discard(); }
+
+void RecordingWriter::discard() {
+  if (temporary_.empty()) return;
+  out_.close();
+  std::error_code ignored;
+  std::filesystem::remove(temporary_, ignored);
+  temporary_.clear();
 }
 
 Status RecordingWriter::append(std::int64_t time_ns, std::span<const std::uint8_t> message) {
@@ -26,8 +61,20 @@ Status RecordingWriter::append(std::int64_t time_ns, std::span<const std::uint8_
 }
 
 Status RecordingWriter::close() {
+  if (temporary_.empty()) return make_error(path_.string(), ": the recording is closed already");
   out_.close();
-  if (!out_) return make_error(path_.string(), ": closing the recording failed");
+  if (!out_) {
+    discard();
+    return make_error(path_.string(), ": closing the recording failed (disk full?)");
+  }
+  std::error_code ec;
+  std::filesystem::rename(temporary_, path_, ec);
+  if (ec) {
+    discard();
+    return make_error(path_.string(),
+                      ": cannot move the finished recording into place: ", ec.message());
+  }
+  temporary_.clear();
   return {};
 }
 
@@ -88,7 +135,15 @@ Result<std::optional<ReplayedFrame>> FrameReader::next() {
   for (;;) {
     Result<std::optional<RecordedMessage>> next = reader_.next();
     if (!next) return next.error();
-    if (!*next) return std::optional<ReplayedFrame>();
+    if (!*next) {
+      if (messages_ == 0) {
+        return make_error(path_.string(),
+                          ": the recording holds no messages (was `client record` interrupted?)");
+      }
+      if (frames_ == 0) return make_error(path_.string(), ": the recording holds no frames");
+      return std::optional<ReplayedFrame>();
+    }
+    ++messages_;
     const proto::Envelope& envelope = *(*next)->envelope;
     if (envelope.message_type() == proto::Message::Subscribed) {
       const proto::Subscribed& s = *envelope.message_as_Subscribed();
@@ -104,6 +159,11 @@ Result<std::optional<ReplayedFrame>> FrameReader::next() {
         }
         joint_names_.push_back(s.joint_names()->Get(j)->str());
       }
+      skeleton_joint_count_ = s.joint_names()->size();
+      float_names_.clear();
+      if (s.float_names()) {
+        for (const auto* name : *s.float_names()) float_names_.push_back(name->str());
+      }
       subscribed_ = true;
       continue;
     }
@@ -115,10 +175,17 @@ Result<std::optional<ReplayedFrame>> FrameReader::next() {
       return make_error(path_.string(), ": frame ", f.sequence(), " carries ", count,
                         " local transforms for ", joint_names_.size(), " joints");
     }
-    ReplayedFrame frame{clip_, f.sequence(), f.tick(), f.time_ns(), f.clip_time(),
-                        joint_names_, {}};
+    const std::size_t float_count = f.floats() ? f.floats()->size() : 0;
+    if (float_count != float_names_.size()) {
+      return make_error(path_.string(), ": frame ", f.sequence(), " carries ", float_count,
+                        " floats for ", float_names_.size(), " float names");
+    }
+    ReplayedFrame frame{clip_,        f.sequence(),          f.tick(), f.time_ns(),  f.clip_time(),
+                        joint_names_, skeleton_joint_count_, {},       float_names_, {}};
     frame.local.reserve(count);
     for (const proto::Transform* t : *f.local()) frame.local.push_back(proto::from_wire(*t));
+    if (f.floats()) frame.floats.assign(f.floats()->begin(), f.floats()->end());
+    ++frames_;
     return std::optional<ReplayedFrame>(std::move(frame));
   }
 }

@@ -31,17 +31,32 @@ inline constexpr char kMagic[8] = {'I', 'N', 'B', 'T', 'R', 'E', 'C', '1'};
 // A recorded message larger than this is refused as corrupt.
 inline constexpr std::uint32_t kMaxRecordedMessageBytes = 64u << 20;
 
+// Writes a recording to a temporary file beside path ("PATH.partial-PID") and renames it to
+// path only when close() succeeds, so a recording that fails half-way (the server went away, the
+// disk filled up, the clip does not exist) never leaves a file behind, nor replaces an older
+// recording at path. Destroying a writer that was not closed removes the temporary file.
 class RecordingWriter {
  public:
-  // Creates (or truncates) path and writes the magic.
-  static Result<RecordingWriter> create(const std::filesystem::path& path);
+  // Creates the temporary file and writes the magic; path itself is not touched yet.
+  [[nodiscard]] static Result<RecordingWriter> create(const std::filesystem::path& path);
+  RecordingWriter(RecordingWriter&& other) noexcept;
+  RecordingWriter& operator=(RecordingWriter&& other) noexcept;
+  ~RecordingWriter();
+
   // message: a whole size-prefixed protocol message.
-  Status append(std::int64_t time_ns, std::span<const std::uint8_t> message);
-  Status close();
+  [[nodiscard]] Status append(std::int64_t time_ns, std::span<const std::uint8_t> message);
+  // Flushes, closes and renames the temporary file to path. After an error nothing is left.
+  [[nodiscard]] Status close();
+  // The temporary file being written (empty once closed).
+  const std::filesystem::path& temporary_path() const { return temporary_; }
 
  private:
+  RecordingWriter() = default;
+  void discard();
+
   std::ofstream out_;
   std::filesystem::path path_;
+  std::filesystem::path temporary_;  // empty when there is nothing to clean up
 };
 
 struct RecordedMessage {
@@ -71,12 +86,17 @@ struct ReplayedFrame {
   std::int64_t time_ns = 0;
   double clip_time_s = 0.0;
   std::vector<std::string> joint_names;  // in frame order
+  std::size_t skeleton_joint_count = 0;  // the whole skeleton's (a frame may carry fewer)
   std::vector<Transform> local;
+  std::vector<std::string> float_names;  // one per floats entry (Subscribed.float_names)
+  std::vector<float> floats;             // morph weights and float properties
 };
 
 // Reads a recording frame by frame (local space only), so a broken tail still yields every
 // frame before it. An error when the file is broken, when a frame comes before any Subscribed,
-// or when a frame's joint count disagrees with it.
+// when a frame's joint or float count disagrees with it, and at the end of a recording that
+// holds no message or no frame (the error names the file), so that replaying an empty capture
+// is never mistaken for replaying a quiet one.
 class FrameReader {
  public:
   static Result<FrameReader> open(const std::filesystem::path& path);
@@ -90,7 +110,11 @@ class FrameReader {
   std::filesystem::path path_;
   std::string clip_;
   std::vector<std::string> joint_names_;  // in frame order
+  std::size_t skeleton_joint_count_ = 0;
+  std::vector<std::string> float_names_;
   bool subscribed_ = false;
+  std::uint64_t messages_ = 0;
+  std::uint64_t frames_ = 0;
 };
 
 // Every frame of a recording (an error if any part of it is broken).
