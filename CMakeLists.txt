@@ -68,8 +68,12 @@ if(INBETWEEN_SANITIZE)
   add_link_options(-fsanitize=${INBETWEEN_SANITIZE})
 endif()
 
-# Where the read-only shared test data lives when it is there (tests skip without it).
-get_filename_component(INBETWEEN_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" ABSOLUTE)
+# Where the read-only shared test data lives when it is there: INBETWEEN_SHARED_DIR/data, by
+# default ../shared beside the repository. Tests skip without it; $INBETWEEN_DATA_DIR, read when
+# they run, points them at another data folder (tests/support/shared_data.h).
+get_filename_component(inbetween_default_shared_dir "${CMAKE_SOURCE_DIR}/../shared" ABSOLUTE)
+set(INBETWEEN_SHARED_DIR "${inbetween_default_shared_dir}" CACHE PATH
+    "Folder whose data/ subfolder holds the shared test models (tests skip without it)")
 
 add_subdirectory(runtime)
 add_subdirectory(schema)

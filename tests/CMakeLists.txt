@@ -1,7 +1,9 @@
 include(GoogleTest)
 
 # inbetween_add_test(NAME SOURCES … LIBS …): one test executable per module, registered with ctest.
-# Tests find ../shared/data through INBETWEEN_SHARED_DIR and skip with a message when it is absent.
+# Tests find the shared data through $INBETWEEN_DATA_DIR or INBETWEEN_SHARED_DIR/data
+# (tests/support/shared_data.h) and skip with a message when it is absent; gtest_discover_tests
+# gives each test the SKIP_REGULAR_EXPRESSION that makes ctest count a GTEST_SKIP as skipped.
 function(inbetween_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
@@ -14,6 +16,15 @@ function(inbetween_add_test name)
   inbetween_warnings(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
+
+# Whether the shared data is there, as a test of its own: without it ctest's summary lists
+# shared_test_data as skipped next to the tests that skipped for it, and its output says where it
+# looked and how to point the tests elsewhere.
+add_test(NAME shared_test_data
+         COMMAND ${CMAKE_COMMAND} -DSHARED_DIR=${INBETWEEN_SHARED_DIR}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/shared_data.cmake)
+set_tests_properties(shared_test_data PROPERTIES
+  SKIP_REGULAR_EXPRESSION "shared test data not found" TIMEOUT 30)
 
 # Every test folder, listed: a listed folder that is missing fails the configure step, so a
 # rename cannot silently drop a suite. A new folder is added here.
