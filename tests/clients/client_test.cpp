@@ -180,6 +180,19 @@ TEST(Connect, APeerThatGreetsWithTextIsNamedEvenWithAHugeLimit) {
             std::string::npos)
       << c.error().message;
 
+  // A web server that answers a binary request with a page (Python's http.server does).
+  FakeServer web([](int fd) {
+    (void)read_message(fd);
+    const std::string page = "<!DOCTYPE HTML>\n<html lang=\"en\">\n";
+    write_all(fd, std::span(reinterpret_cast<const std::uint8_t*>(page.data()), page.size()));
+  });
+  Result<client::Client> w = client::Client::connect(web.address(), quick());
+  ASSERT_FALSE(w.ok());
+  EXPECT_NE(w.error().message.find("answered with text, not the Inbetween protocol: "
+                                   "'<!DOCTYPE HTML>…' (is this a web server?)"),
+            std::string::npos)
+      << w.error().message;
+
   // Three bytes and a hang-up: too short for a size prefix, and still text.
   FakeServer terse([](int fd) {
     (void)read_message(fd);

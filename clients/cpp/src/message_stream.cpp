@@ -65,6 +65,10 @@ Error text_reply_error(const std::string& peer, std::span<const std::uint8_t> by
   const char* hint = "";
   if (quoted.rfind("HTTP/", 0) == 0) hint = " (is this an HTTP server?)";
   if (quoted.rfind("SSH-", 0) == 0) hint = " (is this an SSH server?)";
+  if (quoted.rfind("<!DOCTYPE", 0) == 0 || quoted.rfind("<html", 0) == 0 ||
+      quoted.rfind("<HTML", 0) == 0) {
+    hint = " (is this a web server?)";
+  }
   return Error{"the peer at " + peer + " answered with text, not the Inbetween protocol: '" +
                quoted + (cut ? "…" : "") + "'" + hint};
 }
