@@ -11,6 +11,7 @@
 
 #include "command_registry.h"
 #include "inbetween/load/load_generator.h"
+#include "inbetween/protocol/host_port.h"
 
 namespace inbetween::tools {
 namespace {
@@ -22,26 +23,15 @@ struct LoadArgs {
   bool json = false;
 };
 
-// "HOST:PORT" into options; false with a message on stderr when it is not one.
+// "HOST:PORT" into options (the parser every command shares); false with a message on stderr.
 bool parse_server(const std::string& text, load::LoadOptions& options) {
-  const auto colon = text.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 == text.size()) {
-    std::fprintf(stderr, "inbetween load: --server wants HOST:PORT, got '%s'\n", text.c_str());
+  Result<protocol::HostPort> address = protocol::parse_host_port(text);
+  if (!address) {
+    std::fprintf(stderr, "inbetween load: --server: %s\n", address.error().message.c_str());
     return false;
   }
-  try {
-    std::size_t used = 0;
-    const int port = std::stoi(text.substr(colon + 1), &used);
-    if (used != text.size() - colon - 1 || port < 1 || port > 65535) throw std::out_of_range("");
-    options.port = static_cast<std::uint16_t>(port);
-  } catch (const std::exception&) {
-    std::fprintf(stderr, "inbetween load: bad port in --server '%s'\n", text.c_str());
-    return false;
-  }
-  options.host = text.substr(0, colon);
-  if (options.host.size() > 2 && options.host.front() == '[' && options.host.back() == ']') {
-    options.host = options.host.substr(1, options.host.size() - 2);
-  }
+  options.host = address->host;
+  options.port = address->port;
   return true;
 }
 
@@ -77,7 +67,7 @@ class StopOnSignals {
 
 void run(const LoadArgs& args_in) {
   LoadArgs args = args_in;
-  if (!parse_server(args.server, args.options)) throw CLI::RuntimeError(2);
+  if (!parse_server(args.server, args.options)) throw CLI::RuntimeError(1);
   std::size_t start = 0;
   while (!args.clips.empty() && start <= args.clips.size()) {
     const std::size_t comma = std::min(args.clips.find(',', start), args.clips.size());
@@ -113,19 +103,19 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
               "latency and bandwidth");
   cmd->add_option("--server", args->server, "HOST:PORT of the server")->capture_default_str();
   cmd->add_option("--connections", args->options.connections, "TCP connections to open")
-      ->check(CLI::Range(1, 100000))
+      ->check(in_range(1, 100000))
       ->capture_default_str();
   cmd->add_option("--subscriptions-per-connection", args->options.subscriptions_per_connection,
                   "subscriptions on each connection")
-      ->check(CLI::Range(1, 100000))
+      ->check(in_range(1, 100000))
       ->capture_default_str();
   cmd->add_option("--clips", args->clips,
                   "comma-separated clip names, used round-robin (default: every clip listed)");
   cmd->add_option("--seconds", args->options.seconds, "measured seconds (after the warm-up)")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   cmd->add_option("--warmup", args->options.warmup_s, "seconds not measured after subscribing")
-      ->check(CLI::NonNegativeNumber)
+      ->check(non_negative())
       ->capture_default_str();
   cmd->add_flag("--json", args->json, "print the summary as one JSON object");
   cmd->callback([args] { run(*args); });

@@ -11,28 +11,6 @@ namespace inbetween::client {
 using asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
 
-Result<HostPort> parse_host_port(std::string_view text) {
-  const std::size_t colon = text.rfind(':');
-  if (colon == std::string_view::npos || colon == 0 || colon + 1 == text.size()) {
-    return make_error("expected HOST:PORT (for example 127.0.0.1:7450), got '", text, "'");
-  }
-  std::string_view host = text.substr(0, colon);
-  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') {
-    host = host.substr(1, host.size() - 2);
-  } else if (host.find(':') != std::string_view::npos) {
-    return make_error("an IPv6 address needs brackets, as in [::1]:7450; got '", text, "'");
-  }
-  const std::string_view port_text = text.substr(colon + 1);
-  unsigned port = 0;
-  const auto [end, ec] =
-      std::from_chars(port_text.data(), port_text.data() + port_text.size(), port);
-  if (ec != std::errc() || end != port_text.data() + port_text.size() || port == 0 ||
-      port > 65535) {
-    return make_error("port must be a number from 1 to 65535, got '", port_text, "'");
-  }
-  return HostPort{std::string(host), std::uint16_t(port)};
-}
-
 namespace {
 
 bool is_text_byte(std::uint8_t c) {

@@ -16,6 +16,7 @@
 #include <string_view>
 #include <vector>
 
+#include "inbetween/protocol/host_port.h"
 #include "inbetween/protocol/wire.h"
 #include "inbetween/result.h"
 
@@ -23,12 +24,10 @@ namespace inbetween::client {
 
 using Duration = std::chrono::milliseconds;
 
-// "HOST:PORT" with a numeric IPv4 address, a host name, or a bracketed IPv6 address ("[::1]:7450").
-struct HostPort {
-  std::string host;
-  std::uint16_t port = 0;
-};
-Result<HostPort> parse_host_port(std::string_view text);
+// "HOST:PORT" with a numeric IPv4 address, a host name, or a bracketed IPv6 address ("[::1]:7450"):
+// the protocol module's one parser, which `serve --listen` uses too.
+using protocol::HostPort;
+using protocol::parse_host_port;
 
 // One received message. Owns its bytes (the whole size-prefixed buffer, aligned), so the
 // envelope stays valid as long as this object lives.
