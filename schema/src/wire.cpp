@@ -84,4 +84,21 @@ const char* space_name(Space space) {
   return "unknown";
 }
 
+bool looks_like_text(std::span<const std::uint8_t> first_bytes) {
+  if (first_bytes.size() < kSizePrefixBytes) return false;
+  for (const std::uint8_t c : first_bytes.first(kSizePrefixBytes)) {
+    const bool printable = (c >= 0x20 && c < 0x7F) || c == '\t' || c == '\r' || c == '\n';
+    if (!printable) return false;
+  }
+  return true;
+}
+
+bool looks_like_http(std::string_view text) {
+  for (const std::string_view start :
+       {"GET ", "HEAD ", "POST ", "PUT ", "DELETE ", "OPTIONS ", "PATCH ", "CONNECT ", "HTTP/"}) {
+    if (text.substr(0, start.size()) == start) return true;
+  }
+  return false;
+}
+
 }  // namespace inbetween::protocol

@@ -82,9 +82,11 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::p
 }
 
 Result<std::shared_ptr<const LibraryFile>> load_library_file(const fs::path& path,
+                                                             FileStamp* stamp_read,
                                                              const loader::LoadOptions& options) {
   Result<FileStamp> stamp = stamp_of(path);
   if (!stamp) return stamp.error();
+  if (stamp_read != nullptr) *stamp_read = *stamp;
   // The importer's messages start with the file name already.
   Result<Asset> asset = loader::load_animation_file(path, options);
   if (!asset) return asset.error();
@@ -116,12 +118,13 @@ ClipLibrary ClipLibrary::load(std::vector<fs::path> sources, std::vector<std::st
     if (!fs::exists(source, ec))
       problems.push_back(source.string() + ": no such file or directory");
   }
-  for (const fs::path& path : library.files_of_sources()) {
+  for (const fs::path& path : library.files_of_sources(&problems)) {
+    FileStamp stamp;
     Result<std::shared_ptr<const LibraryFile>> file =
-        load_library_file(path, library.load_options_);
+        load_library_file(path, &stamp, library.load_options_);
     if (!file) {
       problems.push_back(file.error().message);
-      if (Result<FileStamp> stamp = stamp_of(path)) library.note_failure(path, *stamp);
+      library.note_failure(path, stamp);
       continue;
     }
     for (const std::string& warning : (*file)->warnings) {
@@ -132,16 +135,24 @@ ClipLibrary ClipLibrary::load(std::vector<fs::path> sources, std::vector<std::st
   return library;
 }
 
-std::vector<fs::path> ClipLibrary::files_of_sources() const {
+std::vector<fs::path> ClipLibrary::files_of_sources(std::vector<std::string>* problems) const {
   std::vector<fs::path> files;
   for (const fs::path& source : sources_) {
     std::error_code ec;
     if (fs::is_directory(source, ec)) {
+      // Model collections nest (Model/Model.glb, Model/glTF-Binary/Model.glb): look at every
+      // level. Directory symlinks are not followed, so a link cannot make the walk loop.
       std::vector<fs::path> in_dir;
-      for (fs::directory_iterator it(source, ec), end; !ec && it != end; it.increment(ec)) {
+      for (fs::recursive_directory_iterator it(
+               source, fs::directory_options::skip_permission_denied, ec),
+           end;
+           !ec && it != end; it.increment(ec)) {
         if (it->is_regular_file(ec) && loader::is_animation_file(it->path())) {
           in_dir.push_back(it->path());
         }
+      }
+      if (in_dir.empty() && problems != nullptr) {
+        problems->push_back("no .gltf/.glb/.bvh file under " + source.string());
       }
       std::sort(in_dir.begin(), in_dir.end());
       files.insert(files.end(), in_dir.begin(), in_dir.end());
@@ -201,18 +212,56 @@ std::vector<std::shared_ptr<const LibraryClip>> ClipLibrary::clips() const {
   return all;
 }
 
-std::vector<fs::path> ClipLibrary::changed_files() const {
+std::vector<fs::path> ClipLibrary::changed_files(RetryFailed retry, Clock::time_point now) const {
   std::vector<fs::path> changed;
   for (const fs::path& path : files_of_sources()) {
     Result<FileStamp> stamp = stamp_of(path);
     if (!stamp) continue;  // vanished between listing and stat: nothing to load
     if (auto it = files_.find(path); it != files_.end() && it->second->stamp == *stamp) continue;
-    if (auto it = failed_.find(path); it != failed_.end() && it->second == *stamp) continue;
+    if (auto it = failed_.find(path); it != failed_.end() && it->second.stamp == *stamp &&
+                                      retry == RetryFailed::kAfterBackOff &&
+                                      now < it->second.retry_at) {
+      continue;
+    }
     changed.push_back(path);
   }
   return changed;
 }
 
-void ClipLibrary::note_failure(const fs::path& path, FileStamp stamp) { failed_[path] = stamp; }
+std::vector<std::string> ClipLibrary::remove_missing_files() {
+  std::vector<std::string> removed;
+  const std::vector<fs::path> present = files_of_sources();
+  const std::set<fs::path> on_disk(present.begin(), present.end());
+  for (auto it = files_.begin(); it != files_.end();) {
+    // Built-in assets (the demo, tests) have no file to lose.
+    if (on_disk.count(it->first) || it->first.begin()->string() == "<builtin>") {
+      ++it;
+      continue;
+    }
+    for (const auto& clip : it->second->clips) {
+      auto owner = owners_.find(clip->name);
+      if (owner != owners_.end() && owner->second == it->first) {
+        clips_.erase(clip->name);
+        owners_.erase(owner);
+        removed.push_back(clip->name);
+      }
+    }
+    it = files_.erase(it);
+  }
+  for (auto it = failed_.begin(); it != failed_.end();) {
+    it = on_disk.count(it->first) ? std::next(it) : failed_.erase(it);
+  }
+  return removed;
+}
+
+void ClipLibrary::note_failure(const fs::path& path, FileStamp stamp, Clock::time_point now) {
+  constexpr Clock::duration kFirstRetry = std::chrono::seconds(2);
+  constexpr Clock::duration kLongestRetry = std::chrono::seconds(60);
+  Clock::duration back_off = kFirstRetry;
+  if (auto it = failed_.find(path); it != failed_.end() && it->second.stamp == stamp) {
+    back_off = std::min(it->second.back_off * 2, kLongestRetry);
+  }
+  failed_[path] = FailedLoad{stamp, now + back_off, back_off};
+}
 
 }  // namespace inbetween::server

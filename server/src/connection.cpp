@@ -9,6 +9,7 @@
 #include <cmath>
 #include <set>
 
+#include "inbetween/log_escape.h"
 #include "server_impl.h"
 
 namespace inbetween::server {
@@ -18,6 +19,8 @@ namespace {
 using protocol::ErrorCode;
 
 constexpr float kMaxRate = 1000.0f;
+// The slowest send rate a subscription may ask for: a frame every 1,000 s.
+constexpr double kMinSendHz = 1e-3;
 // A client name is for logs only: printable ASCII, at most this long.
 constexpr std::size_t kMaxClientName = 64;
 
@@ -49,11 +52,14 @@ Connection::Connection(Server::Impl& server, tcp::socket socket, std::uint64_t i
   const tcp::endpoint remote = socket_.remote_endpoint(ec);
   peer_ = ec ? std::string("unknown peer")
              : remote.address().to_string() + ":" + std::to_string(remote.port());
+  peer_address_ = ec ? std::string("unknown") : remote.address().to_string();
 }
 
 void Connection::start() {
   connected_at_ = Clock::now();
   last_write_progress_ = connected_at_;
+  last_request_ = connected_at_;
+  ++server_.peers[peer_address_].connections;
   server_.log->debug("connection {} from {}", id_, peer_);
   // flush() writes from the tick and must never block it; asynchronous operations are unaffected.
   std::error_code ec;
@@ -73,22 +79,26 @@ void Connection::start() {
 void Connection::close(spdlog::level::level_enum level, const std::string& reason) {
   if (closed_) return;
   closed_ = true;
+  clear_subscriptions();
+  if (auto peer = server_.peers.find(peer_address_); peer != server_.peers.end()) {
+    --peer->second.connections;
+    if (peer->second.empty()) server_.peers.erase(peer);
+  }
   server_.log->log(level, "connection {} ({}{}{}): {}; {} frames sent, {} dropped", id_, peer_,
-                   client_name_.empty() ? "" : ", ", client_name_, reason, frames_sent_,
+                   client_name_.empty() ? "" : ", ", client_name_, escape_for_log(reason), frames_sent_,
                    frames_dropped_);
   std::error_code ec;
   socket_.shutdown(tcp::socket::shutdown_both, ec);
   socket_.close(ec);
   writer_wake_.cancel();
   reader_wake_.cancel();
-  subs_.clear();
 }
 
 void Connection::fail(ErrorCode code, const std::string& message, std::uint32_t request_id) {
   if (closed_ || failing_) return;
   server_.log->log(code == ErrorCode::ShuttingDown ? spdlog::level::debug : spdlog::level::warn,
                    "connection {} ({}): {} error: {}; closing", id_, peer_,
-                   protocol::error_code_name(code), message);
+                   protocol::error_code_name(code), escape_for_log(message));
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
   const auto error = protocol::CreateError(b, code, b.CreateString(message), 0, true);
@@ -96,7 +106,7 @@ void Connection::fail(ErrorCode code, const std::string& message, std::uint32_t 
   outbox_.push_control(copy_of(b));
   failing_ = true;
   linger_deadline_ = Clock::now() + server_.config.linger_timeout;
-  subs_.clear();
+  clear_subscriptions();
   wake_writer();
   reader_wake_.cancel();
 }
@@ -140,6 +150,20 @@ void Connection::check_timeouts(Clock::time_point now) {
     close(spdlog::level::warn,
           "client took no data for " + std::to_string(server_.config.idle_timeout.count()) +
               " ms with " + std::to_string(backlog_bytes()) + " bytes waiting; disconnected");
+    return;
+  }
+  // A connection that holds a slot while asking for nothing, or trickles a message byte by
+  // byte, would lock others out at no cost to itself.
+  const auto request_timeout = server_.config.request_timeout;
+  const bool idle = subs_.empty() && now - last_request_ >= request_timeout;
+  const bool trickling = reading_body_ && now - body_started_ >= request_timeout;
+  if (welcomed_ && (idle || trickling)) {
+    ++server_.disconnects_request_timeout;
+    fail(ErrorCode::Timeout,
+         fmt::format("{} for {} ms; closing (a Ping keeps an idle connection open)",
+                     trickling ? "a message is still incomplete" : "no request and no subscription",
+                     request_timeout.count()),
+         0);
   }
 }
 
@@ -152,6 +176,10 @@ asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
     co_await asio::async_read(socket_, asio::buffer(read_buffer_),
                               asio::redirect_error(asio::use_awaitable, ec));
     if (ec) co_return on_read_error(ec);
+    if (messages_received_ == 0 && protocol::looks_like_text(read_buffer_)) {
+      refuse_text_peer(read_buffer_);
+      break;
+    }
     const std::uint32_t size =
         protocol::read_size_prefix(std::span<const std::uint8_t, protocol::kSizePrefixBytes>(
             read_buffer_.data(), protocol::kSizePrefixBytes));
@@ -169,10 +197,15 @@ asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
     }
     // The prefix stays in front of the body: FlatBuffers aligns relative to the whole buffer.
     read_buffer_.resize(protocol::kSizePrefixBytes + size);
+    reading_body_ = true;
+    body_started_ = Clock::now();
     co_await asio::async_read(socket_,
                               asio::buffer(read_buffer_.data() + protocol::kSizePrefixBytes, size),
                               asio::redirect_error(asio::use_awaitable, ec));
+    reading_body_ = false;
     if (ec) co_return on_read_error(ec);
+    ++messages_received_;
+    last_request_ = Clock::now();
     Result<const protocol::Envelope*> envelope = protocol::verify_envelope(read_buffer_);
     if (!envelope) {
       fail(ErrorCode::MalformedMessage, envelope.error().message, 0);
@@ -200,6 +233,34 @@ asio::awaitable<void> Connection::discard_until_closed() {
     if (ec) break;
   }
   close(spdlog::level::debug, "closed after a fatal error");
+}
+
+void Connection::refuse_text_peer(std::span<const std::uint8_t> first_bytes) {
+  // What else the peer sent with its first bytes, without waiting for more: the request line.
+  std::string seen(first_bytes.begin(), first_bytes.end());
+  std::array<char, 256> more;
+  std::error_code ec;
+  const std::size_t n = socket_.read_some(asio::buffer(more), ec);  // non-blocking socket
+  if (!ec) seen.append(more.data(), n);
+  const std::string first_line = seen.substr(0, seen.find_first_of("\r\n"));
+  server_.log->warn("connection {} ({}): the client sent text, not the Inbetween protocol: '{}'; "
+                    "closing",
+                    id_, peer_, escape_for_log(first_line, 120));
+  ++server_.refused_connections;
+  failing_ = true;
+  linger_deadline_ = Clock::now() + server_.config.linger_timeout;
+  if (protocol::looks_like_http(seen)) {
+    static constexpr std::string_view kBody =
+        "This port speaks the Inbetween pose protocol (size-prefixed FlatBuffers over TCP, "
+        "schema/README.md), not HTTP.\n";
+    const std::string response = fmt::format(
+        "HTTP/1.1 400 Bad Request\r\nContent-Type: text/plain\r\nContent-Length: {}\r\n"
+        "Connection: close\r\n\r\n{}",
+        kBody.size(), kBody);
+    outbox_.push_control(message_copy(std::span(
+        reinterpret_cast<const std::uint8_t*>(response.data()), response.size())));
+  }
+  wake_writer();
 }
 
 void Connection::on_read_error(const std::error_code& ec) {
@@ -342,7 +403,7 @@ void Connection::handle(const protocol::Envelope& envelope) {
 void Connection::send_error(ErrorCode code, const std::string& message, std::uint32_t request_id,
                             std::uint32_t subscription_id) {
   server_.log->debug("connection {} ({}): {} error for request {}: {}", id_, peer_,
-                     protocol::error_code_name(code), request_id, message);
+                     protocol::error_code_name(code), request_id, escape_for_log(message));
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
   const auto error =
@@ -443,10 +504,13 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
     return;
   }
   const double send_hz = request.send_hz();
-  if (!std::isfinite(send_hz) || send_hz < 0.0 || send_hz > tick_hz) {
+  // 0 means every tick, so a positive rate too small to print (5e-324) must not pass for it.
+  if (!std::isfinite(send_hz) || send_hz < 0.0 || send_hz > tick_hz ||
+      (send_hz > 0.0 && send_hz < kMinSendHz)) {
     send_error(ErrorCode::BadRate,
-               "send rate must be between 0 (every tick) and the tick rate " +
-                   std::to_string(tick_hz) + " Hz, got " + std::to_string(send_hz),
+               fmt::format("send rate must be 0 (every tick) or from {} Hz to the tick rate {} Hz, "
+                           "got {:g}",
+                           kMinSendHz, tick_hz, send_hz),
                rid);
     return;
   }
@@ -478,10 +542,21 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
     return;
   }
   if (subs_.size() >= server_.config.max_subscriptions_per_connection) {
+    ++server_.refused_subscriptions;
     send_error(
         ErrorCode::TooManySubscriptions,
         "this connection already has " + std::to_string(subs_.size()) + " subscriptions, the limit",
         rid);
+    return;
+  }
+  sub->cost = server_.cost_of(sub->joints.size(), clip->float_names.size(), send_hz);
+  bool count_limit = false;
+  if (const std::string refusal =
+          server_.subscription_refusal(peer_address_, sub->cost, &count_limit);
+      !refusal.empty()) {
+    ++server_.refused_subscriptions;
+    send_error(count_limit ? ErrorCode::TooManySubscriptions : ErrorCode::OverBudget, refusal,
+               rid);
     return;
   }
   const std::uint64_t tick = server_.next_tick;
@@ -494,10 +569,10 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
   sub->start_tick = tick;
   sub->state.prepare(*clip->prepared);
   server_.log->info("connection {} ({}): subscription {} to {} ({} joints, {}, {}, rate {})", id_,
-                    peer_, sub->id, clip->name, sub->joints.size(), protocol::space_name(space),
+                    peer_, sub->id, escape_for_log(clip->name), sub->joints.size(), protocol::space_name(space),
                     protocol::loop_mode_name(loop), rate);
   send_subscribed(*sub, protocol::SubscribedReason::Subscribed, rid);
-  subs_.emplace(sub->id, std::move(sub));
+  add_subscription(std::move(sub));
 }
 
 void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
@@ -587,10 +662,10 @@ void Connection::on_unsubscribe(std::uint32_t rid, const protocol::Unsubscribe& 
     return;
   }
   server_.log->info("connection {} ({}): subscription {} to {} ended", id_, peer_, it->first,
-                    it->second->clip->name);
+                    escape_for_log(it->second->clip->name));
   // No frame of it may follow the answer.
   outbox_.discard_frame(it->first);
-  subs_.erase(it);
+  erase_subscription(it);
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
   protocol::finish_envelope(b, rid, protocol::CreateUnsubscribed(b, request.subscription_id()));
@@ -620,13 +695,14 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     std::vector<std::uint32_t> joints;
     Status status = next ? resolve_joints(*next, sub.requested_joints, joints)
                          : Status(make_error("clip '", sub.clip->name,
-                                             "' is no longer in its file after a reload"));
+                                             "' is no longer served: its file was deleted or no "
+                                             "longer has it"));
     // The unsent frame was built from the old version: it must not follow the new skeleton.
     outbox_.discard_frame(id);
     if (!status) {
       server_.log->info("connection {} ({}): subscription {} ended by a reload: {}", id_, peer_, id,
-                        status.error().message);
-      it = subs_.erase(it);
+                        escape_for_log(status.error().message));
+      it = erase_subscription(it);
       // May close the connection (and clear subs_) when the client reads nothing.
       send_error(ErrorCode::ClipRemoved, status.error().message + "; the subscription has ended", 0,
                  id);
@@ -635,12 +711,33 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     }
     sub.clip = std::move(next);
     sub.joints = std::move(joints);
+    // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
+    server_.charge(peer_address_, sub.cost, -1);
+    sub.cost = server_.cost_of(sub.joints.size(), sub.clip->float_names.size(),
+                               sub.schedule.send_hz(server_.config.tick_hz));
+    server_.charge(peer_address_, sub.cost, +1);
     sub.state.prepare(*sub.clip->prepared);
     sub.start_tick = server_.next_tick;
     send_subscribed(sub, protocol::SubscribedReason::Reloaded, 0);
     if (closed_) return;
     ++it;
   }
+}
+
+void Connection::add_subscription(std::unique_ptr<Subscription> sub) {
+  server_.charge(peer_address_, sub->cost, +1);
+  const std::uint32_t id = sub->id;
+  subs_.emplace(id, std::move(sub));
+}
+
+std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator Connection::erase_subscription(
+    std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator it) {
+  server_.charge(peer_address_, it->second->cost, -1);
+  return subs_.erase(it);
+}
+
+void Connection::clear_subscriptions() {
+  for (auto it = subs_.begin(); it != subs_.end();) it = erase_subscription(it);
 }
 
 }  // namespace inbetween::server

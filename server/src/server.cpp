@@ -5,6 +5,7 @@
 #include <cmath>
 #include <csignal>
 
+#include "inbetween/log_escape.h"
 #include "server_impl.h"
 
 namespace inbetween::server {
@@ -25,6 +26,19 @@ Status check_config(const ServerConfig& c) {
     return make_error("threads must be in [1, 256], got ", c.threads);
   }
   if (c.max_connections < 1) return make_error("max_connections must be at least 1");
+  if (c.max_connections_per_peer < 1) {
+    return make_error("max_connections_per_peer must be at least 1");
+  }
+  if (c.max_subscriptions < 1 || c.max_subscriptions_per_peer < 1) {
+    return make_error("subscription limits must be at least 1");
+  }
+  for (const double budget :
+       {c.max_joints_per_tick, c.max_joints_per_tick_per_peer, c.max_bytes_per_second_per_peer}) {
+    if (!std::isfinite(budget) || budget <= 0.0) {
+      return make_error("budgets must be positive and finite, got ", budget);
+    }
+  }
+  if (c.request_timeout.count() <= 0) return make_error("request_timeout must be positive");
   if (c.max_subscriptions_per_connection < 1) {
     return make_error("max_subscriptions_per_connection must be at least 1");
   }
@@ -64,10 +78,17 @@ Result<std::unique_ptr<Server>> Server::create(ServerConfig config, ClipLibrary 
   if (Status status = check_config(config); !status) return status.error();
   auto impl = std::make_unique<Impl>(std::move(config), std::move(library));
   std::error_code ec;
-  const asio::ip::address address = asio::ip::make_address(impl->config.host, ec);
+  asio::ip::address address = asio::ip::make_address(impl->config.host, ec);
   if (ec) {
-    return make_error("listen address '", impl->config.host,
-                      "' is not a numeric IPv4 or IPv6 address: ", ec.message());
+    // A host name ("localhost"): listen on the first address it resolves to, as clients connect.
+    tcp::resolver resolver(impl->io);
+    const auto resolved = resolver.resolve(impl->config.host, "", ec);
+    if (ec || resolved.empty()) {
+      return make_error("cannot listen on '", impl->config.host,
+                        "': not an IPv4 or IPv6 address, and not a host name that resolves (",
+                        ec ? ec.message() : "no address", ")");
+    }
+    address = resolved.begin()->endpoint().address();
   }
   const tcp::endpoint endpoint(address, impl->config.port);
   tcp::acceptor& acceptor = impl->acceptor;
@@ -94,6 +115,11 @@ Server::~Server() {
 }
 
 const std::string& Server::host() const { return impl_->bound_host; }
+bool Server::loopback_only() const {
+  std::error_code ec;
+  const asio::ip::address address = asio::ip::make_address(impl_->bound_host, ec);
+  return !ec && address.is_loopback();
+}
 std::uint16_t Server::port() const { return impl_->bound_port; }
 
 void Server::run() {
@@ -135,7 +161,8 @@ void Server::stop() {
 }
 
 void Server::reload() {
-  asio::post(impl_->io, [impl = impl_.get()] { impl->start_reload(); });
+  asio::post(impl_->io,
+             [impl = impl_.get()] { impl->start_reload(ClipLibrary::RetryFailed::kAlways); });
 }
 
 ServerSnapshot Server::snapshot() const {
@@ -148,7 +175,7 @@ void Server::Impl::wait_for_signal() {
     if (ec) return;  // cancelled at shutdown
     if (signal_number == SIGHUP) {
       log->info("SIGHUP: reloading changed library files");
-      start_reload();
+      start_reload(ClipLibrary::RetryFailed::kAlways);
       wait_for_signal();
       return;
     }
@@ -177,14 +204,12 @@ asio::awaitable<void> Server::Impl::accept_loop() {
     reap_closed();
     const std::uint64_t id = next_connection_id++;
     auto connection = std::make_shared<Connection>(*this, std::move(socket), id);
-    const bool full = active_connections() >= config.max_connections;
+    const std::string refusal = connection_refusal(connection->peer_address());
     connections.emplace(id, connection);
     connection->start();
-    if (full) {
-      connection->fail(protocol::ErrorCode::TooManyConnections,
-                       "the server is at its limit of " + std::to_string(config.max_connections) +
-                           " connections",
-                       0);
+    if (!refusal.empty()) {
+      ++refused_connections;
+      connection->fail(protocol::ErrorCode::TooManyConnections, refusal, 0);
     }
   }
 }
@@ -324,6 +349,88 @@ std::size_t Server::Impl::subscription_count() const {
   return n;
 }
 
+std::string Server::Impl::connection_refusal(const std::string& address) {
+  const std::size_t active = active_connections();
+  const std::size_t mine = peers.count(address) ? peers.find(address)->second.connections : 0;
+  if (active >= config.max_connections) {
+    return "the server is at its limit of " + std::to_string(config.max_connections) +
+           " connections";
+  }
+  if (mine >= config.max_connections_per_peer) {
+    return "address " + address + " already has " + std::to_string(mine) +
+           " connections, the limit per address (max_connections_per_peer)";
+  }
+  // At most a quarter of the slots are kept, so a small server still admits a second connection.
+  const std::size_t reserved = std::min(config.reserved_connections, config.max_connections / 4);
+  if (mine > 0 && reserved > 0 && active + reserved >= config.max_connections) {
+    return "the server's last " + std::to_string(reserved) +
+           " connection slots are kept for addresses that have none, and " + address +
+           " already has " + std::to_string(mine);
+  }
+  return {};
+}
+
+SubscriptionCost Server::Impl::cost_of(std::size_t joint_count, std::size_t float_count,
+                                       double send_hz) const {
+  // The fraction of ticks the subscription is sent on (0 Hz: every tick).
+  const double share = send_hz > 0.0 ? std::min(1.0, send_hz / config.tick_hz) : 1.0;
+  // A PoseFrame: the envelope and frame fields, a 40-byte Transform per joint, 4 bytes a float.
+  const double frame_bytes = 96.0 + 40.0 * double(joint_count) + 4.0 * double(float_count);
+  return {double(std::max<std::size_t>(joint_count, 1)) * share,
+          frame_bytes * share * config.tick_hz};
+}
+
+std::string Server::Impl::subscription_refusal(const std::string& address,
+                                               const SubscriptionCost& cost,
+                                               bool* count_limit) const {
+  static const PeerUsage kNothing;
+  const auto it = peers.find(address);
+  const PeerUsage& mine = it == peers.end() ? kNothing : it->second;
+  *count_limit = true;
+  if (usage.subscriptions >= config.max_subscriptions) {
+    return fmt::format("the server is at its limit of {} subscriptions (max_subscriptions)",
+                       config.max_subscriptions);
+  }
+  if (mine.subscriptions >= config.max_subscriptions_per_peer) {
+    return fmt::format("address {} already has {} subscriptions, the limit per address "
+                       "(max_subscriptions_per_peer)",
+                       address, mine.subscriptions);
+  }
+  *count_limit = false;
+  if (usage.joints_per_tick + cost.joints_per_tick > config.max_joints_per_tick) {
+    return fmt::format("the server's budget of {:.0f} joints per tick (max_joints_per_tick) is "
+                       "spent: {:.0f} in use, this subscription needs {:.1f}",
+                       config.max_joints_per_tick, usage.joints_per_tick, cost.joints_per_tick);
+  }
+  if (mine.joints_per_tick + cost.joints_per_tick > config.max_joints_per_tick_per_peer) {
+    return fmt::format("address {} has spent its budget of {:.0f} joints per tick "
+                       "(max_joints_per_tick_per_peer): {:.0f} in use, this subscription needs "
+                       "{:.1f}",
+                       address, config.max_joints_per_tick_per_peer, mine.joints_per_tick,
+                       cost.joints_per_tick);
+  }
+  if (mine.bytes_per_second + cost.bytes_per_second > config.max_bytes_per_second_per_peer) {
+    return fmt::format("address {} has spent its budget of {:.0f} bytes per second "
+                       "(max_bytes_per_second_per_peer): {:.0f} in use, this subscription needs "
+                       "{:.0f}",
+                       address, config.max_bytes_per_second_per_peer, mine.bytes_per_second,
+                       cost.bytes_per_second);
+  }
+  return {};
+}
+
+void Server::Impl::charge(const std::string& address, const SubscriptionCost& cost, int sign) {
+  PeerUsage& mine = peers[address];
+  for (PeerUsage* u : {&mine, &usage}) {
+    u->subscriptions += std::size_t(sign);  // wraps back for sign -1, as intended
+    u->joints_per_tick += sign * cost.joints_per_tick;
+    u->bytes_per_second += sign * cost.bytes_per_second;
+    // Sums of doubles drift; an empty account is exactly zero.
+    if (u->subscriptions == 0) u->joints_per_tick = u->bytes_per_second = 0.0;
+  }
+  if (mine.empty()) peers.erase(address);
+}
+
 asio::awaitable<void> Server::Impl::housekeeping_loop() {
   Clock::time_point next_watch = Clock::now() + config.watch_interval;
   for (;;) {
@@ -347,7 +454,7 @@ asio::awaitable<void> Server::Impl::housekeeping_loop() {
     if (now - window_start >= config.stats_interval) log_stats(now);
     if (config.watch && now >= next_watch) {
       next_watch = now + config.watch_interval;
-      start_reload();
+      start_reload(ClipLibrary::RetryFailed::kAfterBackOff);
     }
     update_snapshot();
   }
@@ -368,41 +475,59 @@ void Server::Impl::begin_shutdown() {
   }
 }
 
-void Server::Impl::start_reload() {
+void Server::Impl::start_reload(ClipLibrary::RetryFailed retry) {
   if (stopping) return;
   if (reloading) {
     reload_again = true;
+    if (retry == ClipLibrary::RetryFailed::kAlways) reload_again_retry = retry;
     return;
   }
-  std::vector<std::filesystem::path> changed = library.changed_files();
+  // Files gone from disk take their clips with them; their subscribers get an Error.
+  if (const std::vector<std::string> removed = library.remove_missing_files(); !removed.empty()) {
+    log->info("{} clip{} removed with {} deleted library file{}", removed.size(),
+              removed.size() == 1 ? "" : "s", removed.size() == 1 ? "its" : "their",
+              removed.size() == 1 ? "" : "s");
+    for (auto& [id, connection] : connections) {
+      if (!connection->closed()) connection->on_clips_replaced(removed);
+    }
+    update_snapshot();
+  }
+  std::vector<std::filesystem::path> changed = library.changed_files(retry);
   if (changed.empty()) return;
   reloading = true;
+  // What one attempt read: the stamp before the read, against which a failure is recorded.
+  struct Attempt {
+    std::filesystem::path path;
+    FileStamp stamp;
+    Result<std::shared_ptr<const LibraryFile>> file;
+  };
   // Load and compile off the I/O thread; swap in on it.
   asio::post(loader, [this, changed = std::move(changed), options = library.load_options()] {
-    auto results = std::make_shared<std::vector<
-        std::pair<std::filesystem::path, Result<std::shared_ptr<const LibraryFile>>>>>();
+    auto results = std::make_shared<std::vector<Attempt>>();
     for (const auto& path : changed) {
-      results->emplace_back(path, load_library_file(path, options));
+      FileStamp stamp;
+      Result<std::shared_ptr<const LibraryFile>> file = load_library_file(path, &stamp, options);
+      results->push_back(Attempt{path, stamp, std::move(file)});
     }
     asio::post(io, [this, results] {
-      for (auto& [path, file] : *results) {
+      for (auto& [path, stamp, file] : *results) {
         if (!file) {
           ++reload_failures;
-          log->error("reload of {} failed, the previous version keeps serving: {}", path.string(),
-                     file.error().message);
-          if (Result<FileStamp> stamp = stamp_of(path)) library.note_failure(path, *stamp);
+          log->error("reload of {} failed, the previous version keeps serving: {}",
+                     escape_for_log(path.string()), escape_for_log(file.error().message));
+          library.note_failure(path, stamp);
           continue;
         }
         for (const std::string& warning : (*file)->warnings) {
-          log->warn("{}: {}", path.string(), warning);
+          log->warn("{}: {}", escape_for_log(path.string()), escape_for_log(warning));
         }
         std::vector<std::string> problems;
         const std::size_t clip_count = (*file)->clips.size();
         const std::vector<std::string> replaced = library.replace(std::move(*file), problems);
-        for (const std::string& problem : problems) log->warn("{}", problem);
+        for (const std::string& problem : problems) log->warn("{}", escape_for_log(problem));
         ++reloads;
-        log->info("reloaded {}: {} clips, {} replaced or removed", path.string(), clip_count,
-                  replaced.size());
+        log->info("reloaded {}: {} clips, {} replaced or removed", escape_for_log(path.string()),
+                  clip_count, replaced.size());
         if (replaced.empty()) continue;
         for (auto& [id, connection] : connections) {
           if (!connection->closed()) connection->on_clips_replaced(replaced);
@@ -411,7 +536,9 @@ void Server::Impl::start_reload() {
       reloading = false;
       if (reload_again) {
         reload_again = false;
-        start_reload();
+        const ClipLibrary::RetryFailed again = reload_again_retry;
+        reload_again_retry = ClipLibrary::RetryFailed::kAfterBackOff;
+        start_reload(again);
       }
       update_snapshot();
     });
@@ -486,6 +613,10 @@ void Server::Impl::update_snapshot() {
   s.reloads = reloads;
   s.reload_failures = reload_failures;
   s.disconnects_idle = disconnects_idle;
+  s.disconnects_request_timeout = disconnects_request_timeout;
+  s.refused_connections = refused_connections;
+  s.refused_subscriptions = refused_subscriptions;
+  s.joints_per_tick = usage.joints_per_tick;
   std::lock_guard lock(snapshot_mutex);
   snapshot = s;
 }

@@ -11,6 +11,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,22 @@ namespace inbetween::server {
 
 using asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
+
+// What one subscription costs the server's budgets (ServerConfig::max_joints_per_tick, …).
+struct SubscriptionCost {
+  double joints_per_tick = 0;
+  double bytes_per_second = 0;
+};
+
+// What one peer (a remote address) holds, against the per-peer limits; and, summed over every
+// peer, what the server holds.
+struct PeerUsage {
+  std::size_t connections = 0;
+  std::size_t subscriptions = 0;
+  double joints_per_tick = 0;
+  double bytes_per_second = 0;
+  bool empty() const { return connections == 0 && subscriptions == 0; }
+};
 
 // A client's stream of one clip.
 struct Subscription {
@@ -45,6 +62,8 @@ struct Subscription {
   // The tick the current (re)subscription started at.
   std::uint64_t start_tick = 0;
   InstanceState state;
+  // Charged to the connection's peer and the server while the subscription exists.
+  SubscriptionCost cost;
 };
 
 class Connection : public std::enable_shared_from_this<Connection> {
@@ -80,6 +99,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   bool active() const { return !closed_ && !failing_; }
   bool welcomed() const { return welcomed_; }
   std::uint64_t id() const { return id_; }
+  // The remote address without the port: the key of the per-peer limits.
+  const std::string& peer_address() const { return peer_address_; }
   std::map<std::uint32_t, std::unique_ptr<Subscription>>& subscriptions() { return subs_; }
   // Unsent bytes: the outbox and the batch being written.
   std::size_t backlog_bytes() const { return outbox_.pending_bytes() + in_flight_.bytes; }
@@ -110,11 +131,20 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // is empty). The error names the first unknown or repeated joint; *repeated says which.
   static Status resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
                                std::vector<std::uint32_t>& joints, bool* repeated = nullptr);
+  // Every change to subs_ goes through these, so the peer's and the server's usage stay exact.
+  void add_subscription(std::unique_ptr<Subscription> sub);
+  std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator erase_subscription(
+      std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator it);
+  void clear_subscriptions();
+  // A peer that sent text (an HTTP request, a telnet session) instead of a size prefix: says
+  // what it saw in the log and, to an HTTP client, in an HTTP response; then closes.
+  void refuse_text_peer(std::span<const std::uint8_t> first_bytes);
 
   Server::Impl& server_;
   tcp::socket socket_;
   const std::uint64_t id_;
   std::string peer_;
+  std::string peer_address_;
   std::string client_name_;
   asio::steady_timer writer_wake_;
   asio::steady_timer reader_wake_;
@@ -132,6 +162,11 @@ class Connection : public std::enable_shared_from_this<Connection> {
   bool writing_ = false;
   bool writer_parked_ = false;
   Clock::time_point connected_at_;
+  // The last complete request, and when the body of the message being read began (request_timeout).
+  Clock::time_point last_request_;
+  Clock::time_point body_started_;
+  bool reading_body_ = false;
+  std::uint64_t messages_received_ = 0;
   Clock::time_point last_write_progress_;
   Clock::time_point linger_deadline_;
   std::uint64_t frames_sent_ = 0;
@@ -166,11 +201,24 @@ struct Server::Impl {
   void send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int64_t time_ns);
   void reap_closed();
   void begin_shutdown();
-  void start_reload();
+  // Drops the clips of deleted files, then loads changed files off the I/O thread.
+  void start_reload(ClipLibrary::RetryFailed retry);
   void log_stats(Clock::time_point now);
   void update_snapshot();
   std::size_t active_connections() const;
   std::size_t subscription_count() const;
+  // Whether a new connection from address may stay: an empty string, or why not.
+  std::string connection_refusal(const std::string& address);
+  // Whether a subscription of that cost fits the server's and the peer's budgets: an empty
+  // string, or the error message naming the budget; *count_limit tells a count from a cost.
+  std::string subscription_refusal(const std::string& address, const SubscriptionCost& cost,
+                                   bool* count_limit) const;
+  // Adds (sign +1) or removes (-1) a subscription's cost for its peer and the server.
+  void charge(const std::string& address, const SubscriptionCost& cost, int sign);
+  // The cost of a subscription of joint_count joints and float_count floats at send_hz (0:
+  // every tick).
+  SubscriptionCost cost_of(std::size_t joint_count, std::size_t float_count,
+                           double send_hz) const;
   // The Pong stats: the last complete window, or the current one before any has completed.
   flatbuffers::Offset<protocol::ServerStats> build_stats(flatbuffers::FlatBufferBuilder& builder);
 
@@ -201,6 +249,7 @@ struct Server::Impl {
   Clock::time_point shutdown_deadline;
   bool reloading = false;
   bool reload_again = false;
+  ClipLibrary::RetryFailed reload_again_retry = ClipLibrary::RetryFailed::kAfterBackOff;
 
   std::uint64_t ticks = 0;
   std::uint64_t ticks_skipped = 0;
@@ -210,6 +259,12 @@ struct Server::Impl {
   std::uint64_t reloads = 0;
   std::uint64_t reload_failures = 0;
   std::uint64_t disconnects_idle = 0;
+  std::uint64_t disconnects_request_timeout = 0;
+  std::uint64_t refused_connections = 0;
+  std::uint64_t refused_subscriptions = 0;
+  // Per remote address (entries go when the peer holds nothing), and the sum over all.
+  std::map<std::string, PeerUsage, std::less<>> peers;
+  PeerUsage usage;
 
   // The stats window.
   TickWindow window;

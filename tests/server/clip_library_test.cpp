@@ -135,6 +135,91 @@ TEST(ClipLibrary, ReportsChangedFilesOnlyUntilTheyAreLoadedOrFail) {
   EXPECT_EQ(library.changed_files(), std::vector<std::filesystem::path>{dir.path() / "Other.glb"});
 }
 
+TEST(ClipLibrary, LooksIntoSubFoldersAndSaysSoWhenAFolderHasNoFile) {
+  // The usual layout of model collections: Model/Model.glb, Model/glTF/Model.gltf.
+  const TempDir dir;
+  std::filesystem::create_directories(dir.path() / "Fox" / "glTF-Binary");
+  std::filesystem::create_directories(dir.path() / "Empty" / "Deeper");
+  save(dir.path() / "Fox" / "glTF-Binary" / "Fox.glb", exportable_asset("ignored"));
+  save(dir.path() / "Top.glb", exportable_asset("ignored"));
+  std::vector<std::string> problems;
+  const ClipLibrary library = ClipLibrary::load({dir.path()}, problems);
+  EXPECT_EQ(names_of(library),
+            (std::vector<std::string>{"Fox/move", "Fox/still", "Top/move", "Top/still"}));
+  EXPECT_TRUE(problems.empty()) << ::testing::PrintToString(problems);
+
+  std::vector<std::string> empty_problems;
+  const ClipLibrary none = ClipLibrary::load({dir.path() / "Empty"}, empty_problems);
+  EXPECT_EQ(none.size(), 0u);
+  ASSERT_EQ(empty_problems.size(), 1u) << ::testing::PrintToString(empty_problems);
+  EXPECT_EQ(empty_problems[0],
+            "no .gltf/.glb/.bvh file under " + (dir.path() / "Empty").string());
+}
+
+TEST(ClipLibrary, AFailureIsRecordedAgainstTheVersionThatWasRead) {
+  // A file written in place: the loader reads it half-written, the writer finishes before the
+  // failure is recorded. The finished file must still count as changed.
+  const TempDir dir;
+  const auto path = dir.path() / "Rig.glb";
+  write_text(path, "glTF half-written");
+  std::vector<std::string> problems;
+  ClipLibrary library = ClipLibrary::load({dir.path()}, problems);
+  ASSERT_EQ(library.size(), 0u);
+  FileStamp read{};
+  ASSERT_FALSE(load_library_file(path, &read).ok());
+  save(path, exportable_asset("Rig"));  // the write completes
+  library.note_failure(path, read);
+  EXPECT_EQ(library.changed_files(), std::vector<std::filesystem::path>{path});
+}
+
+TEST(ClipLibrary, AFileThatKeepsFailingIsRetriedWithABackOffAndAtOnceOnRequest) {
+  const TempDir dir;
+  const auto path = dir.path() / "Rig.gltf";
+  std::vector<std::string> problems;
+  ClipLibrary library = ClipLibrary::load({dir.path()}, problems);  // empty yet
+  write_text(path, "{ broken");
+  const auto t0 = ClipLibrary::Clock::now();
+  library.note_failure(path, *stamp_of(path), t0);
+  using std::chrono::milliseconds;
+  const std::vector<std::filesystem::path> just_path{path};
+  EXPECT_TRUE(library.changed_files(ClipLibrary::RetryFailed::kAfterBackOff, t0).empty());
+  EXPECT_TRUE(
+      library.changed_files(ClipLibrary::RetryFailed::kAfterBackOff, t0 + milliseconds(1999))
+          .empty());
+  EXPECT_EQ(library.changed_files(ClipLibrary::RetryFailed::kAfterBackOff, t0 + milliseconds(2000)),
+            just_path);
+  // An explicit reload (SIGHUP) does not wait.
+  EXPECT_EQ(library.changed_files(ClipLibrary::RetryFailed::kAlways, t0), just_path);
+  // Failing again, unchanged: the wait doubles.
+  const auto t1 = t0 + milliseconds(2000);
+  library.note_failure(path, *stamp_of(path), t1);
+  EXPECT_TRUE(
+      library.changed_files(ClipLibrary::RetryFailed::kAfterBackOff, t1 + milliseconds(3999))
+          .empty());
+  EXPECT_EQ(library.changed_files(ClipLibrary::RetryFailed::kAfterBackOff, t1 + milliseconds(4000)),
+            just_path);
+}
+
+TEST(ClipLibrary, ADeletedFileTakesItsClipsWithIt) {
+  const TempDir dir;
+  save(dir.path() / "Keep.glb", exportable_asset("ignored"));
+  save(dir.path() / "Gone.glb", exportable_asset("ignored"));
+  std::vector<std::string> problems;
+  ClipLibrary library = ClipLibrary::load({dir.path()}, problems);
+  ASSERT_EQ(library.size(), 4u);
+  EXPECT_TRUE(library.remove_missing_files().empty());
+  std::filesystem::remove(dir.path() / "Gone.glb");
+  std::vector<std::string> removed = library.remove_missing_files();
+  std::sort(removed.begin(), removed.end());
+  EXPECT_EQ(removed, (std::vector<std::string>{"Gone/move", "Gone/still"}));
+  EXPECT_EQ(names_of(library), (std::vector<std::string>{"Keep/move", "Keep/still"}));
+  EXPECT_EQ(library.find("Gone/move"), nullptr);
+  // Built-in assets have no file to lose.
+  ClipLibrary demo = ClipLibrary::demo();
+  EXPECT_TRUE(demo.remove_missing_files().empty());
+  EXPECT_EQ(demo.size(), 3u);
+}
+
 TEST(ClipLibrary, ReplaceReportsRemovedClipsAndRefusesNameClashes) {
   ClipLibrary library;
   std::vector<std::string> problems;

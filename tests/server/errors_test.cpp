@@ -5,86 +5,13 @@
 
 #include <random>
 
+#include "server/raw_session.h"
 #include "server/server_test_support.h"
 
 namespace inbetween::testing {
 namespace {
 
 using protocol::ErrorCode;
-
-// A welcomed raw connection: requests are built by hand, so any field value can be sent.
-class RawSession {
- public:
-  explicit RawSession(std::uint16_t port) : socket_(port) {
-    EXPECT_TRUE(socket_.connected());
-    flatbuffers::FlatBufferBuilder hello = hello_message();
-    socket_.send(hello);
-    welcome_ = socket_.receive_message();
-    const protocol::Envelope* e = envelope_of(welcome_);
-    EXPECT_TRUE(e && e->message_type() == protocol::Message::Welcome);
-  }
-
-  // Sends a finished request and returns the next message that is not a frame.
-  std::vector<std::uint8_t> exchange(const flatbuffers::FlatBufferBuilder& request) {
-    EXPECT_TRUE(socket_.send(request));
-    for (;;) {
-      std::vector<std::uint8_t> reply = socket_.receive_message();
-      if (reply.empty()) return reply;
-      const protocol::Envelope* e = envelope_of(reply);
-      if (e && e->message_type() != protocol::Message::PoseFrame) return reply;
-    }
-  }
-
-  RawSocket& socket() { return socket_; }
-
- private:
-  RawSocket socket_;
-  std::vector<std::uint8_t> welcome_;
-};
-
-struct ErrorReply {
-  std::uint32_t request_id = 0;
-  ErrorCode code = ErrorCode::Unspecified;
-  std::string message;
-  bool fatal = false;
-};
-
-std::optional<ErrorReply> as_error(const std::vector<std::uint8_t>& message) {
-  if (message.empty()) return std::nullopt;
-  const protocol::Envelope* e = envelope_of(message);
-  if (!e || e->message_type() != protocol::Message::Error) return std::nullopt;
-  const protocol::Error* error = e->message_as_Error();
-  return ErrorReply{e->request_id(), error->code(),
-                    error->message() ? error->message()->str() : std::string(), error->fatal()};
-}
-
-// The connection still answers a ping with the given request id.
-void expect_usable(RawSession& session, std::uint32_t rid = 999) {
-  flatbuffers::FlatBufferBuilder b;
-  protocol::finish_envelope(b, rid, protocol::CreatePing(b, 7));
-  const std::vector<std::uint8_t> reply = session.exchange(b);
-  const protocol::Envelope* e = reply.empty() ? nullptr : envelope_of(reply);
-  ASSERT_NE(e, nullptr) << "no answer after the error";
-  EXPECT_EQ(e->message_type(), protocol::Message::Pong);
-  EXPECT_EQ(e->request_id(), rid);
-}
-
-flatbuffers::FlatBufferBuilder subscribe_request(std::uint32_t rid, const char* clip,
-                                                 float rate = 1.0f, double start = 0.0,
-                                                 protocol::LoopMode loop = protocol::LoopMode::Loop,
-                                                 protocol::Space space = protocol::Space::Local,
-                                                 std::vector<std::string> joints = {},
-                                                 double send_hz = 0.0) {
-  flatbuffers::FlatBufferBuilder b;
-  flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<flatbuffers::String>>> joint_vector;
-  if (!joints.empty()) joint_vector = b.CreateVectorOfStrings(joints);
-  flatbuffers::Offset<flatbuffers::String> clip_name;
-  if (clip) clip_name = b.CreateString(clip);
-  protocol::finish_envelope(
-      b, rid,
-      protocol::CreateSubscribe(b, clip_name, rate, start, loop, space, joint_vector, send_hz));
-  return b;
-}
 
 class ErrorsTest : public ::testing::Test {
  protected:
@@ -126,6 +53,10 @@ TEST_F(ErrorsTest, EveryBadSubscribeIsRefusedWithItsCodeAndTheConnectionStaysUsa
                    subscribe_request(28, "Rig/move", 1, 0, protocol::LoopMode::Loop,
                                      protocol::Space::Local, {}, -1.0),
                    ErrorCode::BadRate, "send rate"});
+  cases.push_back({"send rate too small to be told from 0 (every tick)",
+                   subscribe_request(32, "Rig/move", 1, 0, protocol::LoopMode::Loop,
+                                     protocol::Space::Local, {}, 5e-324),
+                   ErrorCode::BadRate, "or from 0.001 Hz"});
   cases.push_back({"infinite start time", subscribe_request(29, "Rig/move", 1, inf),
                    ErrorCode::BadRequest, "start time"});
   cases.push_back({"unknown loop mode",
@@ -258,7 +189,10 @@ TEST_F(ErrorsTest, AMajorVersionMismatchIsRefusedAndClosed) {
     EXPECT_EQ(error->code, ErrorCode::VersionMismatch);
     EXPECT_EQ(error->request_id, 9u);
     EXPECT_TRUE(error->fatal);
-    EXPECT_NE(error->message.find("this server speaks 1.1"), std::string::npos) << error->message;
+    EXPECT_NE(error->message.find("this server speaks 1." +
+                                  std::to_string(protocol::kProtocolMinor)),
+              std::string::npos)
+        << error->message;
     EXPECT_TRUE(socket.closed_by_peer());
   }
   // Any minor version of major 1 is welcome (fields are only added).
@@ -278,7 +212,9 @@ TEST_F(ErrorsTest, TheClientLibrarySaysClearlyThatItsVersionWasRefused) {
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.error().message.find("refused protocol version 2.0"), std::string::npos)
       << c.error().message;
-  EXPECT_NE(c.error().message.find("speaks 1.1"), std::string::npos) << c.error().message;
+  EXPECT_NE(c.error().message.find("speaks 1." + std::to_string(protocol::kProtocolMinor)),
+            std::string::npos)
+      << c.error().message;
 }
 
 TEST_F(ErrorsTest, AMalformedBufferGetsAnErrorAndTheConnectionIsClosed) {

@@ -186,5 +186,57 @@ TEST(Reload, NewFilesInAWatchedDirectoryAreServed) {
   EXPECT_TRUE(found);
 }
 
+TEST(Reload, ADeletedFileEndsItsSubscriptionsAndLeavesTheList) {
+  Watched w(true);
+  client::Client c = w.server->connect();
+  client::SubscribeOptions options;
+  options.clip = "Rig/move";
+  Result<std::shared_ptr<const client::SubscriptionInfo>> sub = c.subscribe(options);
+  ASSERT_TRUE(sub.ok()) << sub.error().message;
+  std::filesystem::remove(w.path());
+  std::optional<client::Event> ended = wait_for_event(c, client::Event::Kind::kSubscriptionEnded);
+  ASSERT_TRUE(ended);
+  EXPECT_EQ(ended->error.code, protocol::ErrorCode::ClipRemoved);
+  EXPECT_EQ(ended->error.subscription_id, (*sub)->id);
+  EXPECT_NE(ended->error.message.find("no longer served"), std::string::npos)
+      << ended->error.message;
+  Result<std::vector<client::ClipInfo>> clips = c.list_clips();
+  ASSERT_TRUE(clips.ok());
+  EXPECT_TRUE(clips->empty());
+  EXPECT_FALSE(c.subscribe(options).ok());
+  EXPECT_EQ(c.last_server_error()->code, protocol::ErrorCode::UnknownClip);
+}
+
+TEST(Reload, AFileWrittenInPlaceConvergesOnWhatIsOnDisk) {
+  // A writer that truncates and writes in pieces, as editors and exporters without atomic
+  // renames do: the watcher sees (and fails on) the partial file, and must still end up serving
+  // the finished one.
+  Watched w(true);
+  const std::filesystem::path staged = w.dir.path() / "staged.bin";
+  save(w.dir.path() / "v2.glb", exportable_asset("Rig", 0.5f, true));
+  std::filesystem::rename(w.dir.path() / "v2.glb", staged);
+  std::ifstream in(staged, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  {
+    std::ofstream out(w.path(), std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), std::streamsize(bytes.size() / 3));
+    out.flush();
+    // Long enough for the 30 ms watcher to try the partial file.
+    ASSERT_TRUE(w.server->wait_for(
+        [](const server::ServerSnapshot& s) { return s.reload_failures >= 1; }, 3s));
+    out.write(bytes.data() + bytes.size() / 3, std::streamsize(bytes.size() - bytes.size() / 3));
+  }
+  client::Client c = w.server->connect();
+  const auto deadline = std::chrono::steady_clock::now() + 5s;
+  std::size_t joints = 0;
+  while (joints != 5 && std::chrono::steady_clock::now() < deadline) {
+    Result<std::vector<client::ClipInfo>> clips = c.list_clips();
+    ASSERT_TRUE(clips.ok());
+    joints = clips->empty() ? 0 : clips->front().joint_count;
+    if (joints != 5) std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(joints, 5u) << "the finished file was never served";
+}
+
 }  // namespace
 }  // namespace inbetween::testing

@@ -471,7 +471,9 @@ TEST(ServerLog, APeriodicStatsLineSummarisesTheWindow) {
   EXPECT_NE(log.find("1 connections, 1 subscriptions, frames "), std::string::npos) << log;
   EXPECT_NE(log.find(" MB/s out"), std::string::npos) << log;
   // Connections and subscriptions are logged too.
-  EXPECT_NE(log.find("hello from 'test-client', protocol 1.1"), std::string::npos) << log;
+  EXPECT_NE(log.find("hello from 'test-client', protocol 1." + std::to_string(protocol::kProtocolMinor)),
+            std::string::npos)
+      << log;
   EXPECT_NE(log.find("subscription 1 to Rig/move (4 joints, local, loop, rate 1)"),
             std::string::npos)
       << log;

@@ -247,10 +247,19 @@ class TestServer {
 // messages, garbage, resets) and for playing a client built on other generated code.
 class RawSocket {
  public:
-  explicit RawSocket(std::uint16_t port, int receive_buffer_bytes = 0) {
+  // source: the local address to connect from, another loopback address ("127.0.0.2") to play a
+  // second peer (the server's per-address limits); empty for the system's choice.
+  explicit RawSocket(std::uint16_t port, int receive_buffer_bytes = 0,
+                     const char* source = nullptr) {
     fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
     if (receive_buffer_bytes > 0) {
       ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &receive_buffer_bytes, sizeof receive_buffer_bytes);
+    }
+    if (source != nullptr) {
+      sockaddr_in local{};
+      local.sin_family = AF_INET;
+      ::inet_pton(AF_INET, source, &local.sin_addr);
+      if (::bind(fd_, reinterpret_cast<sockaddr*>(&local), sizeof local) != 0) return;
     }
     sockaddr_in address{};
     address.sin_family = AF_INET;

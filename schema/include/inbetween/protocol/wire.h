@@ -22,7 +22,7 @@ namespace inbetween::protocol {
 // The version schema/inbetween.fbs describes. A major version change breaks compatibility (the
 // server refuses other majors); a minor version counts backward-compatible additions.
 inline constexpr std::uint16_t kProtocolMajor = 1;
-inline constexpr std::uint16_t kProtocolMinor = 1;
+inline constexpr std::uint16_t kProtocolMinor = 2;
 
 // The port `inbetween serve` listens on unless told otherwise.
 inline constexpr std::uint16_t kDefaultPort = 7450;
@@ -34,6 +34,14 @@ inline constexpr std::size_t kMinMessageBytes = 8;
 
 // The body length announced by a size prefix (its first four bytes, little-endian).
 std::uint32_t read_size_prefix(std::span<const std::uint8_t, kSizePrefixBytes> prefix);
+
+// True when the first bytes a peer sent read as text (printable ASCII, tabs, line ends), as an
+// HTTP request ("GET / HTTP/1.1"), a banner ("SSH-2.0-…") or a person typing would: as a size
+// prefix they announce a message of hundreds of megabytes. No real prefix looks like this: its
+// top byte would have to be 0x20 or more, a message of 512 MiB or more.
+bool looks_like_text(std::span<const std::uint8_t> first_bytes);
+// True when text starts like an HTTP request or response ("GET ", "POST ", "HTTP/", …).
+bool looks_like_http(std::string_view text);
 
 // Limits for the FlatBuffers Verifier: nesting depth and table count. The protocol's deepest
 // message nests four levels (Envelope → ClipList → vector → ClipInfo); the table count only

@@ -4,6 +4,7 @@
 // fails keeps its previous version.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -59,10 +60,13 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset,
                                                               FileStamp stamp);
 
 // Reads the stamp, then loads and builds a glTF file. Thread-safe (touches no library), so the
-// server runs it off the tick thread. The error names the file.
+// server runs it off the tick thread. The error names the file. *stamp_read (when given) gets the
+// stamp read before the file: a failure is recorded against that version, so a file that was
+// half-written when read, and completed since, has another stamp and is tried again.
 // Every format inbetween::loader reads loads here (.gltf, .glb, .bvh), with options.
 Result<std::shared_ptr<const LibraryFile>> load_library_file(
-    const std::filesystem::path& path, const loader::LoadOptions& options = {});
+    const std::filesystem::path& path, FileStamp* stamp_read = nullptr,
+    const loader::LoadOptions& options = {});
 
 // The stamp of a file now, or an error when it cannot be read.
 Result<FileStamp> stamp_of(const std::filesystem::path& path);
@@ -77,10 +81,10 @@ class ClipLibrary {
   // The built-in demo library: "DemoRig/walk", "DemoRig/wave", "DemoRig/idle".
   static ClipLibrary demo();
 
-  // Loads every file given, and every .gltf/.glb/.bvh file in each directory given (not
-  // recursive), in sorted order, each with options (kept for reloads: load_options()). A source
-  // that fails is reported in problems ("PATH: what") and skipped; the rest serve. The sources
-  // are kept for changed_files().
+  // Loads every file given, and every .gltf/.glb/.bvh file under each directory given (at any
+  // depth), in sorted order, each with options (kept for reloads: load_options()). A source
+  // that fails, or a directory with no such file, is reported in problems ("PATH: what") and
+  // skipped; the rest serve. The sources are kept for changed_files().
   static ClipLibrary load(std::vector<std::filesystem::path> sources,
                           std::vector<std::string>& problems,
                           const loader::LoadOptions& options = {});
@@ -97,23 +101,42 @@ class ClipLibrary {
   std::vector<std::shared_ptr<const LibraryClip>> clips() const;
   std::size_t size() const { return clips_.size(); }
 
-  // Files of the sources that are new, or whose stamp differs from the version loaded or from
-  // the version that last failed. Deleted files are not reported: their clips keep serving.
-  std::vector<std::filesystem::path> changed_files() const;
-  // Records a failed load of path at stamp, so it is retried only once the file changes again.
-  void note_failure(const std::filesystem::path& path, FileStamp stamp);
+  // Whether a file whose last load failed, and that has not changed since, is tried again.
+  // Watching tries it again after a back-off (2 s, doubling to 60 s: what it reads may depend on
+  // files beside it, such as a .bin written after the .gltf); an explicit reload (SIGHUP) tries
+  // it at once.
+  enum class RetryFailed { kAfterBackOff, kAlways };
+  using Clock = std::chrono::steady_clock;
+  // Files of the sources that are new, or whose stamp differs from the version loaded or from the
+  // version that last failed, or whose failure is due for a retry at now.
+  std::vector<std::filesystem::path> changed_files(RetryFailed retry = RetryFailed::kAfterBackOff,
+                                                   Clock::time_point now = Clock::now()) const;
+  // Drops the clips of every loaded file that is no longer among the sources' files (deleted,
+  // renamed, moved away); returns their names, whose subscribers must end.
+  std::vector<std::string> remove_missing_files();
+  // Records a failed load of path at stamp (read before the load), so it is retried once the
+  // file changes, or after the back-off.
+  void note_failure(const std::filesystem::path& path, FileStamp stamp,
+                    Clock::time_point now = Clock::now());
 
   const std::vector<std::filesystem::path>& sources() const { return sources_; }
   // What load() was given, for loading the sources' files again.
   const loader::LoadOptions& load_options() const { return load_options_; }
 
  private:
-  std::vector<std::filesystem::path> files_of_sources() const;
+  // Every library file the sources hold now; directories without one are noted in problems.
+  std::vector<std::filesystem::path> files_of_sources(
+      std::vector<std::string>* problems = nullptr) const;
 
   std::vector<std::filesystem::path> sources_;
   loader::LoadOptions load_options_;
   std::map<std::filesystem::path, std::shared_ptr<const LibraryFile>> files_;
-  std::map<std::filesystem::path, FileStamp> failed_;
+  struct FailedLoad {
+    FileStamp stamp;
+    Clock::time_point retry_at;
+    Clock::duration back_off;
+  };
+  std::map<std::filesystem::path, FailedLoad> failed_;
   std::map<std::string, std::shared_ptr<const LibraryClip>, std::less<>> clips_;
   // Which file serves each clip name.
   std::map<std::string, std::filesystem::path, std::less<>> owners_;

@@ -40,6 +40,27 @@ struct ServerConfig {
   // Limits. A connection beyond max_connections gets a TooManyConnections error and is closed.
   std::size_t max_connections = 256;
   std::size_t max_subscriptions_per_connection = 1024;
+  // A peer is one remote address (every connection from 127.0.0.1 is one peer). A peer beyond
+  // max_connections_per_peer gets TooManyConnections; the last reserved_connections of
+  // max_connections (at most a quarter of them) are kept for peers that hold no connection yet,
+  // so a peer that fills the server cannot lock newcomers out.
+  std::size_t max_connections_per_peer = 32;
+  std::size_t reserved_connections = 8;
+  // Budgets: what all subscriptions together, and those of one peer, may cost. A Subscribe that
+  // would exceed one is refused (TooManySubscriptions for counts, OverBudget for the rest); the
+  // error names the budget and its size. A subscription's cost per tick is its joint count
+  // times the fraction of ticks it is sent on; its bytes per second are its estimated frame size
+  // times its send rate. The defaults fit a 2-core machine (bench/RESULTS.md: ~7,500 58-joint
+  // subscriptions at 60 Hz): load tests beyond them raise them on the command line.
+  std::size_t max_subscriptions = 16'384;
+  std::size_t max_subscriptions_per_peer = 4'096;
+  double max_joints_per_tick = 480'000;
+  double max_joints_per_tick_per_peer = 240'000;
+  double max_bytes_per_second_per_peer = 400e6;
+  // A connection that sends no request for this long while it has no subscription, or that takes
+  // longer than this to send one message it has begun, is closed with a Timeout error. A Ping
+  // counts as a request, so an idle client keeps its connection by pinging.
+  std::chrono::milliseconds request_timeout{30'000};
   // The largest message (size prefix excluded) a client may send; a larger prefix gets a
   // MessageTooLarge error and the connection is closed before the body is read.
   std::uint32_t max_message_bytes = 64 * 1024;
@@ -83,6 +104,10 @@ struct ServerSnapshot {
   std::uint64_t reloads = 0;           // files reloaded successfully while serving
   std::uint64_t reload_failures = 0;   // reloads refused (the old version kept serving)
   std::uint64_t disconnects_idle = 0;  // connections closed for taking nothing
+  std::uint64_t disconnects_request_timeout = 0;  // closed for asking nothing (request_timeout)
+  std::uint64_t refused_connections = 0;  // refused by max_connections or a per-peer limit
+  std::uint64_t refused_subscriptions = 0;  // refused by a subscription limit or budget
+  double joints_per_tick = 0;  // the subscriptions' cost now, against max_joints_per_tick
 };
 
 class Server {
@@ -97,6 +122,9 @@ class Server {
   // The bound address and port ("127.0.0.1", 7450).
   const std::string& host() const;
   std::uint16_t port() const;
+  // True when the bound address is a loopback one (127.0.0.0/8, ::1): no other machine can
+  // connect. The server has no authentication, so anything else deserves a warning.
+  bool loopback_only() const;
 
   // Serves until stop() (or SIGINT/SIGTERM with handle_signals) on the calling thread, which
   // becomes the I/O thread. Connections get a ShuttingDown error before they are closed.
