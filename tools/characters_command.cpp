@@ -90,13 +90,13 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
       ->delimiter(',')
       ->required();
   cmd->add_option("--delay-ms", args->delay_ms, "playout delay behind the server clock")
-      ->check(CLI::Range(0.0, 10000.0))
+      ->check(in_range(0.0, 10000.0))
       ->capture_default_str();
   cmd->add_option("--render-hz", args->render_hz, "the example's own frame rate")
-      ->check(CLI::Range(1.0, 1000.0))
+      ->check(in_range(1.0, 1000.0))
       ->capture_default_str();
   cmd->add_option("--seconds", args->seconds, "how long to run")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   cmd->callback([args] { run(*args); });
 }};

@@ -170,7 +170,7 @@ const CommandRegistration registration([](CLI::App& app) {
   CLI::App* list_cmd = client->add_subcommand("list", "List the clips a server serves");
   list_cmd->add_option("--server", list->server, "HOST:PORT of the server")->capture_default_str();
   list_cmd->add_option("--timeout", list->timeout_s, "Seconds to wait for the server")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   list_cmd->callback([list] { run_list(*list); });
 
@@ -187,7 +187,7 @@ const CommandRegistration registration([](CLI::App& app) {
   watch_cmd
       ->add_option("--timeout", watch->timeout_s,
                    "Seconds to wait for the server and for each frame")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   watch_cmd->add_flag("--reconnect", watch->reconnect,
                       "Reconnect to a lost server and resume the clip where it was");

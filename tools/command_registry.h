@@ -12,6 +12,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "cli_checks.h"
+
 namespace inbetween::tools {
 
 using CommandSetup = std::function<void(CLI::App& app)>;

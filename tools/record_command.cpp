@@ -139,14 +139,14 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
   record_cmd->add_option("--server", record->server, "HOST:PORT of the server")
       ->capture_default_str();
   record_cmd->add_option("--seconds", record->seconds, "How long to record")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   record_cmd->add_option("--out", record->out, "The recording file to write")->required();
   record_cmd->add_option("--loop", record->loop, "clamp, loop or pingpong")->capture_default_str();
   record_cmd->add_option("--rate", record->rate, "Clip seconds per server second")
       ->capture_default_str();
   record_cmd->add_option("--timeout", record->timeout_s, "Seconds to wait for the server")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   record_cmd->callback([record] { run_record(*record); });
 

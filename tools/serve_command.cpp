@@ -9,13 +9,15 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
-#include <charconv>
+#include <filesystem>
 #include <cstdio>
 #include <string>
 #include <vector>
 
 #include "command_registry.h"
 #include "inbetween/loader/load_animation_file.h"
+#include "inbetween/log_escape.h"
+#include "inbetween/protocol/host_port.h"
 #include "inbetween/server/server.h"
 
 namespace inbetween::tools {
@@ -32,6 +34,8 @@ struct ServeOptions {
   std::size_t max_connections = 256;
   std::size_t max_subscriptions = 1024;
   double idle_timeout_s = 10.0;
+  server::ServerConfig limits;  // the per-peer limits and budgets, at their defaults
+  double request_timeout_s = 30.0;
   double stats_interval_s = 10.0;
 };
 
@@ -40,30 +44,12 @@ struct ServeOptions {
   throw CLI::RuntimeError(1);
 }
 
-// "HOST:PORT", where HOST is a numeric IPv4 address or a bracketed IPv6 one ("[::1]:7450").
-Result<std::pair<std::string, std::uint16_t>> parse_listen(const std::string& text) {
-  const std::size_t colon = text.rfind(':');
-  if (colon == std::string::npos || colon == 0) {
-    return make_error("--listen wants HOST:PORT (for example 127.0.0.1:7450), got '", text, "'");
-  }
-  std::string host = text.substr(0, colon);
-  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') {
-    host = host.substr(1, host.size() - 2);
-  }
-  const std::string port_text = text.substr(colon + 1);
-  unsigned port = 0;
-  const auto [end, ec] =
-      std::from_chars(port_text.data(), port_text.data() + port_text.size(), port);
-  if (ec != std::errc() || end != port_text.data() + port_text.size() || port > 65535 ||
-      port_text.empty()) {
-    return make_error("--listen port must be a number from 0 to 65535, got '", port_text, "'");
-  }
-  return std::pair{host, std::uint16_t(port)};
-}
-
-std::string endpoint_text(const std::string& host, std::uint16_t port) {
-  const bool v6 = host.find(':') != std::string::npos;
-  return (v6 ? "[" + host + "]" : host) + ":" + std::to_string(port);
+// How to run this very binary again, for the hints printed at start-up: its absolute path, so a
+// hint pasted into a shell works whether or not `inbetween` is on PATH.
+std::string self_command() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("inbetween") : self.string();
 }
 
 void run_serve(const ServeOptions& options) {
@@ -75,8 +61,9 @@ void run_serve(const ServeOptions& options) {
   }
   logger->set_level(level);
 
-  Result<std::pair<std::string, std::uint16_t>> listen = parse_listen(options.listen);
-  if (!listen) fail(listen.error().message);
+  Result<protocol::HostPort> listen = protocol::parse_host_port(options.listen,
+                                                                 protocol::PortZero::kAllow);
+  if (!listen) fail("--listen wants HOST:PORT: " + listen.error().message);
 
   server::ClipLibrary library;
   if (options.library.empty()) {
@@ -87,21 +74,35 @@ void run_serve(const ServeOptions& options) {
     loader::LoadOptions load_options;
     load_options.bvh.scale = options.bvh_scale;
     library = server::ClipLibrary::load(std::move(sources), problems, load_options);
-    for (const std::string& problem : problems) logger->warn("{} (skipped)", problem);
-  }
-  if (library.size() == 0 && !options.watch) {
-    fail("no clip to serve: every library file failed to load (see above)");
+    for (const std::string& problem : problems) {
+      logger->warn("{} (skipped)", escape_for_log(problem));
+    }
+    if (library.size() == 0 && !options.watch) {
+      // One problem is the whole story ("no .gltf/.glb file under DIR"); more are listed above.
+      fail(problems.size() == 1 ? "no clip to serve: " + escape_for_log(problems.front())
+           : problems.empty()   ? "no clip to serve: the library files hold no animation"
+                                : "no clip to serve: no library file loaded (see above)");
+    }
   }
 
   server::ServerConfig config;
-  config.host = listen->first;
-  config.port = listen->second;
+  config.host = listen->host;
+  config.port = listen->port;
   config.tick_hz = options.tick_hz;
   config.threads = options.threads;
   config.watch = options.watch;
   config.max_connections = options.max_connections;
   config.max_subscriptions_per_connection = options.max_subscriptions;
   config.idle_timeout = std::chrono::milliseconds(std::int64_t(options.idle_timeout_s * 1000.0));
+  config.request_timeout =
+      std::chrono::milliseconds(std::int64_t(options.request_timeout_s * 1000.0));
+  config.max_connections_per_peer = options.limits.max_connections_per_peer;
+  config.reserved_connections = options.limits.reserved_connections;
+  config.max_subscriptions = options.limits.max_subscriptions;
+  config.max_subscriptions_per_peer = options.limits.max_subscriptions_per_peer;
+  config.max_joints_per_tick = options.limits.max_joints_per_tick;
+  config.max_joints_per_tick_per_peer = options.limits.max_joints_per_tick_per_peer;
+  config.max_bytes_per_second_per_peer = options.limits.max_bytes_per_second_per_peer;
   config.stats_interval =
       std::chrono::milliseconds(std::int64_t(options.stats_interval_s * 1000.0));
   config.handle_signals = true;
@@ -112,11 +113,17 @@ void run_serve(const ServeOptions& options) {
       server::Server::create(std::move(config), std::move(library));
   if (!server) fail(server.error().message);
 
-  const std::string where = endpoint_text((*server)->host(), (*server)->port());
+  const std::string where = protocol::host_port_text((*server)->host(), (*server)->port());
+  if (!(*server)->loopback_only()) {
+    logger->warn("listening on {}, reachable from other machines: the server has no "
+                 "authentication, so anyone who can reach it may subscribe and read every clip",
+                 where);
+  }
+  const std::string self = self_command();
   std::printf("inbetween serve: listening on %s (%zu clips, %g Hz)\n", where.c_str(), clip_count,
               options.tick_hz);
-  std::printf("connect with:  inbetween client list --server %s\n", where.c_str());
-  std::printf("               inbetween client watch %s --server %s --count 3\n",
+  std::printf("connect with:  %s client list --server %s\n", self.c_str(), where.c_str());
+  std::printf("               %s client watch %s --server %s --count 3\n", self.c_str(),
               first_clip.c_str(), where.c_str());
   std::printf("stop with Ctrl-C; the protocol is described in schema/README.md\n");
   std::fflush(stdout);
@@ -133,10 +140,10 @@ const CommandRegistration registration([](CLI::App& app) {
   cmd->add_option("--listen", options->listen, "HOST:PORT to listen on (port 0: any free port)")
       ->capture_default_str();
   cmd->add_option("--tick-hz", options->tick_hz, "Ticks per second")
-      ->check(CLI::Range(0.001, 10000.0))
+      ->check(in_range(0.001, 10000.0))
       ->capture_default_str();
   cmd->add_option("--threads", options->threads, "Threads for each tick's batch evaluation")
-      ->check(CLI::Range(1, 256))
+      ->check(in_range(1, 256))
       ->capture_default_str();
   cmd->add_option("--log-level", options->log_level,
                   "trace, debug, info, warn, error, critical or off")
@@ -148,18 +155,52 @@ const CommandRegistration registration([](CLI::App& app) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_option("--max-connections", options->max_connections, "Connection limit")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   cmd->add_option("--max-subscriptions", options->max_subscriptions,
                   "Subscription limit per connection")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   cmd->add_option("--idle-timeout", options->idle_timeout_s,
                   "Seconds a client with data waiting may take nothing before it is dropped")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
+      ->capture_default_str();
+  // Per-peer limits and budgets (a peer is a remote address); docs/RELIABILITY.md explains each.
+  server::ServerConfig& limits = options->limits;
+  cmd->add_option("--max-peer-connections", limits.max_connections_per_peer,
+                  "Connections one address may hold")
+      ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--reserved-connections", limits.reserved_connections,
+                  "Connection slots kept for addresses that hold none")
+      ->check(non_negative())
+      ->capture_default_str();
+  cmd->add_option("--max-server-subscriptions", limits.max_subscriptions,
+                  "Subscriptions of all clients together")
+      ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--max-peer-subscriptions", limits.max_subscriptions_per_peer,
+                  "Subscriptions one address may hold")
+      ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--max-joints-per-tick", limits.max_joints_per_tick,
+                  "Joints all subscriptions together may cost per tick")
+      ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--max-peer-joints-per-tick", limits.max_joints_per_tick_per_peer,
+                  "Joints one address's subscriptions may cost per tick")
+      ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--max-peer-bytes-per-second", limits.max_bytes_per_second_per_peer,
+                  "Estimated frame bytes per second one address's subscriptions may cost")
+      ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--request-timeout", options->request_timeout_s,
+                  "Seconds a connection with no subscription may send nothing (a Ping counts)")
+      ->check(positive())
       ->capture_default_str();
   cmd->add_option("--stats-interval", options->stats_interval_s, "Seconds between stats log lines")
-      ->check(CLI::PositiveNumber)
+      ->check(positive())
       ->capture_default_str();
   cmd->callback([options] { run_serve(*options); });
 });
