@@ -7,10 +7,15 @@
         client.subscribe("DemoRig/walk")
         for frame in client.frames(count=10):
             print(frame.sequence, frame.clip_time, frame.joints[0].rotation)
+
+A ReconnectingClient rides out a server restart (see `python3 -m inbetween_client watch
+--reconnect`); Client.change_playback pauses, seeks and sets the rate.
 """
 
-from .client import (ClipInfo, Client, Frame, InbetweenError, Joint, ProtocolError,
-                     ServerError, Subscription, parse_server)
+from .client import (ClipInfo, Client, ConnectionLost, Frame, InbetweenError, Joint,
+                     ModelJoint, PlaybackState, ProtocolError, ReconnectingClient, ServerError,
+                     Subscription, Timeout, parse_server)
 
-__all__ = ["Client", "ClipInfo", "Frame", "InbetweenError", "Joint", "ProtocolError",
-           "ServerError", "Subscription", "parse_server"]
+__all__ = ["Client", "ClipInfo", "ConnectionLost", "Frame", "InbetweenError", "Joint",
+           "ModelJoint", "PlaybackState", "ProtocolError", "ReconnectingClient", "ServerError",
+           "Subscription", "Timeout", "parse_server"]

@@ -4,30 +4,35 @@ Speaks the protocol of schema/inbetween.fbs with the code flatc generates from
 it and nothing else: every message on the TCP stream is a little-endian uint32
 length followed by a FlatBuffer whose root is an Envelope with the file
 identifier "INBT" (see schema/README.md).
+
+It behaves as the C++ client (clients/cpp) does: the same HOST:PORT rules and
+messages, frames in local or model space, change_playback, and a
+ReconnectingClient that rides out a lost server.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import select
 import socket
 import struct
 import time
-from typing import Iterator, List, Optional, Sequence, Tuple
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import flatbuffers
 
 from . import _generated as g
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 1
+PROTOCOL_MINOR = 2
 FILE_IDENTIFIER = b"INBT"
-DEFAULT_PORT = 7450
 # The largest message this client accepts; bigger prefixes are refused before reading.
 MAX_MESSAGE_BYTES = 64 * 1024 * 1024
 
 LOOP_MODES = {"clamp": g.LoopMode.LoopMode.Clamp, "loop": g.LoopMode.LoopMode.Loop,
               "pingpong": g.LoopMode.LoopMode.PingPong}
 SPACES = {"local": g.Space.Space.Local, "model": g.Space.Space.Model}
+_SPACE_NAMES = {value: name for name, value in SPACES.items()}
 
 _MESSAGE_NAMES = {value: name for name, value in vars(g.Message.Message).items()
                   if not name.startswith("_")}
@@ -43,31 +48,47 @@ class ProtocolError(InbetweenError):
     """The peer sent something that is not a valid Inbetween message."""
 
 
-class ServerError(InbetweenError):
-    """The server answered a request with an Error message."""
+class ConnectionLost(InbetweenError):
+    """The connection is gone (closed by the server, reset, or ended by a fatal error)."""
 
-    def __init__(self, code: int, message: str, fatal: bool):
+
+class Timeout(InbetweenError):
+    """Nothing arrived in time. The connection stays usable: nothing received is lost."""
+
+
+class ServerError(InbetweenError):
+    """The server answered a request with an Error message, or sent one unasked."""
+
+    def __init__(self, code: int, message: str, fatal: bool, subscription_id: int = 0):
         self.code = code
         self.code_name = _ERROR_NAMES.get(code, f"code {code}")
         self.message = message
         self.fatal = fatal
+        self.subscription_id = subscription_id
         super().__init__(f"server error {self.code_name}: {message}")
 
 
 def parse_server(text: str) -> Tuple[str, int]:
-    """'HOST:PORT' (or 'HOST', meaning the default port) → (host, port)."""
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        return text, DEFAULT_PORT
-    if host.startswith("[") and host.endswith("]"):
+    """'HOST:PORT' → (host, port), with the rules and messages of the C++ parse_host_port:
+    the port is required (1 to 65535) and an IPv6 host is written in brackets, [::1]:7450."""
+    colon = text.rfind(":")
+    if colon <= 0 or colon + 1 == len(text):
+        raise InbetweenError(f"expected HOST:PORT (for example 127.0.0.1:7450), got '{text}'")
+    host = text[:colon]
+    if host.startswith("["):
+        if len(host) < 3 or not host.endswith("]"):
+            raise InbetweenError("expected HOST:PORT with an IPv6 host in brackets "
+                                 f"([::1]:7450), got '{text}'")
         host = host[1:-1]
-    try:
-        number = int(port)
-    except ValueError:
-        raise InbetweenError(f"bad server address '{text}': port '{port}' is not a number")
-    if not 0 < number < 65536:
-        raise InbetweenError(f"bad server address '{text}': port {number} is out of range")
-    return host or "127.0.0.1", number
+    elif ":" in host:
+        raise InbetweenError(f"an IPv6 address needs brackets, as in [::1]:7450; got '{text}'")
+    port_text = text[colon + 1:]
+    # Digits only, as std::from_chars reads them: no sign, no spaces, no underscores.
+    port = int(port_text) if port_text.isascii() and port_text.isdigit() else -1
+    if not 1 <= port <= 65535:
+        raise InbetweenError(f"port must be a number from 1 to 65535, got '{port_text}' in "
+                             f"'{text}'")
+    return host, port
 
 
 @dataclasses.dataclass
@@ -81,10 +102,19 @@ class ClipInfo:
 
 @dataclasses.dataclass
 class Joint:
+    """A joint's local transform (space "local")."""
     name: str
     translation: Tuple[float, float, float]
     rotation: Tuple[float, float, float, float]  # x, y, z, w
     scale: Tuple[float, float, float]
+
+
+@dataclasses.dataclass
+class ModelJoint:
+    """A joint's matrix in the skeleton's root space (space "model")."""
+    name: str
+    # Row-major 4×4, last row (0, 0, 0, 1): matrix[r][c]; the translation is column 3.
+    matrix: Tuple[Tuple[float, float, float, float], ...]
 
 
 @dataclasses.dataclass
@@ -96,6 +126,13 @@ class Subscription:
     parents: List[int]
     joints: List[int]  # skeleton index of each joint a frame carries
     send_hz: float
+    space: str = "local"
+    start_time: float = 0.0
+    float_names: List[str] = dataclasses.field(default_factory=list)
+    rate: float = 1.0
+    paused: bool = False
+    tick: int = 0  # the first tick of this (re)subscription
+    reloaded: bool = False  # sent because the clip's file was reloaded
 
 
 @dataclasses.dataclass
@@ -103,10 +140,24 @@ class Frame:
     subscription_id: int
     sequence: int
     tick: int
-    time_ns: int
+    time_ns: int  # the server's monotonic clock at the tick's instant
     clip_time: float
-    joints: List[Joint]  # local space, in the subscription's joint order
+    # One entry per subscription joint, in its order: local transforms in space "local" (model
+    # empty), root-space matrices in space "model" (joints empty).
+    joints: List[Joint]
     floats: List[float]
+    model: List[ModelJoint] = dataclasses.field(default_factory=list)
+    subscription: Optional[Subscription] = None  # the skeleton this frame was sampled with
+
+
+@dataclasses.dataclass
+class PlaybackState:
+    """From PlaybackChanged: the playback from `tick` on."""
+    subscription_id: int
+    tick: int
+    time: float  # seconds, before loop mapping
+    rate: float
+    paused: bool
 
 
 def _transform(t) -> Tuple[tuple, tuple, tuple]:
@@ -116,26 +167,52 @@ def _transform(t) -> Tuple[tuple, tuple, tuple]:
     return ((tr.X(), tr.Y(), tr.Z()), (r.X(), r.Y(), r.Z(), r.W()), (s.X(), s.Y(), s.Z()))
 
 
+def _matrix(a) -> Tuple[tuple, ...]:
+    columns = [a.C0(g.Vec3.Vec3()), a.C1(g.Vec3.Vec3()), a.C2(g.Vec3.Vec3()),
+               a.C3(g.Vec3.Vec3())]
+    rows = [tuple(getattr(c, axis)() for c in columns) for axis in ("X", "Y", "Z")]
+    return (*rows, (0.0, 0.0, 0.0, 1.0))
+
+
+def _subscription(s) -> Subscription:
+    return Subscription(
+        id=s.SubscriptionId(), clip=(s.Clip() or b"").decode(), duration=s.Duration(),
+        joint_names=[s.JointNames(i).decode() for i in range(s.JointNamesLength())],
+        parents=[s.Parents(i) for i in range(s.ParentsLength())],
+        joints=[s.Joints(i) for i in range(s.JointsLength())], send_hz=s.SendHz(),
+        space=_SPACE_NAMES.get(s.Space(), "local"), start_time=s.StartTime(),
+        float_names=[s.FloatNames(i).decode() for i in range(s.FloatNamesLength())],
+        rate=s.Rate(), paused=s.Paused(), tick=s.Tick(),
+        reloaded=s.Reason() != g.SubscribedReason.SubscribedReason.Subscribed)
+
+
 class Client:
     """One connection to a server: handshake on connect, then requests and frames.
 
     Requests block until their answer arrives; frames that arrive meanwhile are
-    kept (in order) for frames(). Use as a context manager to close the socket.
+    kept (in order) for next_frame() and frames(). Use as a context manager to
+    close the socket.
     """
 
-    def __init__(self, server: str = f"127.0.0.1:{DEFAULT_PORT}", timeout_s: float = 5.0,
-                 client_name: str = "inbetween-python/0.1"):
+    def __init__(self, server: str = "127.0.0.1:7450", timeout_s: float = 5.0,
+                 client_name: str = "inbetween-python/0.2"):
         host, port = parse_server(server)
         self.timeout_s = timeout_s
         try:
             self._sock = socket.create_connection((host, port), timeout=timeout_s)
         except OSError as error:
-            raise InbetweenError(f"cannot connect to {host}:{port}: {error}") from error
+            raise InbetweenError(f"cannot connect to {server}: {error}") from error
         self._sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._open = True
+        self._buffer = bytearray()  # received bytes not yet parsed into messages
         self._next_request = 1
         self._pending_frames: List[Frame] = []
-        self.subscriptions = {}
-        self.welcome = self._hello(client_name)
+        self.subscriptions: Dict[int, Subscription] = {}
+        try:
+            self.welcome = self._hello(client_name)
+        except BaseException:
+            self.close()
+            raise
 
     # -- context manager -------------------------------------------------------------------
     def __enter__(self) -> "Client":
@@ -145,25 +222,37 @@ class Client:
         self.close()
 
     def close(self) -> None:
+        self._open = False
         try:
             self._sock.close()
         except OSError:
             pass
 
+    @property
+    def is_open(self) -> bool:
+        return self._open
+
     # -- framing ---------------------------------------------------------------------------
-    def _recv_exact(self, count: int) -> bytes:
-        chunks = []
-        while count:
-            try:
-                chunk = self._sock.recv(min(count, 1 << 20))
-            except socket.timeout as error:
-                raise InbetweenError(f"timed out after {self.timeout_s} s waiting for the "
-                                     "server") from error
-            if not chunk:
-                raise InbetweenError("the server closed the connection")
-            chunks.append(chunk)
-            count -= len(chunk)
-        return b"".join(chunks)
+    def _lost(self, why: str) -> ConnectionLost:
+        self.close()
+        return ConnectionLost(why)
+
+    def _fill(self, deadline: float) -> None:
+        """Appends whatever the socket holds to the buffer, waiting until deadline for it."""
+        if not self._open:
+            raise ConnectionLost("the connection is closed")
+        left = deadline - time.monotonic()
+        if left <= 0 or not select.select([self._sock], [], [], left)[0]:
+            raise Timeout(f"nothing from the server within {self.timeout_s} s")
+        try:
+            chunk = self._sock.recv(1 << 20)
+        except socket.timeout:
+            raise Timeout(f"nothing from the server within {self.timeout_s} s")
+        except OSError as error:
+            raise self._lost(f"the connection was lost: {error}") from error
+        if not chunk:
+            raise self._lost("the server closed the connection")
+        self._buffer += chunk
 
     def _send(self, builder: flatbuffers.Builder, message_type: int, message: int,
               request_id: int = 0) -> None:
@@ -173,21 +262,32 @@ class Client:
         g.Envelope.AddMessage(builder, message)
         envelope = g.Envelope.End(builder)
         builder.FinishSizePrefixed(envelope, file_identifier=FILE_IDENTIFIER)
-        self._sock.sendall(builder.Output())
+        if not self._open:
+            raise ConnectionLost("the connection is closed")
+        try:
+            self._sock.sendall(builder.Output())
+        except OSError as error:
+            raise self._lost(f"the connection was lost: {error}") from error
 
-    def _receive(self):
-        """Reads one message; returns (request_id, message_type, table)."""
-        (size,) = struct.unpack("<I", self._recv_exact(4))
+    def _receive(self, deadline: float):
+        """Reads one message by deadline; returns (request_id, message_type, table). A Timeout
+        leaves a partly received message in the buffer for the next call."""
+        while len(self._buffer) < 4:
+            self._fill(deadline)
+        (size,) = struct.unpack_from("<I", self._buffer)
         if size > MAX_MESSAGE_BYTES:
-            raise ProtocolError(f"message of {size} bytes exceeds the client's maximum of "
-                                f"{MAX_MESSAGE_BYTES}")
+            raise self._lost(f"message of {size} bytes exceeds the client's maximum of "
+                             f"{MAX_MESSAGE_BYTES}")
         if size < 8:
-            raise ProtocolError(f"message of {size} bytes is too short for an envelope")
-        body = self._recv_exact(size)
+            raise self._lost(f"message of {size} bytes is too short for an envelope")
+        while len(self._buffer) < 4 + size:
+            self._fill(deadline)
+        body = bytes(self._buffer[4:4 + size])
+        del self._buffer[:4 + size]
         # Python's FlatBuffers runtime has no Verifier: check the identifier, then let any
         # out-of-bounds read surface as a ProtocolError instead of a crash.
         if body[4:8] != FILE_IDENTIFIER:
-            raise ProtocolError(f"message lacks the INBT identifier (got {body[4:8]!r})")
+            raise self._lost(f"message lacks the INBT identifier (got {body[4:8]!r})")
         try:
             envelope = g.Envelope.Envelope.GetRootAs(body, 0)
             table = envelope.Message()
@@ -201,14 +301,13 @@ class Client:
         self._send(builder, message_type, message, request_id)
         deadline = time.monotonic() + self.timeout_s
         while True:
-            if time.monotonic() > deadline:
-                raise InbetweenError(f"no answer to request {request_id} within "
-                                     f"{self.timeout_s} s")
-            rid, mtype, table = self._receive()
-            if mtype == g.Message.Message.PoseFrame:
-                self._pending_frames.append(self._decode_frame(table))
+            try:
+                rid, mtype, table = self._receive(deadline)
+            except Timeout:
+                raise Timeout(f"no answer to request {request_id} within {self.timeout_s} s")
+            if rid == 0 and self._unsolicited(mtype, table):
                 continue
-            if mtype == g.Message.Message.Error and rid in (request_id, 0):
+            if mtype == g.Message.Message.Error and rid == request_id:
                 self._raise_error(table)
             if rid == request_id:
                 if mtype != expected:
@@ -216,14 +315,35 @@ class Client:
                         f"expected {_MESSAGE_NAMES.get(expected)} in answer to request "
                         f"{request_id}, got {_MESSAGE_NAMES.get(mtype, mtype)}")
                 return table
-            # Anything else (e.g. a Reloaded Subscribed) is not ours to answer here.
 
-    @staticmethod
-    def _raise_error(table) -> None:
+    def _unsolicited(self, mtype, table) -> bool:
+        """Handles a message the server sent unasked: frames are queued, a reload's Subscribed
+        replaces its subscription, an Error is raised. False for anything else."""
+        if mtype == g.Message.Message.PoseFrame:
+            frame = self._decode_frame(table)
+            if frame is not None:
+                self._pending_frames.append(frame)
+            return True
+        if mtype == g.Message.Message.Subscribed:
+            s = g.Subscribed.Subscribed()
+            s.Init(table.Bytes, table.Pos)
+            sub = _subscription(s)
+            self.subscriptions[sub.id] = sub
+            return True
+        if mtype == g.Message.Message.Error:
+            self._raise_error(table)
+        return False
+
+    def _raise_error(self, table) -> None:
         error = g.Error.Error()
         error.Init(table.Bytes, table.Pos)
         message = error.Message()
-        raise ServerError(error.Code(), message.decode() if message else "", error.Fatal())
+        if error.SubscriptionId():
+            self.subscriptions.pop(error.SubscriptionId(), None)
+        if error.Fatal():
+            self.close()
+        raise ServerError(error.Code(), message.decode() if message else "", error.Fatal(),
+                          error.SubscriptionId())
 
     # -- requests --------------------------------------------------------------------------
     def _hello(self, client_name: str):
@@ -287,13 +407,31 @@ class Client:
                               g.Message.Message.Subscribed)
         s = g.Subscribed.Subscribed()
         s.Init(table.Bytes, table.Pos)
-        sub = Subscription(
-            id=s.SubscriptionId(), clip=(s.Clip() or b"").decode(), duration=s.Duration(),
-            joint_names=[s.JointNames(i).decode() for i in range(s.JointNamesLength())],
-            parents=[s.Parents(i) for i in range(s.ParentsLength())],
-            joints=[s.Joints(i) for i in range(s.JointsLength())], send_hz=s.SendHz())
+        sub = _subscription(s)
         self.subscriptions[sub.id] = sub
         return sub
+
+    def change_playback(self, subscription_id: int, paused: Optional[bool] = None,
+                        seek_time: Optional[float] = None,
+                        rate: Optional[float] = None) -> PlaybackState:
+        """Pauses or resumes, seeks (clip seconds, before loop mapping) and sets the rate from
+        the next tick on; a field left None keeps its value. The server applies seek, rate,
+        paused in that order and refuses a request that changes nothing."""
+        b = flatbuffers.Builder(64)
+        g.ChangePlayback.Start(b)
+        g.ChangePlayback.AddSubscriptionId(b, subscription_id)
+        # Optional scalars: present only when given (the generated Add* always writes).
+        if paused is not None:
+            g.ChangePlayback.AddPaused(b, paused)
+        if seek_time is not None:
+            g.ChangePlayback.AddSeekTime(b, seek_time)
+        if rate is not None:
+            g.ChangePlayback.AddRate(b, rate)
+        table = self._request(b, g.Message.Message.ChangePlayback, g.ChangePlayback.End(b),
+                              g.Message.Message.PlaybackChanged)
+        p = g.PlaybackChanged.PlaybackChanged()
+        p.Init(table.Bytes, table.Pos)
+        return PlaybackState(p.SubscriptionId(), p.Tick(), p.Time(), p.Rate(), p.Paused())
 
     def unsubscribe(self, subscription_id: int) -> None:
         b = flatbuffers.Builder(64)
@@ -302,6 +440,7 @@ class Client:
         self._request(b, g.Message.Message.Unsubscribe, g.Unsubscribe.End(b),
                       g.Message.Message.Unsubscribed)
         self.subscriptions.pop(subscription_id, None)
+        # Frames that arrived before the answer are dropped too: none is handed out after this.
         self._pending_frames = [f for f in self._pending_frames
                                 if f.subscription_id != subscription_id]
 
@@ -319,33 +458,169 @@ class Client:
         return time.monotonic_ns() - sent
 
     # -- frames ----------------------------------------------------------------------------
-    def _decode_frame(self, table) -> Frame:
+    def _decode_frame(self, table) -> Optional[Frame]:
         f = g.PoseFrame.PoseFrame()
         f.Init(table.Bytes, table.Pos)
         sub = self.subscriptions.get(f.SubscriptionId())
-        joints = []
-        for i in range(f.LocalLength()):
-            t, r, s = _transform(f.Local(i))
-            name = ""
-            if sub and i < len(sub.joints) and sub.joints[i] < len(sub.joint_names):
-                name = sub.joint_names[sub.joints[i]]
-            joints.append(Joint(name, t, r, s))
+        # Frames of a subscription this client ended are none of its business any more.
+        if sub is None:
+            return None
+        n = len(sub.joints)
+
+        def name(i: int) -> str:
+            j = sub.joints[i]
+            return sub.joint_names[j] if j < len(sub.joint_names) else ""
+
+        joints, model = [], []
+        if sub.space == "local":
+            if f.LocalLength() != n:
+                raise self._lost(f"frame of subscription {sub.id} carries {f.LocalLength()} "
+                                 f"local transforms, expected {n}")
+            for i in range(n):
+                t, r, s = _transform(f.Local(i))
+                joints.append(Joint(name(i), t, r, s))
+        else:
+            if f.ModelLength() != n:
+                raise self._lost(f"frame of subscription {sub.id} carries {f.ModelLength()} "
+                                 f"model matrices, expected {n}")
+            model = [ModelJoint(name(i), _matrix(f.Model(i))) for i in range(n)]
         floats = [f.Floats(i) for i in range(f.FloatsLength())]
         return Frame(f.SubscriptionId(), f.Sequence(), f.Tick(), f.TimeNs(), f.ClipTime(),
-                     joints, floats)
+                     joints, floats, model, sub)
+
+    def next_frame(self, timeout_s: Optional[float] = None) -> Frame:
+        """The next frame of any subscription, waiting at most timeout_s (default: the
+        client's timeout). Raises Timeout, ServerError (an error the server sent, fatal or not;
+        one naming a subscription ends it) or ConnectionLost."""
+        deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
+        while not self._pending_frames:
+            rid, mtype, table = self._receive(deadline)
+            if rid == 0:
+                self._unsolicited(mtype, table)
+        return self._pending_frames.pop(0)
 
     def frames(self, count: Optional[int] = None) -> Iterator[Frame]:
-        """Yields pose frames as they arrive (count of them, or forever)."""
+        """Yields pose frames as they arrive: count of them, or forever when count is None.
+        Each one is awaited for at most the client's timeout."""
+        if count is not None and count < 0:
+            raise InbetweenError(f"count must be 0 or more, got {count}")
         produced = 0
         while count is None or produced < count:
-            if self._pending_frames:
-                frame = self._pending_frames.pop(0)
-            else:
-                rid, mtype, table = self._receive()
-                if mtype == g.Message.Message.Error:
-                    self._raise_error(table)
-                if mtype != g.Message.Message.PoseFrame:
-                    continue
-                frame = self._decode_frame(table)
+            yield self.next_frame()
             produced += 1
-            yield frame
+
+
+class ReconnectingClient:
+    """A client that survives a lost connection, as the C++ ReconnectingClient does: when the
+    server goes away (restart, network cut, fatal error) it reconnects with exponential
+    back-off and subscribes again to everything it was subscribed to, each subscription resuming
+    at the clip time its last frame showed. Callers keep stable handles; the server's
+    subscription ids change underneath.
+
+    The first connection must succeed: a wrong address fails at once instead of retrying."""
+
+    @dataclasses.dataclass
+    class _Entry:
+        options: dict
+        server_id: int
+        last_clip_time: Optional[float] = None
+
+    def __init__(self, server: str, timeout_s: float = 5.0, initial_backoff_s: float = 0.05,
+                 max_backoff_s: float = 2.0, max_attempts: int = 0,
+                 client_name: str = "inbetween-python/0.2"):
+        parse_server(server)  # a malformed address fails here, before any attempt
+        self.server = server
+        self.timeout_s = timeout_s
+        self.initial_backoff_s = initial_backoff_s
+        self.max_backoff_s = max_backoff_s
+        self.max_attempts = max_attempts  # failed attempts in a row before giving up; 0: never
+        self._client_name = client_name
+        self.client = Client(server, timeout_s, client_name)
+        self._subscriptions: Dict[int, ReconnectingClient._Entry] = {}
+        self._next_handle = 1
+        self.reconnects = 0
+
+    def __enter__(self) -> "ReconnectingClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.client.close()
+
+    def subscribe(self, clip: str, **options) -> int:
+        """Client.subscribe's arguments; remembers them to repeat after a reconnect. Returns
+        a handle."""
+        sub = self.client.subscribe(clip, **options)
+        handle = self._next_handle
+        self._next_handle += 1
+        self._subscriptions[handle] = self._Entry(dict(options, clip=clip), sub.id)
+        return handle
+
+    def unsubscribe(self, handle: int) -> None:
+        entry = self._subscriptions.pop(handle, None)
+        if entry is None:
+            raise InbetweenError(f"no subscription with handle {handle}")
+        if self.client.is_open:  # nothing to undo on a dead connection
+            self.client.unsubscribe(entry.server_id)
+
+    def _repair(self, deadline: float) -> None:
+        backoff = self.initial_backoff_s
+        last_error = "the connection was lost"
+        attempt = 0
+        while True:
+            attempt += 1
+            if self.max_attempts > 0 and attempt > self.max_attempts:
+                raise InbetweenError(f"gave up reconnecting to {self.server} after "
+                                     f"{self.max_attempts} attempts: {last_error}")
+            if time.monotonic() >= deadline:
+                raise InbetweenError(f"could not reconnect to {self.server} in time: "
+                                     f"{last_error}")
+            try:
+                client = Client(self.server, max(0.05, min(self.timeout_s,
+                                                           deadline - time.monotonic())),
+                                self._client_name)
+                client.timeout_s = self.timeout_s
+                self.client = client
+                for entry in self._subscriptions.values():
+                    options = dict(entry.options)
+                    # Resume where the stream stopped rather than at the original start.
+                    if entry.last_clip_time is not None:
+                        options["start_time"] = entry.last_clip_time
+                    clip = options.pop("clip")
+                    entry.server_id = client.subscribe(clip, **options).id
+                self.reconnects += 1
+                return
+            except ServerError as error:
+                if self.client.is_open:
+                    raise  # refused: retrying will not help
+                last_error = str(error)
+            except (ConnectionLost, Timeout) as error:
+                last_error = str(error)
+            except InbetweenError as error:  # cannot connect (yet)
+                last_error = str(error)
+            time.sleep(max(0.0, min(backoff, deadline - time.monotonic())))
+            backoff = min(backoff * 2, self.max_backoff_s)
+
+    def next_frame(self, timeout_s: Optional[float] = None) -> Tuple[int, Frame]:
+        """(handle, frame) of the next frame of any subscription. A lost connection is repaired
+        on the way, within timeout_s (default: the client's timeout). Raises on timeout, on a
+        subscription ended by the server, or when reconnecting gave up."""
+        deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
+        while True:
+            if not self.client.is_open:
+                self._repair(deadline)
+            try:
+                frame = self.client.next_frame(max(0.0, deadline - time.monotonic()))
+            except ConnectionLost:
+                continue  # repair and go on
+            except ServerError:
+                if not self.client.is_open:
+                    continue  # a fatal error (the server shutting down): repair and go on
+                raise
+            for handle, entry in self._subscriptions.items():
+                if entry.server_id == frame.subscription_id:
+                    entry.last_clip_time = frame.clip_time
+                    return handle, frame
+            # A frame of a subscription no longer tracked (unsubscribed meanwhile): skip it.
