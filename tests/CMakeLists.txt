@@ -26,6 +26,14 @@ add_test(NAME shared_test_data
 set_tests_properties(shared_test_data PROPERTIES
   SKIP_REGULAR_EXPRESSION "shared test data not found" TIMEOUT 30)
 
+# INBETWEEN_DATA_DIR is read when the tests run: pointed at a folder without the data, a test that
+# needs it is skipped, not run on the data configured in (checked on one such test).
+add_test(NAME shared_data_dir_is_read_when_tests_run
+         COMMAND gltf_tests --gtest_filter=GltfModels.SkinnedCharacters)
+set_tests_properties(shared_data_dir_is_read_when_tests_run PROPERTIES
+  ENVIRONMENT "INBETWEEN_DATA_DIR=${CMAKE_CURRENT_BINARY_DIR}/no-shared-data-here"
+  PASS_REGULAR_EXPRESSION "\\[  SKIPPED \\] GltfModels.SkinnedCharacters" TIMEOUT 60)
+
 # Every test folder, listed: a listed folder that is missing fails the configure step, so a
 # rename cannot silently drop a suite. A new folder is added here.
 add_subdirectory(runtime)
