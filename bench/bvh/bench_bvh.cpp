@@ -117,7 +117,8 @@ void BM_ImportBvh(benchmark::State& state) {
   std::ifstream in(mocap_path(), std::ios::binary);
   if (!in) {
     state.SkipWithError((mocap_path().string() + " not found (the shared data sits beside the "
-                                                  "repository)").c_str());
+                                                 "repository)")
+                            .c_str());
     return;
   }
   std::stringstream buffer;

@@ -44,8 +44,8 @@ std::vector<double> sample(const Track& track, double time_s) {
 }
 
 // The value of a joint's channel at frame (0-based), against expected within kTolerance.
-void expect_frame(const Asset& asset, const std::string& joint, TargetPath path,
-                  std::size_t frame, std::vector<double> expected) {
+void expect_frame(const Asset& asset, const std::string& joint, TargetPath path, std::size_t frame,
+                  std::vector<double> expected) {
   SCOPED_TRACE(joint + " " + to_string(path) + " frame index " + std::to_string(frame));
   const std::int32_t j = asset.skeleton.find_joint(joint);
   ASSERT_GE(j, 0);
@@ -80,8 +80,7 @@ TEST(BvhFiles, Cmu0201EqualsThreeJsBvhLoaderNodeByNodeAndKeyByKey) {
     SCOPED_TRACE("node " + std::to_string(i));
     EXPECT_EQ(asset.skeleton.joint_names()[i], nodes[i]["name"].get<std::string>());
     EXPECT_EQ(asset.skeleton.parents()[i], parents[i]);
-    const std::vector<double> t =
-        nodes[i].value("translation", std::vector<double>{0.0, 0.0, 0.0});
+    const std::vector<double> t = nodes[i].value("translation", std::vector<double>{0.0, 0.0, 0.0});
     const Transform& rest = asset.skeleton.rest_pose()[i];
     for (int a = 0; a < 3; ++a) EXPECT_NEAR(rest.translation[a], t[std::size_t(a)], kTolerance);
     EXPECT_EQ(rest.rotation, glm::quat(1, 0, 0, 0));
@@ -131,11 +130,11 @@ TEST(BvhFiles, EveryFileHasTheJointsFramesAndDurationItsReadmeLists) {
     std::size_t frames;
     double frame_time_s;
   };
-  for (const Expected& e : {Expected{"cmu/02_01.bvh", 31, 32, 344, 0.0083333},
-                            Expected{"cmu/01_14.bvh", 31, 32, 2339, 0.0083333},
-                            Expected{"cmu/131_01.bvh", 31, 32, 994, 0.0083333},
-                            Expected{"bandai-namco/dataset-2_walk_normal_001.bvh", 22, 44, 273,
-                                     0.0333333}}) {
+  for (const Expected& e :
+       {Expected{"cmu/02_01.bvh", 31, 32, 344, 0.0083333},
+        Expected{"cmu/01_14.bvh", 31, 32, 2339, 0.0083333},
+        Expected{"cmu/131_01.bvh", 31, 32, 994, 0.0083333},
+        Expected{"bandai-namco/dataset-2_walk_normal_001.bvh", 22, 44, 273, 0.0333333}}) {
     SCOPED_TRACE(e.file);
     const Asset asset = load_bvh(e.file);
     EXPECT_EQ(asset.skeleton.joint_count(), e.joints);

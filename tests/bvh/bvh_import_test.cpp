@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <initializer_list>
+#include <random>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -158,8 +159,7 @@ TEST(BvhImport, ScaleMultipliesOffsetsAndPositionsButNotAngles) {
   EXPECT_NEAR(asset.skeleton.rest_pose()[0].translation.z, 0.03f, kTolerance);
   EXPECT_NEAR(asset.skeleton.rest_pose()[1].translation.x, 0.005f, kTolerance);
   expect_key(find_channel(asset.clips[0], 0, TargetPath::kTranslation), 0, {0.1f, 0.2f, 0.3f});
-  expect_key(find_channel(asset.clips[0], 0, TargetPath::kRotation), 0,
-             {kHalf90, 0, 0, kHalf90});
+  expect_key(find_channel(asset.clips[0], 0, TargetPath::kRotation), 0, {kHalf90, 0, 0, kHalf90});
   for (const float bad : {0.0f, -1.0f, std::nanf(""), INFINITY}) {
     options.scale = bad;
     expect_error(load(kSmall, options), {"test:", "scale"});
@@ -249,8 +249,7 @@ TEST(BvhImport, BrokenMotionIsAnErrorNamingTheLine) {
   expect_error(load(small_with("Frames: 3", "Frames: 4")),
                {"test line 21:", "the file ends after 3 of the 4 frames", "(line 16)"});
   expect_error(load(small_with("Frames: 3", "Frames:")), {"test line 16:", "has no value"});
-  expect_error(load(small_with("Frames: 3\r\nFrame Time: .5\r\n", "")),
-               {"expected 'Frames:'"});
+  expect_error(load(small_with("Frames: 3\r\nFrame Time: .5\r\n", "")), {"expected 'Frames:'"});
 }
 
 TEST(BvhImport, BrokenHierarchyIsAnErrorNamingTheLine) {
@@ -271,8 +270,7 @@ TEST(BvhImport, BrokenHierarchyIsAnErrorNamingTheLine) {
                {"test line 8:", "'Left Arm' has no CHANNELS"});
   expect_error(load(small_with("\t\t\tOFFSET 0 1 0\n", "")),
                {"test line 11:", "End Site opened on line 9 has no OFFSET"});
-  expect_error(load(small_with("\t}\n}\n", "\t}\n")),
-               {"test line 14:", "MOTION inside 'Hips'"});
+  expect_error(load(small_with("\t}\n}\n", "\t}\n")), {"test line 14:", "MOTION inside 'Hips'"});
   expect_error(load(small_with("}\nMOTION", "}\n}\nMOTION")),
                {"test line 15:", "'}' without a matching '{'"});
   expect_error(load(small_with("End Site\n\t\t{", "End Site\n\t\tOFFSET")),
@@ -292,6 +290,10 @@ TEST(BvhImport, BrokenHierarchyIsAnErrorNamingTheLine) {
   expect_error(load("HIERARCHY\nROOT R\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\nMOTION\nFrames: 1\n"),
                {"declares no channels"});
   expect_error(load(""), {"test line 1:", "expected HIERARCHY, got 'end of file'"});
+  // A token in a message is cut to its first 40 bytes, however long it is in the file.
+  const Result<Asset> long_word = load(small_with("MOTION", std::string(100000, 'M')));
+  expect_error(long_word, {"test line 15:", "unexpected '" + std::string(40, 'M') + "…'"});
+  EXPECT_LT(long_word.error().message.size(), 200u);
 }
 
 TEST(BvhImport, WhatAFileMayCostIsBounded) {
@@ -321,6 +323,48 @@ TEST(BvhImport, EveryTruncationOfAValidFileFailsCleanlyOrLoads) {
     ASSERT_FALSE(asset.ok()) << "cut at " << size;
     EXPECT_EQ(asset.error().message.rfind("test line ", 0), 0u) << asset.error().message;
   }
+}
+
+TEST(BvhImport, RandomlyDamagedFilesFailCleanlyOrLoad) {
+  // Seeded byte damage (replaced, deleted or inserted bytes, drawn from the file's own alphabet
+  // and a few others): every result is an Asset that passed Clip::make or an Error naming the
+  // place; never a crash, an assert or a hang (the sanitizer run checks the rest).
+  const std::string original(kSmall);
+  const std::string alphabet = std::string(" \t\r\n{}0123456789.-+eE:xyzXYZ") + '\0' + '\xff';
+  std::mt19937 rng(2024);
+  std::size_t loaded = 0;
+  for (int round = 0; round < 3000; ++round) {
+    std::string text = original;
+    const int edits = 1 + int(rng() % 4);
+    for (int e = 0; e < edits && !text.empty(); ++e) {
+      const std::size_t at = rng() % text.size();
+      const char c = alphabet[rng() % alphabet.size()];
+      switch (rng() % 3) {
+        case 0:
+          text[at] = c;
+          break;
+        case 1:
+          text.erase(at, 1);
+          break;
+        default:
+          text.insert(at, 1, c);
+          break;
+      }
+    }
+    Result<Asset> asset = load(text);
+    if (asset.ok()) {
+      ++loaded;
+      ASSERT_LE(asset->clips.size(), 1u);  // none for a damage that reads "Frames: 0"
+      for (const Clip& clip : asset->clips) {
+        for (const Channel& channel : clip.channels()) EXPECT_GE(channel.track.key_count(), 1u);
+      }
+    } else {
+      EXPECT_EQ(asset.error().message.rfind("test", 0), 0u) << asset.error().message;
+    }
+  }
+  // Some damage is harmless (a changed digit, an extra space): both outcomes were exercised.
+  EXPECT_GT(loaded, 0u);
+  EXPECT_LT(loaded, 3000u);
 }
 
 TEST(BvhImport, LoadFileNamesTheFileAndTheClipByItsStem) {

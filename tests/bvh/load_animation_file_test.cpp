@@ -59,8 +59,8 @@ TEST(LoadAnimationFile, LoadsBvhWithItsOptionsAndEverythingElseAsGltf) {
   ASSERT_FALSE(as_gltf.ok());
   EXPECT_EQ(as_gltf.error().message.rfind("walk.gltf", 0), 0u) << as_gltf.error().message;
   if (testing::shared_data_present()) {
-    Result<Asset> glb = loader::load_animation_file(testing::shared_data_dir() / "mocap-gltf" /
-                                                    "cmu_02_01.glb");
+    Result<Asset> glb =
+        loader::load_animation_file(testing::shared_data_dir() / "mocap-gltf" / "cmu_02_01.glb");
     ASSERT_TRUE(glb.ok()) << glb.error().message;
     EXPECT_EQ(glb->clips[0].name(), "take");
   }
@@ -73,8 +73,8 @@ TEST(LoadAnimationFile, SampleCommandPrintsABvhClipWithItsScale) {
   const auto file = dir.write("walk.bvh", kWalk);
   const std::string inbetween = std::string(INBETWEEN_BINARY_DIR) + "/tools/inbetween";
   const testing::CommandResult run = testing::run_command(
-      quoted(inbetween) + " sample " + quoted(file.string()) +
-      " --times 0,0.5 --bvh-scale 0.5 2>" + quoted((dir.path() / "err").string()));
+      quoted(inbetween) + " sample " + quoted(file.string()) + " --times 0,0.5 --bvh-scale 0.5 2>" +
+      quoted((dir.path() / "err").string()));
   ASSERT_EQ(run.exit_code, 0) << run.out;
   const nlohmann::json out = nlohmann::json::parse(run.out);
   EXPECT_EQ(out["animation"], "walk");

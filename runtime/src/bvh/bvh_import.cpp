@@ -49,6 +49,13 @@ std::optional<ChannelKind> parse_channel(std::string_view token) {
 
 bool is_blank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
+// A token as a message shows it: a hostile file's megabyte-long "word" is cut to its start.
+std::string shown(std::string_view token) {
+  constexpr std::size_t kMaxShown = 40;
+  if (token.size() <= kMaxShown) return std::string(token);
+  return std::string(token.substr(0, kMaxShown)) + "…";
+}
+
 // A number as std::from_chars reads it (which takes ".5" and "1e-05"), plus a leading '+'. The
 // whole token must be the number.
 enum class NumberStatus { kOk, kNotANumber, kNotFinite };
@@ -162,12 +169,12 @@ Result<glm::dvec3> parse_offset(Lexer& lexer, const Context& ctx, std::size_t li
     }
     const NumberStatus status = parse_number(token.text, offset[axis]);
     if (status != NumberStatus::kOk) {
-      return ctx.error_at(line, "OFFSET value '", token.text, "' is not ",
+      return ctx.error_at(line, "OFFSET value '", shown(token.text), "' is not ",
                           status == NumberStatus::kNotFinite ? "a finite number" : "a number");
     }
   }
   if (const Token extra = lexer.next_on_line(); !extra.text.empty()) {
-    return ctx.error_at(line, "OFFSET has more than 3 values ('", extra.text, "')");
+    return ctx.error_at(line, "OFFSET has more than 3 values ('", shown(extra.text), "')");
   }
   return offset;
 }
@@ -175,13 +182,13 @@ Result<glm::dvec3> parse_offset(Lexer& lexer, const Context& ctx, std::size_t li
 Status parse_channels(Lexer& lexer, const Context& ctx, std::size_t line, JointDecl& joint) {
   const Token count_token = lexer.next();
   int count = -1;
-  const auto [end, ec] = std::from_chars(
-      count_token.text.data(), count_token.text.data() + count_token.text.size(), count);
+  const auto [end, ec] = std::from_chars(count_token.text.data(),
+                                         count_token.text.data() + count_token.text.size(), count);
   if (count_token.text.empty() || ec != std::errc() ||
       end != count_token.text.data() + count_token.text.size() || count < 0 ||
       count > kMaxChannelsPerJoint) {
     return ctx.error_at(count_token.line, "CHANNELS of '", joint.name, "' wants a count from 0 to ",
-                        kMaxChannelsPerJoint, ", got '", count_token.text, "'");
+                        kMaxChannelsPerJoint, ", got '", shown(count_token.text), "'");
   }
   for (int c = 0; c < count; ++c) {
     const Token token = lexer.next();
@@ -190,7 +197,7 @@ Status parse_channels(Lexer& lexer, const Context& ctx, std::size_t line, JointD
     }
     const std::optional<ChannelKind> kind = parse_channel(token.text);
     if (!kind) {
-      return ctx.error_at(token.line, "unknown channel '", token.text, "' of '", joint.name,
+      return ctx.error_at(token.line, "unknown channel '", shown(token.text), "' of '", joint.name,
                           "' (known: Xposition Yposition Zposition Xrotation Yrotation "
                           "Zrotation)");
     }
@@ -228,7 +235,7 @@ Result<std::string> parse_header(Lexer& lexer, const Context& ctx, const Token& 
     return ctx.error_at(brace.line, "expected '{' after ",
                         named ? std::string(keyword.text) + " " + name : std::string("End Site"),
                         ", got '",
-                        brace.text.empty() ? std::string_view("end of file") : brace.text, "'");
+                        brace.text.empty() ? std::string("end of file") : shown(brace.text), "'");
   }
   return name;
 }
@@ -245,7 +252,7 @@ Result<Hierarchy> parse_hierarchy(Lexer& lexer, const Context& ctx) {
   const Token first = lexer.next();
   if (!equals_ignoring_case(first.text, "HIERARCHY")) {
     return ctx.error_at(first.line, "expected HIERARCHY, got '",
-                        first.text.empty() ? std::string_view("end of file") : first.text, "'");
+                        first.text.empty() ? std::string("end of file") : shown(first.text), "'");
   }
   Hierarchy hierarchy;
   std::vector<OpenBlock> open;
@@ -264,8 +271,8 @@ Result<Hierarchy> parse_hierarchy(Lexer& lexer, const Context& ctx) {
     if (equals_ignoring_case(word, "ROOT") || equals_ignoring_case(word, "JOINT")) {
       const bool root = equals_ignoring_case(word, "ROOT");
       if (root != open.empty()) {
-        return ctx.error_at(token.line, root ? "ROOT inside another joint"
-                                             : "JOINT outside a ROOT");
+        return ctx.error_at(token.line,
+                            root ? "ROOT inside another joint" : "JOINT outside a ROOT");
       }
       if (!root && !in_joint) return ctx.error_at(token.line, "JOINT inside an End Site");
       if (!root && !hierarchy.joints[open.back().joint].has_channels) {
@@ -287,7 +294,7 @@ Result<Hierarchy> parse_hierarchy(Lexer& lexer, const Context& ctx) {
     } else if (equals_ignoring_case(word, "End")) {
       const Token site = lexer.next_on_line();
       if (!equals_ignoring_case(site.text, "Site")) {
-        return ctx.error_at(token.line, "expected 'End Site', got 'End ", site.text, "'");
+        return ctx.error_at(token.line, "expected 'End Site', got 'End ", shown(site.text), "'");
       }
       if (!in_joint) return ctx.error_at(token.line, "End Site outside a joint");
       if (!hierarchy.joints[open.back().joint].has_channels) {
@@ -300,8 +307,8 @@ Result<Hierarchy> parse_hierarchy(Lexer& lexer, const Context& ctx) {
     } else if (equals_ignoring_case(word, "OFFSET")) {
       if (open.empty()) return ctx.error_at(token.line, "OFFSET outside a joint");
       OpenBlock& block = open.back();
-      bool& has_offset = block.joint < 0 ? block.end_site_has_offset
-                                         : hierarchy.joints[block.joint].has_offset;
+      bool& has_offset =
+          block.joint < 0 ? block.end_site_has_offset : hierarchy.joints[block.joint].has_offset;
       if (has_offset) return ctx.error_at(token.line, "a second OFFSET in one block");
       Result<glm::dvec3> offset = parse_offset(lexer, ctx, token.line);
       if (!offset) return offset.error();
@@ -309,8 +316,8 @@ Result<Hierarchy> parse_hierarchy(Lexer& lexer, const Context& ctx) {
       if (block.joint >= 0) hierarchy.joints[block.joint].offset = *offset;
     } else if (equals_ignoring_case(word, "CHANNELS")) {
       if (!in_joint) {
-        return ctx.error_at(token.line, open.empty() ? "CHANNELS outside a joint"
-                                                     : "CHANNELS in an End Site");
+        return ctx.error_at(token.line,
+                            open.empty() ? "CHANNELS outside a joint" : "CHANNELS in an End Site");
       }
       JointDecl& joint = hierarchy.joints[open.back().joint];
       if (joint.has_channels) {
@@ -346,7 +353,7 @@ Result<Hierarchy> parse_hierarchy(Lexer& lexer, const Context& ctx) {
       if (hierarchy.joints.empty()) return ctx.error_at(token.line, "MOTION before any ROOT");
       return hierarchy;
     } else {
-      return ctx.error_at(token.line, "unexpected '", word, "' in the HIERARCHY");
+      return ctx.error_at(token.line, "unexpected '", shown(word), "' in the HIERARCHY");
     }
   }
 }
@@ -366,20 +373,21 @@ Result<Token> header_value(Lexer& lexer, const Context& ctx, bool frame_time) {
   if (frame_time) {
     if (!equals_ignoring_case(token.text, "Frame")) {
       return ctx.error_at(line, "expected 'Frame Time:', got '",
-                          token.text.empty() ? std::string_view("end of file") : token.text, "'");
+                          token.text.empty() ? std::string("end of file") : shown(token.text), "'");
     }
     token = lexer.next_on_line();
   }
   const std::string_view keyword = frame_time ? "Time:" : "Frames:";
   if (!equals_ignoring_case(token.text.substr(0, keyword.size()), keyword)) {
     return ctx.error_at(line, "expected '", label, "', got '",
-                        token.text.empty() ? std::string_view("end of line") : token.text, "'");
+                        token.text.empty() ? std::string("end of line") : shown(token.text), "'");
   }
   Token value{token.text.substr(keyword.size()), line};
   if (value.text.empty()) value = lexer.next_on_line();
   if (value.text.empty()) return ctx.error_at(line, label, " has no value");
   if (const Token extra = lexer.next_on_line(); !extra.text.empty()) {
-    return ctx.error_at(line, "unexpected '", extra.text, "' after ", label, " ", value.text);
+    return ctx.error_at(line, "unexpected '", shown(extra.text), "' after ", label, " ",
+                        shown(value.text));
   }
   return value;
 }
@@ -393,7 +401,7 @@ Result<MotionHeader> parse_motion_header(Lexer& lexer, const Context& ctx,
   const std::string_view text = frames->text;
   const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), header.frames);
   if (ec != std::errc() || end != text.data() + text.size()) {
-    return ctx.error_at(frames->line, "Frames '", text, "' is not a whole number");
+    return ctx.error_at(frames->line, "Frames '", shown(text), "' is not a whole number");
   }
   // The cost bound, before anything is allocated for the frames.
   if (header.frames > ctx.options.max_motion_values / hierarchy.channel_count) {
@@ -405,7 +413,7 @@ Result<MotionHeader> parse_motion_header(Lexer& lexer, const Context& ctx,
   if (!time) return time.error();
   const NumberStatus status = parse_number(time->text, header.frame_time_s);
   if (status != NumberStatus::kOk || header.frame_time_s <= 0.0) {
-    return ctx.error_at(time->line, "Frame Time '", time->text,
+    return ctx.error_at(time->line, "Frame Time '", shown(time->text),
                         "' is not a positive number of seconds");
   }
   // The value ends its line; the frames start on the next one.
@@ -438,12 +446,18 @@ EulerOrder euler_order_of(const JointDecl& joint) {
   }
   const int code = axes[0] * 100 + axes[1] * 10 + axes[2];
   switch (code) {
-    case 12: return EulerOrder::kXYZ;
-    case 21: return EulerOrder::kXZY;
-    case 102: return EulerOrder::kYXZ;
-    case 120: return EulerOrder::kYZX;
-    case 201: return EulerOrder::kZXY;
-    default: return EulerOrder::kZYX;  // 210
+    case 12:
+      return EulerOrder::kXYZ;
+    case 21:
+      return EulerOrder::kXZY;
+    case 102:
+      return EulerOrder::kYXZ;
+    case 120:
+      return EulerOrder::kYZX;
+    case 201:
+      return EulerOrder::kZXY;
+    default:
+      return EulerOrder::kZYX;  // 210
   }
 }
 
@@ -489,8 +503,9 @@ Status read_frame(std::string_view text, std::size_t line, std::uint64_t frame,
       double value = 0.0;
       const NumberStatus status = parse_number(token, value);
       if (status != NumberStatus::kOk) {
-        return ctx.error_at(line, "frame ", frame + 1, " value ", values_read + 1, " ('", token,
-                            "', ", joint.name, " ", name_of(joint.channels[c]), ") is not ",
+        return ctx.error_at(line, "frame ", frame + 1, " value ", values_read + 1, " ('",
+                            shown(token), "', ", joint.name, " ", name_of(joint.channels[c]),
+                            ") is not ",
                             status == NumberStatus::kNotFinite ? "a finite number" : "a number");
       }
       ++values_read;
@@ -515,9 +530,7 @@ Status read_frame(std::string_view text, std::size_t line, std::uint64_t frame,
   return {};
 }
 
-bool blank_line(std::string_view line) {
-  return std::all_of(line.begin(), line.end(), is_blank);
-}
+bool blank_line(std::string_view line) { return std::all_of(line.begin(), line.end(), is_blank); }
 
 // Every frame line after the header; blank lines are skipped, lines after the declared frames
 // ignored with a warning.
@@ -567,8 +580,7 @@ Result<Skeleton> build_skeleton(const Hierarchy& hierarchy, const Context& ctx) 
     transform.translation = glm::vec3(joint.offset * double(ctx.options.scale));
     rest.push_back(transform);
   }
-  Result<Skeleton> skeleton = Skeleton::make(std::move(names), std::move(parents),
-                                             std::move(rest));
+  Result<Skeleton> skeleton = Skeleton::make(std::move(names), std::move(parents), std::move(rest));
   if (!skeleton) return make_error(ctx.source, ": ", skeleton.error().message);
   return skeleton;
 }
@@ -594,8 +606,8 @@ Result<Clip> build_clip(const Hierarchy& hierarchy, std::vector<JointMotion> mot
       options.warnings = &ctx.warnings;
       options.context = "joint '" + joint + "' " + to_string(path);
       Result<Track> track =
-          Track::make(rotation ? ValueType::kQuat : ValueType::kVec3, Interpolation::kLinear,
-                      times, rotation ? m.rotations : m.positions, 0, options);
+          Track::make(rotation ? ValueType::kQuat : ValueType::kVec3, Interpolation::kLinear, times,
+                      rotation ? m.rotations : m.positions, 0, options);
       if (!track) {
         return make_error(ctx.source, ": ", track.error().message, " (Frame Time ",
                           header.frame_time_s, ", ", header.frames, " frames)");
