@@ -178,19 +178,23 @@ TEST(LoadGenerator, CountsEveryFrameOfEverySubscription) {
   EXPECT_EQ(report->subscriptions, 12);
   EXPECT_EQ(report->connections, 3);
   EXPECT_EQ(report->tick_hz, 60.0);
-  // 12 subscriptions × 60 Hz × 1 s, give or take a tick per subscription at the window's edges.
-  EXPECT_NEAR(double(report->frames_received), 720.0, 12.0 * 2);
+  // 12 subscriptions × 60 Hz × 1 s, give or take a tick per subscription at the window's edges,
+  // less 12 frames for every tick the server skipped: on a busy machine it can fall behind.
+  ASSERT_TRUE(report->server.present);
+  const double skipped = double(report->server.ticks_skipped_during_run);
+  EXPECT_NEAR(double(report->frames_received) + 12.0 * skipped, 720.0, 12.0 * 2);
   EXPECT_EQ(report->frames_expected, report->frames_received + report->dropped);
   EXPECT_EQ(report->dropped, 0u);  // a dozen subscriptions on loopback never fall behind
-  // By the clock too, unless the server skipped ticks (12 frames each) on this busy machine.
+  // The clock expects every tick's frames whatever the server did, and what it misses is what
+  // the skipped ticks took.
   EXPECT_NEAR(double(report->frames_expected_by_clock), 720.0, 12.0 * 2);
-  EXPECT_LE(report->missing, 12 * report->server.ticks_skipped_during_run + 24);
+  EXPECT_NEAR(double(report->missing), 12.0 * skipped, 12.0 * 2);
   EXPECT_GT(report->latency.p50_ms, 0.0);
   EXPECT_LE(report->latency.p50_ms, report->latency.p99_ms);
   EXPECT_LE(report->latency.p99_ms, report->latency.max_ms);
   EXPECT_LT(report->latency.max_ms, 1000.0);
-  // Every frame carries 58 joints of 40 bytes, so at least 12 × 60 × 2320 bytes per second.
-  EXPECT_GT(report->bytes_per_second, 12 * 60 * 2320.0 * 0.9);
+  // Every frame carries 58 joints of 40 bytes: at least 2320 bytes per frame received.
+  EXPECT_GT(report->bytes_per_second, double(report->frames_received) * 2320.0 / report->seconds);
   EXPECT_TRUE(report->server.present);
   EXPECT_GT(report->server.tick_time_max_us, 0.0);
 
