@@ -2,6 +2,7 @@
 
 `cmake --install` of the build into a fresh temporary prefix, then, against that prefix alone:
 - the files an engine needs are there, and the server's and the evaluator's private headers not;
+- libinbetween.so exports the inbetween_* functions and nothing else;
 - tests/consumer (find_package(Inbetween CONFIG REQUIRED)) configures, compiles every installed
   header on its own, links the C++ targets and runs;
 - examples/c builds with `pkg-config --cflags --libs inbetween`; `sample` prints the JSON that
@@ -98,6 +99,13 @@ class InstalledPrefix(unittest.TestCase):
         for private in ["outbox.h", "buffer_pool.h", "tick_stats.h", "playback.h",
                         "server_impl.h", "layout.h", "boundary.h", "demo_rig.h"]:
             self.assertNotIn(private, installed)
+
+    def test_the_shared_library_exports_the_c_api_only(self):
+        out = run("nm", "-D", "--defined-only", self.prefix / "lib" / "libinbetween.so")
+        names = [line.split()[-1] for line in out.splitlines() if line.strip()]
+        self.assertIn("inbetween_sample", names)
+        self.assertIn("inbetween_poll", names)
+        self.assertEqual([n for n in names if not n.startswith("inbetween_")], [])
 
     def test_consumer_project_builds_against_the_prefix_only(self):
         build = self.root / "consumer"

@@ -14,7 +14,7 @@
  *   No C++ exception ever crosses this boundary.
  * - Handles are opaque pointers the library allocates in the open, create and connect
  *   functions and frees in the matching close, destroy or disconnect (which accept NULL).
- *   Outputs are written only on INBETWEEN_OK.
+ *   Outputs are written only on INBETWEEN_OK (but for the strings cut short, below).
  * - Every output buffer belongs to the caller, with its capacity passed beside it. Strings are
  *   copied snprintf-style: at most capacity - 1 bytes and a terminating NUL are written, the full
  *   length (without the NUL) goes to *length when length is not NULL, and a string that did not
@@ -223,7 +223,9 @@ typedef struct inbetween_connect_options {
 INBETWEEN_API inbetween_status inbetween_connect(const char* host_port,
                                                  const inbetween_connect_options* options,
                                                  inbetween_connection** out);
-/* Stops the connection's thread and closes the socket (the server ends its subscriptions). */
+/* Stops the connection's thread and closes the socket (the server ends its subscriptions). While
+ * the server is lost this waits for the reconnect attempt in progress: at most about a second
+ * plus the connect timeout. */
 INBETWEEN_API void inbetween_disconnect(inbetween_connection* connection);
 
 /* The server's clips: *count of them; then each one's name and info by index, as of the last
