@@ -1,5 +1,5 @@
 // `inbetween sample FILE [--animation NAME|INDEX] [--times T1,T2,…] [--loop clamp|loop|pingpong]
-//                  [--bvh-scale S]`
+//                  [--bvh-scale S] [--allow-external-resources]`
 //
 // Samples one animation of a glTF (.gltf/.glb) or BVH (.bvh) file with the scalar reference
 // evaluator and prints one JSON object to stdout — the contract other tools rely on:
@@ -10,7 +10,8 @@
 //   (glTF order); weights have one value per morph target. node is the glTF node index, or for a
 //   BVH file the joint's index in file order (End Sites are not joints). A BVH file has one
 //   animation, named after the file's stem; --bvh-scale multiplies its offsets and positions
-//   (0.01: centimetres to metres).
+//   (0.01: centimetres to metres). A glTF's external buffer files must lie inside its folder
+//   unless --allow-external-resources (for trusted files only).
 // - duration is the clip's time line length, [min(0, first key), last key], as glTF viewers use.
 // - Times are seconds on the file's own time line, any real number (write negative ones as
 //   --times=-1,0.5 or --times -1,0.5), printed back exactly as given. Each is mapped onto the clip
@@ -46,6 +47,7 @@ struct SampleArguments {
   bool times_given = false;  // --times was on the command line (an empty list is an error)
   std::string loop = "clamp";
   float bvh_scale = 1.0f;
+  bool allow_external_resources = false;
 };
 
 [[noreturn]] void fail(const std::string& message) {
@@ -124,6 +126,7 @@ void run_sample(const SampleArguments& args) {
 
   loader::LoadOptions load_options;
   load_options.bvh.scale = args.bvh_scale;
+  load_options.gltf.allow_external_resources = args.allow_external_resources;
   Result<Asset> asset = loader::load_animation_file(args.file, load_options);
   if (!asset) fail(asset.error().message);
   if (asset->clips.empty()) fail(args.file + " has no animations");
@@ -197,6 +200,9 @@ const CommandRegistration kSampleRegistration([](CLI::App& app) {
   command->add_option("--bvh-scale", args->bvh_scale,
                       "BVH files: multiply offsets and positions by this (default 1; 0.01 turns "
                       "centimetres into metres)");
+  command->add_flag("--allow-external-resources", args->allow_external_resources,
+                    "glTF files: let buffer URIs name files outside the file's folder (trusted "
+                    "files only)");
   command->callback([args, times] {
     args->times_given = times->count() > 0;
     run_sample(*args);

@@ -1,5 +1,6 @@
 #include "inbetween/skeleton.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace inbetween {
@@ -33,31 +34,40 @@ Result<Skeleton> Skeleton::make(std::vector<std::string> joint_names,
     }
   }
 
-  // Parent-before-child order by repeated passes over "ready" joints; a joint never reached lies
-  // on a cycle.
-  std::vector<std::int32_t> order;
-  order.reserve(n);
-  std::vector<char> placed(n, 0);
-  bool progress = true;
-  while (order.size() < n && progress) {
-    progress = false;
-    for (std::size_t j = 0; j < n; ++j) {
-      if (placed[j]) continue;
-      if (parents[j] == kNoParent || placed[parents[j]]) {
-        placed[j] = 1;
-        order.push_back(static_cast<std::int32_t>(j));
-        progress = true;
-      }
+  // Parent-before-child order: joints in index order, except that a joint listed before its parent
+  // goes one level later than the parent. (This is the order repeated passes over "ready" joints
+  // give, in linear time: those passes cost one pass per backward link, quadratic for a chain
+  // listed leaf first.) level(j) = level(parent) + (parent > j), roots 0, computed by walking up
+  // to the nearest joint whose level is known and back down; a walk that meets itself is a cycle.
+  constexpr std::uint32_t kUnknown = ~std::uint32_t{0};
+  constexpr std::uint32_t kOnWalk = kUnknown - 1;
+  std::vector<std::uint32_t> level(n, kUnknown);
+  std::vector<std::int32_t> walk;
+  for (std::size_t start = 0; start < n; ++start) {
+    std::int32_t j = static_cast<std::int32_t>(start);
+    while (j != kNoParent && level[j] == kUnknown) {
+      level[j] = kOnWalk;
+      walk.push_back(j);
+      j = parents[j];
     }
-  }
-  if (order.size() < n) {
-    for (std::size_t j = 0; j < n; ++j) {
-      if (!placed[j]) {
-        return make_error("skeleton: joint ", j, " '", joint_names[j],
-                          "' is its own ancestor (the hierarchy has a cycle)");
-      }
+    if (j != kNoParent && level[j] == kOnWalk) {
+      return make_error("skeleton: joint ", j, " '", joint_names[j],
+                        "' is its own ancestor (the hierarchy has a cycle)");
     }
+    for (auto it = walk.rbegin(); it != walk.rend(); ++it) {
+      const std::int32_t parent = parents[*it];
+      level[*it] = parent == kNoParent ? 0 : level[parent] + (parent > *it ? 1 : 0);
+    }
+    walk.clear();
   }
+  // A counting sort by level keeps index order within a level.
+  std::uint32_t levels = 0;
+  for (std::uint32_t l : level) levels = std::max(levels, l + 1);
+  std::vector<std::size_t> first(std::size_t(levels) + 1, 0);
+  for (std::uint32_t l : level) ++first[l + 1];
+  for (std::size_t l = 1; l < first.size(); ++l) first[l] += first[l - 1];
+  std::vector<std::int32_t> order(n);
+  for (std::size_t j = 0; j < n; ++j) order[first[level[j]]++] = static_cast<std::int32_t>(j);
 
   Skeleton skeleton;
   skeleton.names_ = std::move(joint_names);

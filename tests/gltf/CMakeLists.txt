@@ -1,4 +1,5 @@
 set(gltf_test_sources
+  gltf_hostile_test.cpp
   gltf_import_test.cpp
   gltf_models_test.cpp
   sample_command_test.cpp

@@ -313,5 +313,28 @@ TEST(SampleCommand, ErrorsGoToStderrWithANonZeroExit) {
   expect_failure({}, "FILE");
 }
 
+TEST(SampleCommand, ExternalBuffersOutsideTheFilesFolderNeedTheFlag) {
+  // The buffer lives in a folder beside the glTF's, named by "../OTHER/data.bin".
+  testing::GltfBuilder b;
+  const int input = b.add_floats({0, 1}, "SCALAR");
+  const int output = b.add_floats({0, 0, 0, 1, 2, 3}, "VEC3");
+  b.document["nodes"] = Json::array({Json::object()});
+  b.document["animations"] = Json::array(
+      {{{"samplers", Json::array({{{"input", input}, {"output", output}}})},
+        {"channels",
+         Json::array({{{"sampler", 0}, {"target", {{"node", 0}, {"path", "translation"}}}}})}}});
+  TempDir library("sample_command");
+  TempDir outside("sample_command_outside");
+  outside.write("data.bin", b.bin);
+  const std::string uri = "../" + outside.path().filename().string() + "/data.bin";
+  b.document["buffers"] = Json::array({{{"byteLength", b.bin.size()}, {"uri", uri}}});
+  const std::string file = library.write("Scene.gltf", b.document.dump()).string();
+  expect_failure({file}, "Scene.gltf: buffer 0: uri '" + uri + "' resolves to");
+  const RunResult run = run_sample({file, "--times=1", "--allow-external-resources"});
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(OrderedJson::parse(run.out)["samples"][0]["channels"][0]["value"],
+            OrderedJson::parse("[1.0, 2.0, 3.0]"));
+}
+
 }  // namespace
 }  // namespace inbetween

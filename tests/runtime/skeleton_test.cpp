@@ -142,6 +142,60 @@ TEST(SkeletonOrder, RandomTreesInShuffledJointOrder) {
   }
 }
 
+// The order of repeated passes over the joints, each placing in index order every joint whose
+// parent is placed: the order Skeleton::make has always given, which it now computes in one pass.
+std::vector<std::int32_t> repeated_pass_order(const std::vector<std::int32_t>& parents) {
+  const std::size_t n = parents.size();
+  std::vector<std::int32_t> order;
+  std::vector<char> placed(n, 0);
+  while (order.size() < n) {
+    for (std::size_t j = 0; j < n; ++j) {
+      if (!placed[j] && (parents[j] == kNoParent || placed[parents[j]])) {
+        placed[j] = 1;
+        order.push_back(std::int32_t(j));
+      }
+    }
+  }
+  return order;
+}
+
+TEST(SkeletonOrder, SameOrderAsRepeatedPassesOverTheJoints) {
+  Random rng(401);
+  for (int trial = 0; trial < 300; ++trial) {
+    const int n = rng.integer(1, 60);
+    std::vector<int> natural_parent(n);
+    for (int j = 0; j < n; ++j)
+      natural_parent[j] = j == 0 || rng.integer(0, 5) == 0 ? -1 : rng.integer(0, j - 1);
+    std::vector<int> label(n);
+    std::iota(label.begin(), label.end(), 0);
+    for (int i = n - 1; i > 0; --i) std::swap(label[i], label[rng.integer(0, i)]);
+    std::vector<std::int32_t> parents(n);
+    for (int j = 0; j < n; ++j) {
+      parents[label[j]] = natural_parent[j] < 0 ? kNoParent : label[natural_parent[j]];
+    }
+    const Result<Skeleton> s =
+        Skeleton::make(names(std::size_t(n)), parents, std::vector<Transform>(std::size_t(n)));
+    ASSERT_TRUE(s.ok()) << s.error().message;
+    const std::span<const std::int32_t> order = s->evaluation_order();
+    EXPECT_EQ(std::vector<std::int32_t>(order.begin(), order.end()), repeated_pass_order(parents))
+        << "trial " << trial;
+  }
+}
+
+TEST(SkeletonOrder, ALongChainListedLeafFirstIsOrderedInLinearTime) {
+  // Repeated passes need one pass per joint here: 4·10^10 steps, a minute or more. One pass takes
+  // milliseconds (ctest's timeout is the bound; docs/RELIABILITY.md has the figures).
+  const std::size_t n = 200000;
+  std::vector<std::int32_t> parents(n);
+  for (std::size_t j = 0; j + 1 < n; ++j) parents[j] = std::int32_t(j + 1);
+  parents[n - 1] = kNoParent;
+  const Result<Skeleton> s = Skeleton::make(names(n), parents, std::vector<Transform>(n));
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  const std::span<const std::int32_t> order = s->evaluation_order();
+  ASSERT_EQ(order.size(), n);
+  for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(order[i], std::int32_t(n - 1 - i)) << i;
+}
+
 TEST(Skeleton, FindJoint) {
   const Result<Skeleton> s = Skeleton::make({"root", "spine", "head", "spine"},
                                             {kNoParent, 0, 1, 0}, std::vector<Transform>(4));

@@ -71,8 +71,6 @@ constexpr std::uint64_t kMaxIndex = std::uint64_t(std::numeric_limits<int>::max(
 constexpr double kOrthogonalityTolerance = 1e-4;
 constexpr double kAffineTolerance = 1e-6;
 
-struct DepthExceeded {};
-
 // Shortest decimal text that reads back as the same double, for messages.
 std::string number_text(double value) {
   char buffer[64];
@@ -82,8 +80,12 @@ std::string number_text(double value) {
 
 std::string quote(std::string_view text) {
   constexpr std::size_t kMaxShown = 80;
-  if (text.size() <= kMaxShown) return "'" + std::string(text) + "'";
-  return "'" + std::string(text.substr(0, kMaxShown)) + "…'";
+  // Appended piece by piece: `"'" + std::string(…)` inserts at the front, where GCC 12 at -O3
+  // reports a -Wrestrict overlap that cannot happen (GCC PR 105651).
+  std::string quoted = "'";
+  quoted.append(text.substr(0, kMaxShown));
+  quoted.append(text.size() <= kMaxShown ? "'" : "…'");
+  return quoted;
 }
 
 // tinygltf's messages end in newlines and may quote a whole data URI; keep them readable.
@@ -289,6 +291,8 @@ class Importer {
   Status parse_json(std::string_view text);
   Status check_asset();
   Status check_buffers(const fs::path& base_dir);
+  Status check_inside(const fs::path& base_dir, const fs::path& file, const std::string& uri,
+                      const std::string& where) const;
   Status check_buffer_views();
   Status check_accessors();
   Status check_meshes();
@@ -300,7 +304,8 @@ class Importer {
   Result<Clip> build_clip(const AnimationDesc& animation);
   Result<Channel> build_channel(const AnimationDesc& animation, const ChannelDesc& channel);
   Result<std::vector<float>> read_accessor(int index, int expected_type, bool allow_normalized,
-                                           const std::string& where) const;
+                                           const std::string& where);
+  Status spend_floats(std::uint64_t floats, const std::string& here);
 
   // JSON field readers. where names the object ("accessor 3"); every error names the field.
   Result<const Json*> array_of_objects(const Json& parent, const char* key, const char* what,
@@ -319,6 +324,12 @@ class Importer {
   ImportOptions options_;
   bool binary_ = false;
   std::vector<std::string> warnings_;
+  // What the file has cost so far: bytes read (the file and its external buffers) and floats
+  // decoded from accessors, against ImportOptions::max_floats_per_input_byte.
+  std::uint64_t input_bytes_ = 0;
+  std::uint64_t decoded_floats_ = 0;
+  // Bytes of every joint name together, the part of each clip's description they all share.
+  std::uint64_t joint_name_bytes_ = 0;
 
   // The JSON text (for GLB: the JSON chunk) and the GLB BIN chunk when there is one.
   std::string_view json_text_;
@@ -478,17 +489,39 @@ Status Importer::split_glb(std::span<const std::uint8_t> bytes) {
   return {};
 }
 
+// The deepest nesting of arrays and objects in JSON text, in one pass. Brackets inside strings do
+// not count; malformed text gives some figure and is refused by the parser afterwards.
+int json_depth(std::string_view text) {
+  int depth = 0, deepest = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\') {
+        ++i;  // the escaped character, whatever it is
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      deepest = std::max(deepest, ++depth);
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+  return deepest;
+}
+
 Status Importer::parse_json(std::string_view text) {
+  // The depth is measured before parsing, not with a parser callback: nlohmann-json's callback
+  // parser scans the enclosing array for discarded values after every element, which made
+  // parsing quadratic in an array's length (100,000 nodes took 3.7 s, 200,000 took 16.4 s).
+  if (const int depth = json_depth(text); depth > kMaxJsonDepth) {
+    return fail("bad JSON: nested deeper than ", kMaxJsonDepth, " levels (", depth, ")");
+  }
   try {
-    root_ = Json::parse(
-        text.begin(), text.end(),
-        [](int depth, Json::parse_event_t, Json&) {
-          if (depth > kMaxJsonDepth) throw DepthExceeded{};
-          return true;
-        },
-        /*allow_exceptions=*/true);
-  } catch (const DepthExceeded&) {
-    return fail("bad JSON: nested deeper than ", kMaxJsonDepth, " levels");
+    root_ = Json::parse(text.begin(), text.end(), /*cb=*/nullptr, /*allow_exceptions=*/true);
   } catch (const Json::exception& e) {
     // Drop nlohmann's "[json.exception.parse_error.101] " prefix; the rest says where.
     std::string_view what = e.what();
@@ -606,6 +639,9 @@ Status Importer::check_buffers(const fs::path& base_dir) {
     }
     const fs::path file = base_dir / decoded;
     std::error_code error;
+    if (!options_.allow_external_resources) {
+      INBETWEEN_RETURN_IF_ERROR(check_inside(base_dir, file, uri, where));
+    }
     if (!fs::is_regular_file(file, error)) {
       return fail(where, ": external file ", quote(uri), " not found (looked for ", file.string(),
                   ")");
@@ -620,6 +656,7 @@ Status Importer::check_buffers(const fs::path& base_dir) {
       return fail(where, ": external file ", quote(uri), " is larger than the limit of ",
                   options_.max_file_bytes, " bytes");
     }
+    input_bytes_ += size;
     // tinygltf decodes URIs as form data ('+' becomes a space) and, when a file is not in the
     // base directory, tries the working directory. Hand it the checked name with '%' and '+'
     // escaped, so that its decoding gives back exactly the file found above.
@@ -634,6 +671,40 @@ Status Importer::check_buffers(const fs::path& base_dir) {
       }
     }
     root_["buffers"][i]["uri"] = escaped;
+  }
+  return {};
+}
+
+Status Importer::check_inside(const fs::path& base_dir, const fs::path& file,
+                              const std::string& uri, const std::string& where) const {
+  // weakly_canonical resolves ".." and every symlink along the part of the path that exists, so
+  // "../x", "..%2Fx" (decoded before this) and "link/x" with link pointing elsewhere all end up
+  // where the file really is; the folder is resolved the same way, so a library reached through a
+  // symlink still works.
+  // Both are made absolute first (an empty base_dir is the working directory), so that a part
+  // of the path that does not exist is never left relative.
+  auto resolve = [](const fs::path& path, std::error_code& error) {
+    const fs::path absolute = fs::absolute(path, error);
+    return error ? fs::path() : fs::weakly_canonical(absolute, error);
+  };
+  std::error_code error;
+  fs::path folder = resolve(base_dir.empty() ? fs::path(".") : base_dir, error);
+  if (error) {
+    return fail(where, ": cannot resolve the folder ", base_dir.string(), ": ", error.message());
+  }
+  if (!folder.has_filename()) folder = folder.parent_path();  // "/a/b/" is "/a/b"
+  const fs::path resolved = resolve(file, error);
+  if (error) return fail(where, ": cannot resolve uri ", quote(uri), ": ", error.message());
+  // Inside means folder is a proper prefix of resolved, component by component ("/a/bc" is not
+  // inside "/a/b").
+  auto f = folder.begin(), r = resolved.begin();
+  for (; f != folder.end() && r != resolved.end() && *f == *r; ++f, ++r) {
+  }
+  if (f != folder.end() || r == resolved.end()) {
+    return fail(where, ": uri ", quote(uri), " resolves to ", resolved.string(),
+                ", outside the folder of the glTF (", folder.string(),
+                "); external resources must stay inside it (a trusted library may allow more: "
+                "ImportOptions::allow_external_resources, `--allow-external-resources`)");
   }
   return {};
 }
@@ -876,6 +947,10 @@ Status Importer::check_nodes() {
   Result<const Json*> nodes = array_of_objects(root_, "nodes", "node", false);
   if (!nodes) return nodes.error();
   const std::size_t count = (*nodes)->size();
+  if (count > options_.max_joints) {
+    return fail("the file has ", count, " nodes, more than the limit of ", options_.max_joints,
+                " joints (every node is a joint, sent in every frame)");
+  }
   nodes_.resize(count);
   for (std::size_t i = 0; i < count; ++i) {
     const Json& node = (**nodes)[i];
@@ -889,6 +964,11 @@ Status Importer::check_nodes() {
     Result<Transform> rest = node_rest_pose(node, where);
     if (!rest) return rest.error();
     desc.rest = *rest;
+    joint_name_bytes_ += desc.name.size();
+  }
+  if (joint_name_bytes_ > options_.max_name_bytes) {
+    return fail("the node names take ", joint_name_bytes_, " bytes, more than the limit of ",
+                options_.max_name_bytes, " bytes of names (sent whole to every subscriber)");
   }
   for (std::size_t i = 0; i < count; ++i) {
     const Json& node = (**nodes)[i];
@@ -1071,9 +1151,26 @@ Status Importer::check_loaded_model() {
   return {};
 }
 
+Status Importer::spend_floats(std::uint64_t floats, const std::string& here) {
+  constexpr std::uint64_t kMax = std::numeric_limits<std::uint64_t>::max();
+  const std::uint64_t per_byte = options_.max_floats_per_input_byte;
+  const std::uint64_t scaled =
+      per_byte == 0 ? 0 : (input_bytes_ > kMax / per_byte ? kMax : input_bytes_ * per_byte);
+  const std::uint64_t budget = std::max(options_.min_float_budget, scaled);
+  if (floats > budget - std::min(budget, decoded_floats_)) {
+    return fail(here, ": its ", floats, " floats would bring the floats decoded from this file to ",
+                number_text(double(decoded_floats_) + double(floats)), ", more than the limit of ",
+                budget, " for ", input_bytes_, " bytes of input (",
+                options_.max_floats_per_input_byte,
+                " per byte, at least ", options_.min_float_budget, ")");
+  }
+  decoded_floats_ += floats;
+  return {};
+}
+
 Result<std::vector<float>> Importer::read_accessor(int index, int expected_type,
                                                    bool allow_normalized,
-                                                   const std::string& where) const {
+                                                   const std::string& where) {
   const tinygltf::Accessor& accessor = model_.accessors[index];
   const std::string here = where + " accessor " + std::to_string(index);
   if (accessor.type != expected_type) {
@@ -1100,6 +1197,9 @@ Result<std::vector<float>> Importer::read_accessor(int index, int expected_type,
   const std::size_t bytes = component_bytes(type);
   const std::size_t element = components * bytes;
   const std::size_t count = accessor.count;
+  // Counted before anything is allocated. count is at most 2^31 (tinygltf's int), so the product
+  // cannot overflow.
+  INBETWEEN_RETURN_IF_ERROR(spend_floats(std::uint64_t(count) * components, here));
 
   std::vector<float> values;
   if (accessor.bufferView >= 0) {
@@ -1189,6 +1289,14 @@ Result<Channel> Importer::build_channel(const AnimationDesc& animation,
       read_accessor(sampler.input, TINYGLTF_TYPE_SCALAR, false, sampler_where + " input");
   if (!times) return times.error();
   const std::size_t keys = times->size();
+  for (std::size_t k = 0; k < keys; ++k) {
+    // NaN and infinities are Track::make's to refuse (with its own message), as is the order.
+    if (std::isfinite((*times)[k]) && std::abs((*times)[k]) > options_.max_abs_key_time_s) {
+      return fail(sampler_where, " input accessor ", sampler.input, ": key ", k, " time ",
+                  number_text((*times)[k]), " s is outside the limit of ±",
+                  number_text(options_.max_abs_key_time_s), " s");
+    }
+  }
 
   int output_type = TINYGLTF_TYPE_VEC3;
   ValueType value_type = ValueType::kVec3;
@@ -1221,6 +1329,11 @@ Result<Channel> Importer::build_channel(const AnimationDesc& animation,
                   keys, " keys");
     }
     components = output_count / (keys * per_key);
+    // Checked before the values are read: this many floats go out in every frame.
+    if (components > options_.max_floats_per_frame) {
+      return fail(where, ": ", components, " weights per key is more than the limit of ",
+                  options_.max_floats_per_frame, " floats per frame");
+    }
     const int mesh = nodes_[channel.node].mesh;
     if (mesh >= 0 && mesh_target_counts_[mesh] != components) {
       return fail(where, ": ", components, " weights per key, but mesh ", mesh, " of node ",
@@ -1273,6 +1386,25 @@ Result<Clip> Importer::build_clip(const AnimationDesc& animation) {
   }
   Result<Clip> clip = Clip::make(animation.clip_name, std::move(channels), nodes_.size());
   if (!clip) return fail(animation.label, ": ", clip.error().message);
+  if (clip->float_count() > options_.max_floats_per_frame) {
+    return fail(animation.label, ": its channels have ", clip->float_count(),
+                " morph weights, more than the limit of ", options_.max_floats_per_frame,
+                " floats per frame");
+  }
+  // The server names each weight "JOINT/weights/K"; K is counted at its longest.
+  std::uint64_t name_bytes = joint_name_bytes_;
+  for (const Channel& channel : clip->channels()) {
+    if (channel.target.path != TargetPath::kWeights) continue;
+    const std::size_t components = std::size_t(channel.track.components());
+    const std::size_t extra =
+        std::string_view("/weights/").size() + std::to_string(components).size();
+    name_bytes += components * (nodes_[channel.target.joint].name.size() + extra);
+  }
+  if (name_bytes > options_.max_name_bytes) {
+    return fail(animation.label, ": its joint and morph weight names take ", name_bytes,
+                " bytes, more than the limit of ", options_.max_name_bytes,
+                " bytes of names (sent whole to every subscriber)");
+  }
   return clip;
 }
 
@@ -1282,6 +1414,7 @@ Result<Asset> Importer::run(std::span<const std::uint8_t> bytes, bool binary,
     return fail(bytes.size(), " bytes is more than the limit of ", options_.max_file_bytes);
   }
   binary_ = binary;
+  input_bytes_ = bytes.size();
   if (binary) {
     INBETWEEN_RETURN_IF_ERROR(split_glb(bytes));
   } else {
