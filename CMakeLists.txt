@@ -25,6 +25,7 @@ set(INBETWEEN_SANITIZE "" CACHE STRING
     "Comma-separated sanitizers for every target, e.g. address,undefined or thread")
 option(INBETWEEN_BUILD_TESTS "Build the test suite" ON)
 option(INBETWEEN_BUILD_BENCH "Build the benchmarks" ON)
+option(INBETWEEN_FUZZ "Build the libFuzzer targets in fuzz/ (clang only; see scripts/fuzz)" OFF)
 
 # Every system dependency comes from a Debian 12 package (scripts/setup installs them).
 find_package(glm REQUIRED)
@@ -52,7 +53,7 @@ function(inbetween_warnings target)
   if(INBETWEEN_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
-  if(INBETWEEN_SANITIZE)
+  if(INBETWEEN_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # GCC 12 with -fsanitize=address reports -Wmismatched-new-delete on the frames of Asio
     # coroutine frames (a known false positive, GCC PR middle-end/109224); keep it a warning there.
     # Instrumented code also makes GCC 12 report -Wmaybe-uninitialized inside libstdc++
@@ -66,6 +67,13 @@ if(INBETWEEN_SANITIZE)
   add_compile_options(-fsanitize=${INBETWEEN_SANITIZE} -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${INBETWEEN_SANITIZE})
+endif()
+# libFuzzer needs coverage instrumentation in every library it reaches, not just the fuzz targets.
+# Highway compiles the batch kernels once per SIMD target, which with this instrumentation takes
+# most of the build: the fuzz build keeps AVX2 (what x86 servers run) and the portable fallback.
+if(INBETWEEN_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+  add_compile_definitions("HWY_DISABLED_TARGETS=(HWY_SSSE3|HWY_SSE4|HWY_AVX3|HWY_AVX3_DL)")
 endif()
 
 # Where the read-only shared test data lives when it is there: INBETWEEN_SHARED_DIR/data, by
@@ -90,4 +98,7 @@ endif()
 if(INBETWEEN_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+if(INBETWEEN_FUZZ)
+  add_subdirectory(fuzz)
 endif()
