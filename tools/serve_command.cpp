@@ -31,6 +31,7 @@ struct ServeOptions {
   std::string log_level = "info";
   bool watch = false;
   float bvh_scale = 1.0f;  // BVH files' offsets and positions are multiplied by it
+  bool allow_external_resources = false;  // glTF buffers may name files outside their folder
   std::size_t max_connections = 256;
   std::size_t max_subscriptions = 1024;
   double idle_timeout_s = 10.0;
@@ -73,6 +74,7 @@ void run_serve(const ServeOptions& options) {
     std::vector<std::string> problems;
     loader::LoadOptions load_options;
     load_options.bvh.scale = options.bvh_scale;
+    load_options.gltf.allow_external_resources = options.allow_external_resources;
     library = server::ClipLibrary::load(std::move(sources), problems, load_options);
     for (const std::string& problem : problems) {
       logger->warn("{} (skipped)", escape_for_log(problem));
@@ -154,6 +156,9 @@ const CommandRegistration registration([](CLI::App& app) {
                   "metres)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  cmd->add_flag("--allow-external-resources", options->allow_external_resources,
+                "Let a glTF's buffer URIs name files outside its folder (trusted libraries only: "
+                "a library file could otherwise stream any file the server can read)");
   cmd->add_option("--max-connections", options->max_connections, "Connection limit")
       ->check(positive())
       ->capture_default_str();
