@@ -61,6 +61,12 @@ function(inbetween_warnings target)
     target_compile_options(${target} PRIVATE -Wno-error=mismatched-new-delete
                                              -Wno-error=maybe-uninitialized)
   endif()
+  if(INBETWEEN_SANITIZE MATCHES "thread" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # Asio's handler blocks issue std::atomic_thread_fence, which ThreadSanitizer does not model
+    # (GCC's -Wtsan says so). What orders Asio's cross-thread work, its mutexes and atomics, TSan
+    # does see; the warning is not a finding in our code.
+    target_compile_options(${target} PRIVATE -Wno-tsan)
+  endif()
 endfunction()
 
 if(INBETWEEN_SANITIZE)
