@@ -16,4 +16,5 @@ target_link_libraries(inbetween PRIVATE inbetween::loader)
 target_link_libraries(inbetween PRIVATE inbetween::gltf inbetween::demo inbetween::batch
                                         inbetween::server inbetween::client inbetween::load
                                         inbetween::characters inbetween::record)
+target_compile_definitions(inbetween PRIVATE INBETWEEN_VERSION="${PROJECT_VERSION}")
 inbetween_warnings(inbetween)
