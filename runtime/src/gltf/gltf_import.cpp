@@ -957,7 +957,11 @@ Status Importer::check_nodes() {
     std::string where = "node " + std::to_string(i);
     NodeDesc& desc = nodes_[i];
     INBETWEEN_RETURN_IF_ERROR(read_string(node, "name", false, desc.name, where));
-    if (!desc.name.empty()) where += " " + quote(desc.name);
+    if (!desc.name.empty()) {
+      // Two appends, not `" " + quote(…)`: see quote() for GCC 12's -Wrestrict false positive.
+      where += ' ';
+      where += quote(desc.name);
+    }
     if (desc.name.empty()) desc.name = "node_" + std::to_string(i);
     INBETWEEN_RETURN_IF_ERROR(
         read_index(node, "mesh", false, mesh_target_counts_.size(), "meshes", desc.mesh, where));
@@ -1001,7 +1005,10 @@ Status Importer::check_animations() {
     std::string name;
     desc.label = "animation " + std::to_string(a);
     INBETWEEN_RETURN_IF_ERROR(read_string(animation, "name", false, name, desc.label));
-    if (!name.empty()) desc.label += " " + quote(name);
+    if (!name.empty()) {
+      desc.label += ' ';  // two appends: see quote()
+      desc.label += quote(name);
+    }
     desc.clip_name = name.empty() ? std::to_string(a) : name;
 
     Result<const Json*> samplers =
