@@ -9,28 +9,11 @@
 
 #include "support/run_command.h"
 #include "support/shared_data.h"
+#include "bvh/walk_bvh.h"
 #include "support/temp_dir.h"
 
 namespace inbetween {
 namespace {
-
-// One root with positions and a Z rotation, two frames a second apart.
-constexpr std::string_view kWalk =
-    "HIERARCHY\n"
-    "ROOT Hips\n"
-    "{\n"
-    "  OFFSET 0 1 0\n"
-    "  CHANNELS 4 Xposition Yposition Zposition Zrotation\n"
-    "  End Site\n"
-    "  {\n"
-    "    OFFSET 0 1 0\n"
-    "  }\n"
-    "}\n"
-    "MOTION\n"
-    "Frames: 2\n"
-    "Frame Time: 1\n"
-    "1 2 3 0\n"
-    "3 2 1 90\n";
 
 TEST(LoadAnimationFile, ChoosesTheFormatByExtensionInAnyCase) {
   using loader::FileFormat;
