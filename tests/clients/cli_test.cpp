@@ -29,6 +29,7 @@
 #include "inbetween/protocol/wire.h"
 #include "inbetween/record/recording.h"
 #include "server/server_test_support.h"
+#include "support/loopback_listener.h"
 #include "support/run_command.h"
 
 extern char** environ;
@@ -354,15 +355,9 @@ class ScriptedServer {
   static constexpr std::uint64_t kFirstTick = 100;
 
   explicit ScriptedServer(bool with_clips = true) : with_clips_(with_clips) {
-    listen_fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    EXPECT_EQ(::bind(listen_fd_, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
-    EXPECT_EQ(::listen(listen_fd_, 4), 0);
-    socklen_t length = sizeof address;
-    ::getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&address), &length);
-    port_ = ntohs(address.sin_port);
+    const LoopbackListener listener = listen_on_loopback();
+    listen_fd_ = listener.fd;
+    port_ = listener.port;
     thread_ = std::thread([this] { accept_loop(); });
   }
   ~ScriptedServer() {

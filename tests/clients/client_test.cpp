@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "server/server_test_support.h"
+#include "support/loopback_listener.h"
 
 namespace inbetween::testing {
 namespace {
@@ -22,15 +23,9 @@ namespace {
 class FakeServer {
  public:
   explicit FakeServer(std::function<void(int fd)> script = {}) {
-    listen_fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    EXPECT_EQ(::bind(listen_fd_, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
-    EXPECT_EQ(::listen(listen_fd_, 4), 0);
-    socklen_t length = sizeof address;
-    ::getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&address), &length);
-    port_ = ntohs(address.sin_port);
+    const LoopbackListener listener = listen_on_loopback();
+    listen_fd_ = listener.fd;
+    port_ = listener.port;
     if (script) {
       thread_ = std::thread([this, script] {
         pollfd p{listen_fd_, POLLIN, 0};

@@ -17,12 +17,15 @@
 
 #include "inbetween/protocol/wire.h"
 #include "inbetween/server/server.h"
+#include "support/loopback_listener.h"
 #include "support/run_command.h"
 #include "support/running_server.h"
 
 namespace inbetween::load {
 namespace {
 
+using testing::listen_on_loopback;
+using testing::LoopbackListener;
 using testing::RunningServer;
 using namespace std::chrono_literals;
 namespace proto = inbetween::protocol;
@@ -43,15 +46,9 @@ class SkippingServer {
   static constexpr std::uint64_t kSkippedBefore = 1000;
 
   SkippingServer() {
-    listen_fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    EXPECT_EQ(::bind(listen_fd_, reinterpret_cast<sockaddr*>(&address), sizeof address), 0);
-    EXPECT_EQ(::listen(listen_fd_, 4), 0);
-    socklen_t length = sizeof address;
-    ::getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&address), &length);
-    port_ = ntohs(address.sin_port);
+    const LoopbackListener listener = listen_on_loopback();
+    listen_fd_ = listener.fd;
+    port_ = listener.port;
     thread_ = std::thread([this] { serve(); });
   }
   ~SkippingServer() {
