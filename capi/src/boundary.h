@@ -8,6 +8,7 @@
 #include <string>
 #include <string_view>
 
+#include "inbetween/clip.h"
 #include "inbetween/inbetween.h"
 #include "inbetween/result.h"
 
@@ -15,6 +16,9 @@ namespace inbetween::capi {
 
 // The calling thread's last error message.
 std::string& last_error();
+
+// The runtime's loop mode for a C one; an error naming the value for anything else.
+Result<LoopMode> to_loop_mode(inbetween_loop_mode loop);
 
 template <class... Parts>
 inbetween_status fail(inbetween_status status, const Parts&... parts) {

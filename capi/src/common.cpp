@@ -7,6 +7,19 @@
 
 namespace inbetween::capi {
 
+Result<LoopMode> to_loop_mode(inbetween_loop_mode loop) {
+  switch (loop) {
+    case INBETWEEN_LOOP_CLAMP:
+      return LoopMode::kClamp;
+    case INBETWEEN_LOOP_LOOP:
+      return LoopMode::kLoop;
+    case INBETWEEN_LOOP_PINGPONG:
+      return LoopMode::kPingPong;
+  }
+  return make_error("loop mode ", int(loop),
+                    " is not one of INBETWEEN_LOOP_CLAMP, _LOOP or _PINGPONG");
+}
+
 std::string& last_error() {
   thread_local std::string message;
   return message;

@@ -40,19 +40,6 @@ struct inbetween_instance {
 namespace inbetween::capi {
 namespace {
 
-Result<LoopMode> loop_mode(inbetween_loop_mode loop) {
-  switch (loop) {
-    case INBETWEEN_LOOP_CLAMP:
-      return LoopMode::kClamp;
-    case INBETWEEN_LOOP_LOOP:
-      return LoopMode::kLoop;
-    case INBETWEEN_LOOP_PINGPONG:
-      return LoopMode::kPingPong;
-  }
-  return make_error("loop mode ", int(loop),
-                    " is not one of INBETWEEN_LOOP_CLAMP, _LOOP or _PINGPONG");
-}
-
 inbetween_status check_clip(const inbetween_library* library, std::uint32_t clip) {
   if (!library) return fail(INBETWEEN_ERROR_INVALID_ARGUMENT, "library is NULL");
   if (clip >= library->asset.clips.size()) {
@@ -259,7 +246,7 @@ inbetween_status inbetween_clip_sample_channels(const inbetween_library* library
                                                 float* values, size_t capacity) {
   return guarded([&]() -> inbetween_status {
     if (inbetween_status s = check_clip(library, clip)) return s;
-    Result<LoopMode> mode = loop_mode(loop);
+    Result<LoopMode> mode = to_loop_mode(loop);
     if (!mode) return fail(INBETWEEN_ERROR_INVALID_ARGUMENT, mode.error().message);
     if (!std::isfinite(time_s)) {
       return fail(INBETWEEN_ERROR_INVALID_ARGUMENT, "time ", time_s, " is not finite");
@@ -289,7 +276,7 @@ inbetween_status inbetween_instance_create(const inbetween_library* library, uin
                                            inbetween_loop_mode loop, inbetween_instance** out) {
   return guarded([&]() -> inbetween_status {
     if (inbetween_status s = check_clip(library, clip)) return s;
-    Result<LoopMode> mode = loop_mode(loop);
+    Result<LoopMode> mode = to_loop_mode(loop);
     if (!mode) return fail(INBETWEEN_ERROR_INVALID_ARGUMENT, mode.error().message);
     if (!out) return fail(INBETWEEN_ERROR_INVALID_ARGUMENT, "out is NULL");
     const batch::CompiledClip& compiled = *library->compiled[clip];

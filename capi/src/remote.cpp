@@ -113,18 +113,6 @@ inbetween_status request_error(inbetween_connection& c, const Error& error) {
   return fail(INBETWEEN_ERROR_TIMEOUT, error.message);
 }
 
-Result<LoopMode> to_loop(inbetween_loop_mode loop) {
-  switch (loop) {
-    case INBETWEEN_LOOP_CLAMP:
-      return LoopMode::kClamp;
-    case INBETWEEN_LOOP_LOOP:
-      return LoopMode::kLoop;
-    case INBETWEEN_LOOP_PINGPONG:
-      return LoopMode::kPingPong;
-  }
-  return make_error("loop mode ", int(loop), " is not a valid inbetween_loop_mode");
-}
-
 // The subscription's current description, or null (then an error has been set).
 std::shared_ptr<const client::SubscriptionInfo> find_info(inbetween_connection* c,
                                                           std::uint32_t subscription) {
@@ -236,7 +224,7 @@ inbetween_status inbetween_subscribe(inbetween_connection* connection,
     }
     client::SubscribeOptions subscribe;
     subscribe.clip = options->clip;
-    Result<LoopMode> loop = to_loop(options->loop);
+    Result<LoopMode> loop = to_loop_mode(options->loop);
     if (!loop) return fail(INBETWEEN_ERROR_INVALID_ARGUMENT, loop.error().message);
     subscribe.loop = *loop;
     if (options->space != INBETWEEN_SPACE_LOCAL && options->space != INBETWEEN_SPACE_MODEL) {
