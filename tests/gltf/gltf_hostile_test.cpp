@@ -264,25 +264,9 @@ TEST(GltfCost, NamesSentInEverySubscribedMessageAreBounded) {
   expect_error(load_json(document), {"animation 0: its joint and morph weight names take"});
 }
 
-TEST(GltfCost, HugeOrNonFiniteKeyTimesAreRefused) {
-  for (const float bad : {3e38f, -3e38f, 1.5e6f}) {
-    GltfBuilder b;
-    const int times = bad < 0 ? b.add_floats({bad, 0.0f}, "SCALAR")
-                              : b.add_floats({0.0f, bad}, "SCALAR");
-    const int values = b.add_floats({0, 0, 0, 1, 1, 1}, "VEC3");
-    Json document = b.gltf();
-    document["nodes"] = Json::array({Json::object()});
-    document["animations"] = Json::array(
-        {{{"samplers", Json::array({{{"input", times}, {"output", values}}})},
-          {"channels", Json::array({{{"sampler", 0},
-                                     {"target", {{"node", 0}, {"path", "translation"}}}}})}}});
-    const std::string key = bad < 0 ? "key 0" : "key 1";
-    expect_error(load_json(document), {"sampler 0 input accessor 0: " + key + " time",
-                                       "s is outside the limit of ±1e+06 s"});
-  }
-  // 1e6 s itself is allowed, and gives a finite duration.
-  GltfBuilder b;
-  const int times = b.add_floats({-1e6f, 1e6f}, "SCALAR");
+// A one-node file whose only animation moves the node from (0,0,0) to (1,1,1) at the key times
+// of accessor times.
+Json one_translation_clip(GltfBuilder& b, int times) {
   const int values = b.add_floats({0, 0, 0, 1, 1, 1}, "VEC3");
   Json document = b.gltf();
   document["nodes"] = Json::array({Json::object()});
@@ -290,7 +274,23 @@ TEST(GltfCost, HugeOrNonFiniteKeyTimesAreRefused) {
       {{{"samplers", Json::array({{{"input", times}, {"output", values}}})},
         {"channels", Json::array({{{"sampler", 0},
                                    {"target", {{"node", 0}, {"path", "translation"}}}}})}}});
-  Result<Asset> asset = load_json(document);
+  return document;
+}
+
+TEST(GltfCost, HugeOrNonFiniteKeyTimesAreRefused) {
+  for (const float bad : {3e38f, -3e38f, 1.5e6f}) {
+    GltfBuilder b;
+    const int times = bad < 0 ? b.add_floats({bad, 0.0f}, "SCALAR")
+                              : b.add_floats({0.0f, bad}, "SCALAR");
+    const Json document = one_translation_clip(b, times);
+    const std::string key = bad < 0 ? "key 0" : "key 1";
+    expect_error(load_json(document), {"sampler 0 input accessor 0: " + key + " time",
+                                       "s is outside the limit of ±1e+06 s"});
+  }
+  // 1e6 s itself is allowed, and gives a finite duration.
+  GltfBuilder b;
+  const int times = b.add_floats({-1e6f, 1e6f}, "SCALAR");
+  Result<Asset> asset = load_json(one_translation_clip(b, times));
   ASSERT_TRUE(asset.ok()) << asset.error().message;
   EXPECT_TRUE(std::isfinite(asset->clips[0].duration()));
   EXPECT_FLOAT_EQ(asset->clips[0].duration(), 2e6f);
