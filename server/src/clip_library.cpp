@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cassert>
-#include <cctype>
 #include <set>
 #include <system_error>
 
@@ -32,13 +31,6 @@ std::vector<std::string> float_names_of(const Clip& clip, const Skeleton& skelet
 }
 
 }  // namespace
-
-bool is_gltf_path(const fs::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return char(std::tolower(c)); });
-  return ext == ".gltf" || ext == ".glb";
-}
 
 Result<FileStamp> stamp_of(const fs::path& path) {
   std::error_code ec;

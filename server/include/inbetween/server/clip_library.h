@@ -71,9 +71,6 @@ Result<std::shared_ptr<const LibraryFile>> load_library_file(
 // The stamp of a file now, or an error when it cannot be read.
 Result<FileStamp> stamp_of(const std::filesystem::path& path);
 
-// True for ".gltf" and ".glb" (any case).
-bool is_gltf_path(const std::filesystem::path& path);
-
 class ClipLibrary {
  public:
   ClipLibrary() = default;
