@@ -277,8 +277,10 @@ TEST(LoadCommand, SigintPrintsTheSummaryOfTheRunSoFar) {
   RunningServer server(short_stats_window());
   const std::string tool = std::string(INBETWEEN_BINARY_DIR) + "/tools/inbetween";
   const auto started = std::chrono::steady_clock::now();
+  // --foreground: without it, timeout signals the tool and then its whole process group, and
+  // two SIGINTs are a user's "Ctrl-C twice", which ends the tool at once by design.
   const testing::CommandResult result = testing::run_command(
-      "timeout --preserve-status -s INT 1.5 '" + tool + "' load --server " + server.address() +
+      "timeout --foreground --preserve-status -s INT 1.5 '" + tool + "' load --server " + server.address() +
       " --clips DemoRig/walk --subscriptions-per-connection 2 --seconds 30 --warmup 0.2 --json"
       " 2>/dev/null");
   EXPECT_LT(std::chrono::steady_clock::now() - started, 10s);

@@ -21,7 +21,7 @@ CommandResult inbetween(const std::string& args) {
 
 // Runs `inbetween serve ARGS` for about a second, then stops it with SIGINT (a graceful exit).
 CommandResult serve_briefly(const std::string& args) {
-  return run_command("timeout --preserve-status -s INT 1.5 " + std::string(INBETWEEN_TOOL) + " serve " + args +
+  return run_command("timeout --foreground --preserve-status -s INT 1.5 " + std::string(INBETWEEN_TOOL) + " serve " + args +
                      " 2>&1");
 }
 
