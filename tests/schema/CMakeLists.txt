@@ -27,7 +27,7 @@ target_link_libraries(inbetween_schema_v1_0 INTERFACE flatbuffers::flatbuffers)
 target_compile_definitions(inbetween_schema_v1_0 INTERFACE FLATBUFFERS_USE_STD_SPAN)
 
 inbetween_add_test(schema_tests
-  SOURCES wire_test.cpp compat_test.cpp host_port_test.cpp
+  SOURCES wire_test.cpp compat_test.cpp host_port_test.cpp pose_codec_test.cpp
   LIBS inbetween::schema inbetween::schema_v1_0)
 
 # The live schema must be a valid evolution of every frozen copy (fields only added).
