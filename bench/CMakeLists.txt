@@ -12,3 +12,11 @@ target_link_libraries(bench_bvh PRIVATE inbetween::batch inbetween::bvh benchmar
 target_compile_definitions(bench_bvh PRIVATE INBETWEEN_SHARED_DIR="${INBETWEEN_SHARED_DIR}")
 set_target_properties(bench_bvh PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 inbetween_warnings(bench_bvh)
+
+# Sampling every real clip of the shared data (../shared/data/gltf and mocap-gltf) per SIMD target,
+# beside the reference evaluator (issue 15); every case skips with a message without the data.
+add_executable(bench_clips clips/bench_clips.cpp)
+target_link_libraries(bench_clips PRIVATE inbetween::batch inbetween::gltf benchmark::benchmark)
+target_compile_definitions(bench_clips PRIVATE INBETWEEN_SHARED_DIR="${INBETWEEN_SHARED_DIR}")
+set_target_properties(bench_clips PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+inbetween_warnings(bench_clips)
