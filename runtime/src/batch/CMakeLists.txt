@@ -4,6 +4,7 @@ find_package(hwy REQUIRED)
 
 add_library(inbetween_batch
   compiled_clip.cpp
+  sampling_steps.cpp
   sampling_context.cpp
   sample_job.cpp
   local_to_model_job.cpp

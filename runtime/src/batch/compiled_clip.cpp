@@ -115,188 +115,195 @@ std::atomic<std::uint64_t> next_clip_id{1};
 
 }  // namespace
 
-GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, double t) {
-  const std::vector<float>& times = grid.times;
-  const std::int32_t n = static_cast<std::int32_t>(times.size());
-  GridSample g;
-  if (n == 1 || t <= times.front()) return g;
-  if (t >= times.back()) {
-    g.k0 = g.k1 = n - 1;
-    return g;
-  }
-  // Here times[0] < t < times[n − 1]: find k with times[k] ≤ t < times[k + 1].
-  std::int32_t k;
-  if (grid.uniform) {
-    // t > times[0] = start here, so the product is ≥ 0 and truncation is the floor.
-    k = static_cast<std::int32_t>(std::min((t - grid.start_s) * grid.inv_step, double(n - 2)));
-  } else {
-    k = std::clamp(cursor.load(std::memory_order_relaxed), std::int32_t{0}, n - 2);
-  }
-  // Walk a few keys from the guess (forward playback crosses at most one or two), else search.
-  constexpr int kMaxWalk = 4;
-  int walked = 0;
-  while (t < times[k] && walked < kMaxWalk) --k, ++walked;
-  while (t >= times[k + 1] && walked < kMaxWalk) ++k, ++walked;
-  if (t < times[k] || t >= times[k + 1]) {
-    k = static_cast<std::int32_t>(std::upper_bound(times.begin(), times.end(), t) - times.begin()) -
-        1;
-  }
-  if (!grid.uniform) cursor.store(k, std::memory_order_relaxed);
-  const double t0 = times[k];
-  const double t1 = times[k + 1];
-  const double s = (t - t0) / (t1 - t0);
-  g.k0 = k;
-  g.k1 = k + 1;
-  g.s = static_cast<float>(s);
-  if (!grid.cubic) return g;
-  const double s2 = s * s;
-  const double s3 = s2 * s;
-  g.h00 = static_cast<float>(2.0 * s3 - 3.0 * s2 + 1.0);
-  g.h10 = static_cast<float>(s3 - 2.0 * s2 + s);
-  g.h01 = static_cast<float>(-2.0 * s3 + 3.0 * s2);
-  g.h11 = static_cast<float>(s3 - s2);
-  return g;
-}
-
-void copy_rest(const ClipLayout& layout, float* local) {
-  for (const RestRun& run : layout.rest) {
-    std::memcpy(local + run.offset, run.values, sizeof(float) * std::size_t(run.count));
-  }
-}
-
 namespace {
 
-Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleton& skeleton,
-                                                 const CompileOptions& options) {
-  auto layout = std::make_unique<ClipLayout>();
-  const std::size_t joints = skeleton.joint_count();
-  if (joints > std::size_t(std::numeric_limits<std::int32_t>::max() / kTransformFloats)) {
-    return make_error("clip '", clip.name(), "': the skeleton has too many joints (", joints, ")");
-  }
-  if (clip.float_count() > std::size_t(std::numeric_limits<std::int32_t>::max())) {
-    return make_error("clip '", clip.name(), "': too many float outputs");
-  }
-  layout->name = clip.name();
-  layout->joint_count = joints;
-  layout->float_count = clip.float_count();
-  layout->start_s = clip.start_time();
-  layout->duration_s = clip.duration();
-  layout->id = next_clip_id.fetch_add(1, std::memory_order_relaxed);
+// A lane with the block it will be in, before the block has its keys.
+struct PendingBlock {
+  Block block;
+  std::vector<std::size_t> members;  // indices into LayoutBuilder::lanes_, lane order
+};
 
-  // Lanes, key-time ids and the fields each joint animates.
-  std::map<std::vector<float>, int> time_ids;
-  std::vector<LaneSource> lanes;
-  std::vector<bool> animated(joints * kTransformFloats, false);
-  constexpr std::size_t kMaxKeys = std::size_t(1) << 24;
-  const std::span<const Channel> channels = clip.channels();
-  for (std::size_t i = 0; i < channels.size(); ++i) {
-    const Channel& channel = channels[i];
-    const Track& track = channel.track;
-    const std::int32_t joint = channel.target.joint;
-    if (joint < 0 || std::size_t(joint) >= joints) {
-      return make_error("clip '", clip.name(), "' channel ", i, ": joint ", joint,
-                        " is not in the skeleton of ", joints, " joints");
+// Builds a ClipLayout from a Clip and its Skeleton, one phase per function, in the order build()
+// calls them. Each phase reads what the earlier ones left in the builder's members.
+class LayoutBuilder {
+ public:
+  LayoutBuilder(const Clip& clip, const Skeleton& skeleton, const CompileOptions& options)
+      : clip_(clip), skeleton_(skeleton), options_(options) {}
+
+  Result<std::unique_ptr<ClipLayout>> build() {
+    if (Status s = describe_clip(); !s) return s.error();
+    if (Status s = collect_lanes(); !s) return s.error();
+    choose_time_sources();
+    make_blocks();
+    order_blocks_by_tile();
+    allocate_arena();
+    fill_keys();
+    link_runs();
+    collect_rest();
+    count_storage();
+    return std::move(layout_);
+  }
+
+ private:
+  // Phase 1: the layout's header (name, sizes, time line, id), after the size limits.
+  Status describe_clip() {
+    joints_ = skeleton_.joint_count();
+    if (joints_ > std::size_t(std::numeric_limits<std::int32_t>::max() / kTransformFloats)) {
+      return make_error("clip '", clip_.name(), "': the skeleton has too many joints (", joints_,
+                        ")");
     }
-    if (track.key_count() == 0 || track.key_count() > kMaxKeys) {
-      return make_error("clip '", clip.name(), "' channel ", i, ": ", track.key_count(),
-                        " keys (1 to 2^24 supported)");
+    if (clip_.float_count() > std::size_t(std::numeric_limits<std::int32_t>::max())) {
+      return make_error("clip '", clip_.name(), "': too many float outputs");
     }
-    const std::vector<float> times(track.times().begin(), track.times().end());
-    const int time_id = time_ids.emplace(times, static_cast<int>(time_ids.size())).first->second;
-    LaneSource lane;
-    lane.track = &track;
-    lane.interpolation = track.interpolation();
-    lane.time_id = time_id;
-    int field = -1;
-    switch (channel.target.path) {
-      case TargetPath::kTranslation:
-        field = kTranslationOffset;
-        lane.kind = LaneKind::kVec3;
-        break;
-      case TargetPath::kScale:
-        field = kScaleOffset;
-        lane.kind = LaneKind::kVec3;
-        break;
-      case TargetPath::kRotation:
-        field = kRotationOffset;
-        lane.kind = LaneKind::kQuat;
-        break;
-      case TargetPath::kWeights:
-      case TargetPath::kProperty:
-        lane.kind = LaneKind::kScalar;
-        break;
-    }
-    const bool fits = lane.kind == LaneKind::kScalar ? track.type() == ValueType::kFloat
-                      : lane.kind == LaneKind::kQuat ? track.type() == ValueType::kQuat
-                                                     : track.type() == ValueType::kVec3;
-    if (!fits) {
-      return make_error("clip '", clip.name(), "' channel ", i, ": a ", to_string(track.type()),
-                        " track cannot drive ", to_string(channel.target.path));
-    }
-    if (lane.kind == LaneKind::kScalar) {
-      for (int c = 0; c < track.components(); ++c) {
-        lane.component = c;
-        lane.out_index = channel.float_offset + c;
-        lanes.push_back(lane);
+    layout_->name = clip_.name();
+    layout_->joint_count = joints_;
+    layout_->float_count = clip_.float_count();
+    layout_->start_s = clip_.start_time();
+    layout_->duration_s = clip_.duration();
+    layout_->id = next_clip_id.fetch_add(1, std::memory_order_relaxed);
+    return {};
+  }
+
+  // Phase 2: a lane per vec3 or quaternion track and per component of a float array, identical
+  // key-time arrays numbered, and the Transform floats that some channel animates.
+  Status collect_lanes() {
+    animated_.assign(joints_ * kTransformFloats, false);
+    constexpr std::size_t kMaxKeys = std::size_t(1) << 24;
+    const std::span<const Channel> channels = clip_.channels();
+    for (std::size_t i = 0; i < channels.size(); ++i) {
+      const Channel& channel = channels[i];
+      const Track& track = channel.track;
+      const std::int32_t joint = channel.target.joint;
+      if (joint < 0 || std::size_t(joint) >= joints_) {
+        return make_error("clip '", clip_.name(), "' channel ", i, ": joint ", joint,
+                          " is not in the skeleton of ", joints_, " joints");
       }
-    } else {
-      lane.out_index = joint * kTransformFloats + field;
-      for (int c = 0; c < components_of(lane.kind); ++c) {
-        animated[std::size_t(lane.out_index + c)] = true;
+      if (track.key_count() == 0 || track.key_count() > kMaxKeys) {
+        return make_error("clip '", clip_.name(), "' channel ", i, ": ", track.key_count(),
+                          " keys (1 to 2^24 supported)");
       }
-      lanes.push_back(lane);
+      const std::vector<float> times(track.times().begin(), track.times().end());
+      const int time_id =
+          time_ids_.emplace(times, static_cast<int>(time_ids_.size())).first->second;
+      LaneSource lane;
+      lane.track = &track;
+      lane.interpolation = track.interpolation();
+      lane.time_id = time_id;
+      int field = -1;
+      switch (channel.target.path) {
+        case TargetPath::kTranslation:
+          field = kTranslationOffset;
+          lane.kind = LaneKind::kVec3;
+          break;
+        case TargetPath::kScale:
+          field = kScaleOffset;
+          lane.kind = LaneKind::kVec3;
+          break;
+        case TargetPath::kRotation:
+          field = kRotationOffset;
+          lane.kind = LaneKind::kQuat;
+          break;
+        case TargetPath::kWeights:
+        case TargetPath::kProperty:
+          lane.kind = LaneKind::kScalar;
+          break;
+      }
+      const bool fits = lane.kind == LaneKind::kScalar ? track.type() == ValueType::kFloat
+                        : lane.kind == LaneKind::kQuat ? track.type() == ValueType::kQuat
+                                                       : track.type() == ValueType::kVec3;
+      if (!fits) {
+        return make_error("clip '", clip_.name(), "' channel ", i, ": a ", to_string(track.type()),
+                          " track cannot drive ", to_string(channel.target.path));
+      }
+      if (lane.kind == LaneKind::kScalar) {
+        for (int c = 0; c < track.components(); ++c) {
+          lane.component = c;
+          lane.out_index = channel.float_offset + c;
+          lanes_.push_back(lane);
+        }
+      } else {
+        lane.out_index = joint * kTransformFloats + field;
+        for (int c = 0; c < components_of(lane.kind); ++c) {
+          animated_[std::size_t(lane.out_index + c)] = true;
+        }
+        lanes_.push_back(lane);
+      }
+    }
+    return {};
+  }
+
+  // Phase 3: lanes grouped by (key times, kind, interpolation); groups of at least
+  // min_grid_tracks lanes share a time grid, the others get per-lane cursors.
+  void choose_time_sources() {
+    using GroupKey = std::tuple<int, LaneKind, Interpolation>;
+    std::map<GroupKey, std::vector<std::size_t>> grid_groups;
+    for (std::size_t i = 0; i < lanes_.size(); ++i) {
+      grid_groups[{lanes_[i].time_id, lanes_[i].kind, lanes_[i].interpolation}].push_back(i);
+    }
+    const std::size_t min_grid = std::size_t(std::clamp(options_.min_grid_tracks, 1, kLanes));
+    std::map<int, int> grid_of_time;  // time id → grid index
+    std::vector<const std::vector<float>*> times_of_id(time_ids_.size());
+    for (const auto& [times, id] : time_ids_) times_of_id[std::size_t(id)] = &times;
+    for (auto& [key, members] : grid_groups) {
+      const auto [time_id, kind, interpolation] = key;
+      if (members.size() < min_grid) {
+        auto& list = free_groups_[{kind, interpolation}];
+        list.insert(list.end(), members.begin(), members.end());
+        continue;
+      }
+      auto [it, added] = grid_of_time.emplace(time_id, static_cast<int>(layout_->grids.size()));
+      if (added) {
+        Grid grid;
+        grid.times = *times_of_id[std::size_t(time_id)];
+        double step = 0.0;
+        grid.uniform = is_uniform(grid.times, step);
+        grid.start_s = grid.times.front();
+        grid.inv_step = grid.uniform ? 1.0 / step : 0.0;
+        layout_->grids.push_back(std::move(grid));
+      }
+      grid_lane_lists_.emplace_back(it->second, members);
+    }
+    std::stable_sort(grid_lane_lists_.begin(), grid_lane_lists_.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+  }
+
+  // Within a group, translations before scales (their field offset in the Transform), then by
+  // joint: a block of consecutive joints' translations writes at a fixed stride (Block::strided).
+  std::pair<std::int32_t, std::int32_t> output_order(std::size_t i) const {
+    const LaneSource& lane = lanes_[i];
+    const std::int32_t field =
+        lane.kind == LaneKind::kScalar ? 0 : lane.out_index % kTransformFloats;
+    return std::make_pair(field, lane.out_index);
+  }
+
+  // Phase 4: blocks of up to kLanes lanes: in output order within a grid group (stores then walk
+  // memory forward), by key count then output order in free groups (so lanes of a block pad
+  // little).
+  void make_blocks() {
+    for (auto& [grid, members] : grid_lane_lists_) {
+      if (lanes_[members.front()].interpolation == Interpolation::kCubic) {
+        layout_->grids[std::size_t(grid)].cubic = true;
+      }
+      std::sort(members.begin(), members.end(),
+                [&](std::size_t a, std::size_t b) { return output_order(a) < output_order(b); });
+      add_blocks(members, TimeSource::kGrid, grid);
+    }
+    for (auto& [key, members] : free_groups_) {
+      std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
+        return std::make_pair(lanes_[a].track->key_count(), output_order(a)) <
+               std::make_pair(lanes_[b].track->key_count(), output_order(b));
+      });
+      add_blocks(members, TimeSource::kFree, -1);
     }
   }
 
-  // Group lanes by (key times, kind, interpolation); big groups share a grid, the rest get
-  // per-lane cursors.
-  using GroupKey = std::tuple<int, LaneKind, Interpolation>;
-  std::map<GroupKey, std::vector<std::size_t>> grid_groups;
-  for (std::size_t i = 0; i < lanes.size(); ++i) {
-    grid_groups[{lanes[i].time_id, lanes[i].kind, lanes[i].interpolation}].push_back(i);
-  }
-  const std::size_t min_grid = std::size_t(std::clamp(options.min_grid_tracks, 1, kLanes));
-  std::map<std::pair<LaneKind, Interpolation>, std::vector<std::size_t>> free_groups;
-  std::map<int, int> grid_of_time;                                        // time id → grid index
-  std::vector<std::pair<int, std::vector<std::size_t>>> grid_lane_lists;  // (grid, lanes)
-  std::vector<const std::vector<float>*> times_of_id(time_ids.size());
-  for (const auto& [times, id] : time_ids) times_of_id[std::size_t(id)] = &times;
-  for (auto& [key, members] : grid_groups) {
-    const auto [time_id, kind, interpolation] = key;
-    if (members.size() < min_grid) {
-      auto& list = free_groups[{kind, interpolation}];
-      list.insert(list.end(), members.begin(), members.end());
-      continue;
-    }
-    auto [it, added] = grid_of_time.emplace(time_id, static_cast<int>(layout->grids.size()));
-    if (added) {
-      Grid grid;
-      grid.times = *times_of_id[std::size_t(time_id)];
-      double step = 0.0;
-      grid.uniform = is_uniform(grid.times, step);
-      grid.start_s = grid.times.front();
-      grid.inv_step = grid.uniform ? 1.0 / step : 0.0;
-      layout->grids.push_back(std::move(grid));
-    }
-    grid_lane_lists.emplace_back(it->second, members);
-  }
-  std::stable_sort(grid_lane_lists.begin(), grid_lane_lists.end(),
-                   [](const auto& a, const auto& b) { return a.first < b.first; });
-
-  // Blocks: lanes in output order within a grid group (stores then walk memory forward), by key
-  // count then output order in free groups (so lanes of a block pad little).
-  struct PendingBlock {
-    Block block;
-    std::vector<std::size_t> members;
-  };
-  std::vector<PendingBlock> pending;
-  auto add_blocks = [&](std::vector<std::size_t> members, TimeSource source, int grid) {
+  void add_blocks(const std::vector<std::size_t>& members, TimeSource source, int grid) {
     for (std::size_t first = 0; first < members.size(); first += kLanes) {
       PendingBlock p;
       const std::size_t count = std::min<std::size_t>(kLanes, members.size() - first);
       p.members.assign(members.begin() + std::ptrdiff_t(first),
                        members.begin() + std::ptrdiff_t(first + count));
-      const LaneSource& lane0 = lanes[p.members.front()];
+      const LaneSource& lane0 = lanes_[p.members.front()];
       Block& b = p.block;
       b.kind = lane0.kind;
       b.interpolation = lane0.interpolation;
@@ -305,14 +312,14 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
       b.lane_count = static_cast<std::uint8_t>(count);
       b.rows = rows_of(b.kind, b.interpolation);
       std::size_t max_keys = 1;
-      for (std::size_t m : p.members) max_keys = std::max(max_keys, lanes[m].track->key_count());
+      for (std::size_t m : p.members) max_keys = std::max(max_keys, lanes_[m].track->key_count());
       b.key_count = static_cast<std::int32_t>(max_keys);
       b.search_step = max_keys > 1 ? static_cast<std::int32_t>(std::bit_floor(max_keys - 1)) : 0;
       for (int l = 0; l < kLanes; ++l) {
         const bool valid = std::size_t(l) < count;
-        b.out_index[l] = valid ? lanes[p.members[std::size_t(l)]].out_index : 0;
+        b.out_index[l] = valid ? lanes_[p.members[std::size_t(l)]].out_index : 0;
         b.lane_keys[l] =
-            valid ? static_cast<std::int32_t>(lanes[p.members[std::size_t(l)]].track->key_count())
+            valid ? static_cast<std::int32_t>(lanes_[p.members[std::size_t(l)]].track->key_count())
                   : 1;
       }
       const std::int32_t stride = b.kind == LaneKind::kScalar ? 1 : kTransformFloats;
@@ -320,181 +327,200 @@ Result<std::unique_ptr<ClipLayout>> build_layout(const Clip& clip, const Skeleto
       for (std::size_t l = 1; l < count; ++l) {
         b.strided = b.strided && b.out_index[l] == b.out_index[0] + std::int32_t(l) * stride;
       }
-      pending.push_back(std::move(p));
+      pending_.push_back(std::move(p));
     }
-  };
-  // Within a group, translations before scales (their field offset in the Transform), then by
-  // joint: a block of consecutive joints' translations writes at a fixed stride (Block::strided).
-  auto output_order = [&](std::size_t i) {
-    const LaneSource& lane = lanes[i];
-    const std::int32_t field =
-        lane.kind == LaneKind::kScalar ? 0 : lane.out_index % kTransformFloats;
-    return std::make_pair(field, lane.out_index);
-  };
-  for (auto& [grid, members] : grid_lane_lists) {
-    if (lanes[members.front()].interpolation == Interpolation::kCubic) {
-      layout->grids[std::size_t(grid)].cubic = true;
-    }
-    std::sort(members.begin(), members.end(),
-              [&](std::size_t a, std::size_t b) { return output_order(a) < output_order(b); });
-    add_blocks(members, TimeSource::kGrid, grid);
-  }
-  for (auto& [key, members] : free_groups) {
-    std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
-      return std::make_pair(lanes[a].track->key_count(), output_order(a)) <
-             std::make_pair(lanes[b].track->key_count(), output_order(b));
-    });
-    add_blocks(members, TimeSource::kFree, -1);
   }
 
-  // Order blocks tile by tile: the blocks of every kind for joints [0, 64), then [64, 128), …
+  // Phase 5: blocks tile by tile: the blocks of every kind for joints [0, 64), then [64, 128), …
   // (within a grid, or among the per-track-cursor blocks). Runs of identical blocks are then at
   // most a few blocks long, which costs a kernel call per run, but a pool that splits one big
   // instance by ranges of blocks hands each thread whole joints: with all translations before all
   // rotations, two threads would write the same Transforms (and cache lines) every frame.
-  constexpr std::int32_t kTileJoints = 64;
-  auto tile_of = [&](const PendingBlock& p) {
-    const Block& b = p.block;
-    if (b.kind == LaneKind::kScalar) return std::numeric_limits<std::int32_t>::max();
-    return b.out_index[0] / kTransformFloats / kTileJoints;
-  };
-  std::stable_sort(pending.begin(), pending.end(),
-                   [&](const PendingBlock& a, const PendingBlock& b) {
-                     return std::make_tuple(a.block.time_source, a.block.grid, tile_of(a)) <
-                            std::make_tuple(b.block.time_source, b.block.grid, tile_of(b));
-                   });
+  void order_blocks_by_tile() {
+    constexpr std::int32_t kTileJoints = 64;
+    auto tile_of = [&](const PendingBlock& p) {
+      const Block& b = p.block;
+      if (b.kind == LaneKind::kScalar) return std::numeric_limits<std::int32_t>::max();
+      return b.out_index[0] / kTransformFloats / kTileJoints;
+    };
+    std::stable_sort(pending_.begin(), pending_.end(),
+                     [&](const PendingBlock& a, const PendingBlock& b) {
+                       return std::make_tuple(a.block.time_source, a.block.grid, tile_of(a)) <
+                              std::make_tuple(b.block.time_source, b.block.grid, tile_of(b));
+                     });
+  }
 
-  // One aligned arena for every block's keys. Grid blocks: key_count × rows × kLanes floats.
-  // Free blocks: each lane's own keys as records [time, rows…], lane after lane, no padding.
-  auto free_floats = [&](const PendingBlock& p) {
+  // Floats of a free block's key records: each lane's own keys as [time, rows…], no padding.
+  std::size_t free_floats(const PendingBlock& p) const {
     std::size_t floats = 0;
-    for (std::size_t m : p.members)
-      floats += lanes[m].track->key_count() * std::size_t(1 + p.block.rows);
+    for (std::size_t m : p.members) {
+      floats += lanes_[m].track->key_count() * std::size_t(1 + p.block.rows);
+    }
     return floats;
-  };
-  std::size_t arena_floats = 0;
-  for (const PendingBlock& p : pending) {
-    // Rounded up to whole cache lines so every block starts 64-byte aligned.
-    const std::size_t floats =
-        p.block.time_source == TimeSource::kGrid
-            ? std::size_t(p.block.key_count) * std::size_t(p.block.rows) * kLanes
-            : (free_floats(p) + kLanes - 1) / kLanes * kLanes;
-    arena_floats += floats;
-  }
-  layout->arena_floats = arena_floats;
-  if (arena_floats > 0) {
-    layout->arena.reset(static_cast<float*>(
-        ::operator new[](arena_floats * sizeof(float), std::align_val_t(kAlignment))));
-    std::fill_n(layout->arena.get(), arena_floats, 0.0f);
   }
 
-  // Fill. Grid blocks: row by row, lane by lane; padding lanes hold zeros (the identity rotation
-  // for quaternions, so no lane ever normalises a zero vector). Free blocks: padding lanes read
-  // lane 0's first key.
-  float* cursor = layout->arena.get();
-  std::size_t lane_cursors = 0;
-  std::size_t segment_floats = 0;
-  std::vector<float> rows(12);
-  for (std::size_t bi = 0; bi < pending.size(); ++bi) {
-    PendingBlock& p = pending[bi];
-    Block& b = p.block;
+  // Floats a block takes in the arena, rounded up to whole cache lines so every block starts
+  // 64-byte aligned. Grid blocks: key_count × rows × kLanes floats.
+  std::size_t arena_floats_of(const PendingBlock& p) const {
+    if (p.block.time_source == TimeSource::kGrid) {
+      return std::size_t(p.block.key_count) * std::size_t(p.block.rows) * kLanes;
+    }
+    return (free_floats(p) + kLanes - 1) / kLanes * kLanes;
+  }
+
+  // Phase 6: one aligned, zeroed arena for every block's keys.
+  void allocate_arena() {
+    std::size_t arena_floats = 0;
+    for (const PendingBlock& p : pending_) arena_floats += arena_floats_of(p);
+    layout_->arena_floats = arena_floats;
+    if (arena_floats > 0) {
+      layout_->arena.reset(static_cast<float*>(
+          ::operator new[](arena_floats * sizeof(float), std::align_val_t(kAlignment))));
+      std::fill_n(layout_->arena.get(), arena_floats, 0.0f);
+    }
+  }
+
+  // Phase 7: every block's keys into the arena, and the context space of per-track-cursor blocks.
+  void fill_keys() {
+    float* cursor = layout_->arena.get();
+    for (PendingBlock& p : pending_) {
+      p.block.keys = cursor;
+      if (p.block.time_source == TimeSource::kGrid) {
+        fill_grid_block(p, cursor);
+      } else {
+        fill_free_block(p, cursor);
+      }
+      cursor += arena_floats_of(p);
+    }
+    layout_->lane_cursor_count = lane_cursors_;
+    layout_->segment_floats = segment_floats_;
+  }
+
+  // Row by row, lane by lane; padding lanes hold zeros (the identity rotation for quaternions, so
+  // no lane ever normalises a zero vector).
+  void fill_grid_block(const PendingBlock& p, float* keys_out) const {
+    const Block& b = p.block;
     const std::size_t keys = std::size_t(b.key_count);
     const bool flip = flips_keys(b.kind, b.interpolation);
-    b.keys = cursor;
-    if (b.time_source == TimeSource::kGrid) {
-      const std::size_t stride = std::size_t(b.rows) * kLanes;
-      for (std::size_t l = 0; l < kLanes; ++l) {
-        if (l >= p.members.size()) {
-          if (b.kind == LaneKind::kQuat) {
-            for (std::size_t k = 0; k < keys; ++k) cursor[k * stride + 3 * kLanes + l] = 1.0f;
-          }
-          continue;
+    const std::size_t stride = std::size_t(b.rows) * kLanes;
+    float rows[12];
+    for (std::size_t l = 0; l < kLanes; ++l) {
+      if (l >= p.members.size()) {
+        if (b.kind == LaneKind::kQuat) {
+          for (std::size_t k = 0; k < keys; ++k) keys_out[k * stride + 3 * kLanes + l] = 1.0f;
         }
-        const LaneSource& lane = lanes[p.members[l]];
-        const std::vector<bool> negated =
-            flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
-        for (std::size_t k = 0; k < keys; ++k) {
-          lane_key_rows(lane, k, flip, flip && negated[k], rows.data());
-          for (int r = 0; r < b.rows; ++r) {
-            cursor[k * stride + std::size_t(r) * kLanes + l] = rows[std::size_t(r)];
-          }
+        continue;
+      }
+      const LaneSource& lane = lanes_[p.members[l]];
+      const std::vector<bool> negated = flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
+      for (std::size_t k = 0; k < keys; ++k) {
+        lane_key_rows(lane, k, flip, flip && negated[k], rows);
+        for (int r = 0; r < b.rows; ++r) {
+          keys_out[k * stride + std::size_t(r) * kLanes + l] = rows[r];
         }
       }
-      cursor += keys * stride;
-      continue;
     }
+  }
+
+  // Each lane's keys as records [time, rows…], lane after lane; padding lanes read lane 0's first
+  // key. The block gets its lane cursors and cached segments in the context.
+  void fill_free_block(PendingBlock& p, float* keys_out) {
+    Block& b = p.block;
+    const bool flip = flips_keys(b.kind, b.interpolation);
     const std::size_t record = std::size_t(1 + b.rows);
     std::size_t offset = 0;
+    float rows[12];
     for (std::size_t l = 0; l < kLanes; ++l) {
       b.lane_base[l] = static_cast<std::int32_t>(l < p.members.size() ? offset : 0);
       if (l >= p.members.size()) continue;
-      const LaneSource& lane = lanes[p.members[l]];
+      const LaneSource& lane = lanes_[p.members[l]];
       const std::vector<bool> negated = flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
       const std::span<const float> lane_times = lane.track->times();
       for (std::size_t k = 0; k < lane_times.size(); ++k) {
-        lane_key_rows(lane, k, flip, flip && negated[k], rows.data());
-        cursor[offset] = lane_times[k];
-        std::copy_n(rows.data(), b.rows, cursor + offset + 1);
+        lane_key_rows(lane, k, flip, flip && negated[k], rows);
+        keys_out[offset] = lane_times[k];
+        std::copy_n(rows, b.rows, keys_out + offset + 1);
         offset += record;
       }
     }
-    cursor += (offset + kLanes - 1) / kLanes * kLanes;
-    b.cursor_offset = static_cast<std::int32_t>(lane_cursors);
-    lane_cursors += kLanes;
-    b.segment_offset = static_cast<std::int32_t>(segment_floats);
-    segment_floats += std::size_t(kLanes) * (2 + 2 * std::size_t(b.rows));
+    b.cursor_offset = static_cast<std::int32_t>(lane_cursors_);
+    lane_cursors_ += kLanes;
+    b.segment_offset = static_cast<std::int32_t>(segment_floats_);
+    segment_floats_ += std::size_t(kLanes) * (2 + 2 * std::size_t(b.rows));
   }
-  for (const PendingBlock& p : pending) layout->blocks.push_back(p.block);
-  std::vector<Block>& blocks = layout->blocks;
-  for (std::size_t i = blocks.size(); i-- > 0;) {
-    if (i + 1 < blocks.size()) {
-      const Block& a = blocks[i];
-      const Block& b = blocks[i + 1];
-      if (a.kind == b.kind && a.interpolation == b.interpolation &&
-          a.time_source == b.time_source && a.grid == b.grid && a.strided == b.strided) {
-        blocks[i].run_length = b.run_length + 1;
+
+  // Phase 8: the blocks in their final order, each knowing how many blocks from it on one kernel
+  // call can sample (Block::run_length).
+  void link_runs() {
+    for (const PendingBlock& p : pending_) layout_->blocks.push_back(p.block);
+    std::vector<Block>& blocks = layout_->blocks;
+    for (std::size_t i = blocks.size(); i-- > 0;) {
+      if (i + 1 < blocks.size()) {
+        const Block& a = blocks[i];
+        const Block& b = blocks[i + 1];
+        if (a.kind == b.kind && a.interpolation == b.interpolation &&
+            a.time_source == b.time_source && a.grid == b.grid && a.strided == b.strided) {
+          blocks[i].run_length = b.run_length + 1;
+        }
       }
     }
   }
-  layout->lane_cursor_count = lane_cursors;
-  layout->segment_floats = segment_floats;
 
-  // Rest-pose runs: maximal stretches of floats that no channel writes.
-  const std::span<const Transform> rest = skeleton.rest_pose();
-  std::vector<float> rest_floats(joints * kTransformFloats);
-  for (std::size_t j = 0; j < joints; ++j) {
-    const Transform& t = rest[j];
-    float* f = rest_floats.data() + j * kTransformFloats;
-    f[0] = t.translation.x, f[1] = t.translation.y, f[2] = t.translation.z;
-    f[3] = t.rotation.x, f[4] = t.rotation.y, f[5] = t.rotation.z, f[6] = t.rotation.w;
-    f[7] = t.scale.x, f[8] = t.scale.y, f[9] = t.scale.z;
-  }
-  for (std::size_t i = 0; i < animated.size();) {
-    if (animated[i]) {
-      ++i;
-      continue;
+  // Phase 9: rest-pose runs, maximal stretches of at most one Transform's floats that no channel
+  // writes.
+  void collect_rest() {
+    const std::span<const Transform> rest = skeleton_.rest_pose();
+    std::vector<float> rest_floats(joints_ * kTransformFloats);
+    for (std::size_t j = 0; j < joints_; ++j) {
+      const Transform& t = rest[j];
+      float* f = rest_floats.data() + j * kTransformFloats;
+      f[0] = t.translation.x, f[1] = t.translation.y, f[2] = t.translation.z;
+      f[3] = t.rotation.x, f[4] = t.rotation.y, f[5] = t.rotation.z, f[6] = t.rotation.w;
+      f[7] = t.scale.x, f[8] = t.scale.y, f[9] = t.scale.z;
     }
-    RestRun run;
-    run.offset = static_cast<std::int32_t>(i);
-    while (i < animated.size() && !animated[i] && run.count < kTransformFloats) {
-      run.values[run.count++] = rest_floats[i++];
+    for (std::size_t i = 0; i < animated_.size();) {
+      if (animated_[i]) {
+        ++i;
+        continue;
+      }
+      RestRun run;
+      run.offset = static_cast<std::int32_t>(i);
+      while (i < animated_.size() && !animated_[i] && run.count < kTransformFloats) {
+        run.values[run.count++] = rest_floats[i++];
+      }
+      layout_->rest.push_back(run);
     }
-    layout->rest.push_back(run);
   }
 
-  // Storage: what the sampler reads, against the same keys as raw floats.
-  KeyStorage& storage = layout->storage;
-  for (const Channel& channel : channels) {
-    const Track& track = channel.track;
-    const std::size_t per_value = track.interpolation() == Interpolation::kCubic ? 3 : 1;
-    storage.track_keys += track.key_count();
-    storage.raw_float_bytes +=
-        track.key_count() * sizeof(float) * (1 + per_value * std::size_t(track.components()));
+  // Phase 10: what the sampler reads, against the same keys as raw floats.
+  void count_storage() {
+    KeyStorage& storage = layout_->storage;
+    for (const Channel& channel : clip_.channels()) {
+      const Track& track = channel.track;
+      const std::size_t per_value = track.interpolation() == Interpolation::kCubic ? 3 : 1;
+      storage.track_keys += track.key_count();
+      storage.raw_float_bytes +=
+          track.key_count() * sizeof(float) * (1 + per_value * std::size_t(track.components()));
+    }
+    storage.bytes = layout_->arena_floats * sizeof(float);
+    for (const Grid& grid : layout_->grids) storage.bytes += grid.times.size() * sizeof(float);
   }
-  storage.bytes = arena_floats * sizeof(float);
-  for (const Grid& grid : layout->grids) storage.bytes += grid.times.size() * sizeof(float);
-  return layout;
-}
+
+  const Clip& clip_;
+  const Skeleton& skeleton_;
+  const CompileOptions& options_;
+  std::unique_ptr<ClipLayout> layout_ = std::make_unique<ClipLayout>();
+  std::size_t joints_ = 0;
+
+  std::map<std::vector<float>, int> time_ids_;  // key times → time id
+  std::vector<LaneSource> lanes_;
+  std::vector<bool> animated_;  // per Transform float: some channel writes it
+  std::map<std::pair<LaneKind, Interpolation>, std::vector<std::size_t>> free_groups_;
+  std::vector<std::pair<int, std::vector<std::size_t>>> grid_lane_lists_;  // (grid, lanes)
+  std::vector<PendingBlock> pending_;
+  std::size_t lane_cursors_ = 0;
+  std::size_t segment_floats_ = 0;
+};
 
 }  // namespace
 
@@ -508,7 +534,7 @@ Result<std::shared_ptr<const CompiledClip>> CompiledClip::compile(const Clip& cl
                                                                   const Skeleton& skeleton,
                                                                   const CompileOptions& options) {
   Result<std::unique_ptr<detail::ClipLayout>> layout =
-      detail::build_layout(clip, skeleton, options);
+      detail::LayoutBuilder(clip, skeleton, options).build();
   if (!layout) return layout.error();
   return std::shared_ptr<const CompiledClip>(new CompiledClip(std::move(*layout)));
 }
