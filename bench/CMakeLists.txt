@@ -20,3 +20,9 @@ target_link_libraries(bench_clips PRIVATE inbetween::batch inbetween::gltf bench
 target_compile_definitions(bench_clips PRIVATE INBETWEEN_SHARED_DIR="${INBETWEEN_SHARED_DIR}")
 set_target_properties(bench_clips PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 inbetween_warnings(bench_clips)
+
+# Blending layer poses: BlendJob beside the reference blend (issue 14).
+add_executable(bench_blend blend/bench_blend.cpp)
+target_link_libraries(bench_blend PRIVATE inbetween::blend benchmark::benchmark)
+set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+inbetween_warnings(bench_blend)

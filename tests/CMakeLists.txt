@@ -39,6 +39,7 @@ set_tests_properties(shared_data_dir_is_read_when_tests_run PROPERTIES
 add_subdirectory(runtime)
 add_subdirectory(gltf)
 add_subdirectory(bvh)
+add_subdirectory(blend)
 add_subdirectory(demo)
 add_subdirectory(batch)
 add_subdirectory(schema)

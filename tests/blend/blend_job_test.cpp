@@ -1,0 +1,185 @@
+// BlendJob against the double-precision reference blend, on every SIMD target, over seeded random
+// poses, weights, masks and layer mixes, and joint counts that leave every kind of tail.
+#include "inbetween/blend/blend_job.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "inbetween/batch/simd_target.h"
+#include "inbetween/blend/reference_blend.h"
+
+namespace inbetween::blend {
+namespace {
+
+class EveryTarget : public ::testing::TestWithParam<batch::SimdTarget> {
+ protected:
+  void SetUp() override { ASSERT_TRUE(batch::force_simd_target(GetParam()).ok()); }
+  void TearDown() override { batch::reset_simd_target(); }
+};
+
+// The float path against double: sums of up to 5 products of unit-range values.
+constexpr float kTolerance = 2e-6f;
+
+struct RandomLayers {
+  std::vector<std::vector<Transform>> poses, references;
+  std::vector<std::vector<float>> masks;
+  std::vector<BlendLayer> layers;
+  std::vector<LayerPose> reference_layers;
+};
+
+Transform random_transform(std::mt19937& rng) {
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f), positive(0.25f, 2.0f);
+  glm::quat q(unit(rng), unit(rng), unit(rng), unit(rng));
+  q = glm::normalize(q);
+  return {{3 * unit(rng), 3 * unit(rng), 3 * unit(rng)}, q,
+          {positive(rng), positive(rng), positive(rng)}};
+}
+
+RandomLayers make_layers(std::mt19937& rng, std::size_t joints, std::size_t count,
+                         bool with_additive) {
+  RandomLayers r;
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  r.poses.resize(count);
+  r.references.resize(count);
+  r.masks.resize(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    for (std::size_t j = 0; j < joints; ++j) {
+      r.poses[i].push_back(random_transform(rng));
+      r.references[i].push_back(random_transform(rng));
+    }
+    // Some layers masked, with zero weights on some joints; some at weight 0.
+    if (i % 2 == 1) {
+      for (std::size_t j = 0; j < joints; ++j) {
+        r.masks[i].push_back(rng() % 3 == 0 ? 0.0f : unit(rng));
+      }
+    }
+    BlendLayer layer;
+    layer.local = r.poses[i];
+    layer.weight = rng() % 5 == 0 ? 0.0f : unit(rng);
+    layer.joint_weights = r.masks[i];
+    layer.mode = with_additive && i > 0 && rng() % 2 ? BlendMode::kAdditive : BlendMode::kOverride;
+    if (layer.mode == BlendMode::kAdditive) layer.reference = r.references[i];
+    r.layers.push_back(layer);
+    r.reference_layers.push_back(
+        {layer.local, layer.weight, layer.joint_weights, layer.mode, layer.reference});
+  }
+  return r;
+}
+
+BlendLayer over(std::span<const Transform> pose, float weight, std::span<const float> mask = {}) {
+  return {pose, weight, mask, BlendMode::kOverride, {}};
+}
+
+void expect_close(const Transform& got, const Transform& want, float tolerance,
+                  const std::string& where) {
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(got.translation[k], want.translation[k],
+                tolerance * std::max(1.0f, std::abs(want.translation[k])))
+        << where;
+    EXPECT_NEAR(got.scale[k], want.scale[k], tolerance * std::max(1.0f, std::abs(want.scale[k])))
+        << where;
+  }
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_NEAR(got.rotation[k], want.rotation[k], tolerance) << where << " rotation " << k;
+  }
+}
+
+TEST_P(EveryTarget, OverrideLayersEqualTheReference) {
+  std::mt19937 rng(7);
+  for (const std::size_t joints : {1u, 2u, 3u, 4u, 5u, 7u, 8u, 15u, 16u, 17u, 64u, 67u}) {
+    for (const std::size_t count : {1u, 2u, 3u, 5u}) {
+      RandomLayers r = make_layers(rng, joints, count, false);
+      std::vector<Transform> rest, out(joints), want(joints);
+      for (std::size_t j = 0; j < joints; ++j) rest.push_back(random_transform(rng));
+      const BlendJob job{r.layers, rest, out};
+      ASSERT_TRUE(job.validate().ok());
+      job.run();
+      reference_blend(r.reference_layers, rest, want);
+      for (std::size_t j = 0; j < joints; ++j) {
+        expect_close(out[j], want[j], kTolerance,
+                     std::to_string(joints) + " joints, " + std::to_string(count) +
+                         " layers, joint " + std::to_string(j));
+      }
+    }
+  }
+}
+
+TEST_P(EveryTarget, AdditiveLayersEqualTheReference) {
+  std::mt19937 rng(11);
+  for (const std::size_t joints : {1u, 5u, 16u, 33u}) {
+    for (const std::size_t count : {2u, 3u, 4u}) {
+      RandomLayers r = make_layers(rng, joints, count, true);
+      std::vector<Transform> rest, out(joints), want(joints);
+      for (std::size_t j = 0; j < joints; ++j) rest.push_back(random_transform(rng));
+      const BlendJob job{r.layers, rest, out};
+      ASSERT_TRUE(job.validate().ok());
+      job.run();
+      reference_blend(r.reference_layers, rest, want);
+      for (std::size_t j = 0; j < joints; ++j) {
+        // Scales multiply through each additive layer, rotations through a partial slerp.
+        expect_close(out[j], want[j], 1e-5f, std::to_string(joints) + " joints, joint " +
+                                                 std::to_string(j));
+      }
+    }
+  }
+}
+
+// Opposite quaternions of one rotation blend to that rotation, not to a zero sum.
+TEST_P(EveryTarget, OppositeSignsOfOneRotationBlendToIt) {
+  std::vector<Transform> a(8), b(8), rest(8), out(8);
+  for (std::size_t j = 0; j < 8; ++j) {
+    a[j].rotation = quat_from_axis_angle({1, 2, 3}, 0.1f * float(j + 1));
+    b[j].rotation = -a[j].rotation;
+  }
+  const BlendLayer layers[] = {over(a, 0.5f), over(b, 0.5f)};
+  const BlendJob job{layers, rest, out};
+  job.run();
+  for (std::size_t j = 0; j < 8; ++j) {
+    EXPECT_TRUE(same_rotation(out[j].rotation, a[j].rotation, 1e-6f)) << j;
+  }
+}
+
+TEST_P(EveryTarget, JointsNoLayerReachesTakeTheRestPose) {
+  std::mt19937 rng(3);
+  std::vector<Transform> pose(9), rest(9), out(9);
+  for (Transform& t : pose) t = random_transform(rng);
+  for (Transform& t : rest) t = random_transform(rng);
+  const std::vector<float> mask = {1, 0, 1, 0, 0, 1, 0, 0, 0};
+  const BlendLayer layers[] = {over(pose, 1.0f, mask)};
+  BlendJob{layers, rest, out}.run();
+  for (std::size_t j = 0; j < 9; ++j) {
+    const Transform& want = mask[j] > 0 ? pose[j] : rest[j];
+    // A lone contributor comes back to within an ulp or two (the normalisation's reciprocal
+    // is an estimate refined once); the rest pose exactly.
+    expect_close(out[j], want, mask[j] > 0 ? 3e-7f : 0.0f, "joint " + std::to_string(j));
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Targets, EveryTarget,
+                         ::testing::ValuesIn(batch::available_simd_targets()),
+                         [](const ::testing::TestParamInfo<batch::SimdTarget>& param) {
+                           return std::string(batch::to_string(param.param));
+                         });
+
+TEST(BlendJob, ValidateNamesWhatIsWrong) {
+  std::vector<Transform> pose(4), short_pose(3), rest(4), out(4);
+  const std::vector<float> bad_mask = {1, 2, 1, 1};
+  auto message = [&](std::vector<BlendLayer> layers, std::span<Transform> output) {
+    const Status s = BlendJob{layers, rest, output}.validate();
+    return s.ok() ? std::string() : s.error().message;
+  };
+  EXPECT_EQ(message({over(pose, 1.0f)}, out), "");
+  EXPECT_NE(message({over(short_pose, 1.0f)}, out).find("layer 0 has 3 joints"), std::string::npos);
+  EXPECT_NE(message({over(pose, 1.5f)}, out).find("weight 1.5"), std::string::npos);
+  EXPECT_NE(message({over(pose, 1.0f, bad_mask)}, out).find("joint 1 has weight 2"),
+            std::string::npos);
+  EXPECT_NE(message({{pose, 1.0f, {}, BlendMode::kAdditive, {}}}, out).find("reference pose"),
+            std::string::npos);
+  EXPECT_NE(message({over(pose, 1.0f)}, pose).find("overlaps layer 0"), std::string::npos);
+  EXPECT_NE(message({over(pose, 1.0f)}, std::span(out).first(2)).find("rest pose has 4"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace inbetween::blend
