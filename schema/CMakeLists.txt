@@ -32,7 +32,11 @@ set(schema_gen_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
 inbetween_flatc(schema_header SCHEMA ${INBETWEEN_SCHEMA_FILE}
                 OUT_DIR ${schema_gen_dir}/inbetween/protocol LANGUAGE cpp FLAGS --scoped-enums)
 
-add_library(inbetween_schema src/wire.cpp src/host_port.cpp src/pose_codec.cpp ${schema_header})
+add_library(inbetween_schema src/wire.cpp src/host_port.cpp src/pose_codec.cpp
+            src/compact_codec.cpp ${schema_header})
+# Decoders in every language must round exactly as the documented double-precision formulas do:
+# no fused multiply-add in the codec.
+set_source_files_properties(src/compact_codec.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 add_library(inbetween::schema ALIAS inbetween_schema)
 target_include_directories(inbetween_schema PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <vector>
 
+#include "inbetween/protocol/compact_codec.h"
 #include "inbetween/protocol/wire.h"
 
 namespace inbetween::protocol {
@@ -147,6 +148,11 @@ void encode_subscribed(flatbuffers::FlatBufferBuilder& b, std::uint32_t request_
   const auto joints = b.CreateVector(c.joints.data(), c.joints.size());
   const auto float_names = b.CreateVectorOfStrings(c.float_names.begin(), c.float_names.end());
   const auto clip_name = b.CreateString(c.clip.data(), c.clip.size());
+  flatbuffers::Offset<CompactLayout> compact;
+  if (c.encoding == Encoding::Compact) {
+    assert(c.compact != nullptr && c.compact->joint_count() == c.joints.size());
+    compact = write_compact_layout(b, *c.compact);
+  }
   SubscribedBuilder s(b);
   s.add_subscription_id(c.subscription_id);
   s.add_reason(c.reason);
@@ -164,6 +170,8 @@ void encode_subscribed(flatbuffers::FlatBufferBuilder& b, std::uint32_t request_
   s.add_rate(c.rate);
   s.add_paused(c.paused);
   s.add_tick(c.tick);
+  s.add_encoding(c.encoding);
+  s.add_compact(compact);
   finish_envelope(b, request_id, s.Finish());
 }
 

@@ -27,8 +27,8 @@ target_link_libraries(inbetween_schema_v1_0 INTERFACE flatbuffers::flatbuffers)
 target_compile_definitions(inbetween_schema_v1_0 INTERFACE FLATBUFFERS_USE_STD_SPAN)
 
 inbetween_add_test(schema_tests
-  SOURCES wire_test.cpp compat_test.cpp host_port_test.cpp pose_codec_test.cpp
-  LIBS inbetween::schema inbetween::schema_v1_0)
+  SOURCES wire_test.cpp compat_test.cpp host_port_test.cpp pose_codec_test.cpp compact_codec_test.cpp
+  LIBS inbetween::schema inbetween::schema_v1_0 inbetween::demo)
 
 # The live schema must be a valid evolution of every frozen copy (fields only added).
 add_test(NAME schema_conforms_to_v1_0

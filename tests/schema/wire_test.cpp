@@ -266,9 +266,10 @@ TEST(KnownMessages, AreExactlyTheSchemaUnionMembers) {
   EXPECT_FALSE(is_known_message(Message::NONE));
   int known = 0;
   for (int tag = 0; tag < 256; ++tag) known += is_known_message(static_cast<Message>(tag));
-  EXPECT_EQ(known, 14);  // Hello … Error in schema/inbetween.fbs
+  EXPECT_EQ(known, 15);  // Hello … Error, and Ack (1.3) in schema/inbetween.fbs
   EXPECT_TRUE(is_known_message(Message::Hello));
   EXPECT_TRUE(is_known_message(Message::Error));
+  EXPECT_TRUE(is_known_message(Message::Ack));
   EXPECT_EQ(message_name(Message::PoseFrame), "PoseFrame");
   EXPECT_EQ(error_code_name(ErrorCode::UnknownClip), "UnknownClip");
   EXPECT_EQ(error_code_name(static_cast<ErrorCode>(999)), "code 999");

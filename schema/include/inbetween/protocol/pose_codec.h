@@ -39,6 +39,8 @@
 
 namespace inbetween::protocol {
 
+struct CompactScheme;  // compact_codec.h
+
 // The scalar fields of a PoseFrame (see schema/inbetween.fbs for their meaning).
 struct FrameHeader {
   std::uint32_t subscription_id = 0;
@@ -131,10 +133,15 @@ struct SubscribedContent {
   bool paused = false;
   // The first tick this (re)subscription's frames are evaluated at.
   std::uint64_t tick = 0;
+  // (1.3) The frames' encoding. Compact needs compact, the quantisation its frames use (one range
+  // per entry of joints), kept alive by the caller. Float32 adds neither field, so its bytes stay
+  // the 1.2 server's.
+  Encoding encoding = Encoding::Float32;
+  const CompactScheme* compact = nullptr;
 };
 
 // Builds a Subscribed message in an envelope with request_id, finished size-prefixed, into an
-// empty builder: the bytes the 1.2 server wrote for the same content.
+// empty builder: for Float32, the bytes the 1.2 server wrote for the same content.
 void encode_subscribed(flatbuffers::FlatBufferBuilder& builder, std::uint32_t request_id,
                        const SubscribedContent& content);
 
