@@ -26,6 +26,11 @@ TEST(SimdTarget, AvailableTargetsMatchTheCpu) {
             __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
                 __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512bw"));
   EXPECT_FALSE(has(targets, SimdTarget::kNeon));
+#elif defined(__aarch64__)
+  // Advanced SIMD (NEON) is part of every ARMv8-A CPU: the NEON kernels must run, x86's never.
+  EXPECT_TRUE(has(targets, SimdTarget::kNeon));
+  EXPECT_FALSE(has(targets, SimdTarget::kSse4) || has(targets, SimdTarget::kAvx2) ||
+               has(targets, SimdTarget::kAvx512));
 #endif
 }
 

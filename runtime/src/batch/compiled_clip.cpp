@@ -98,6 +98,45 @@ void lane_key_rows(const LaneSource& lane, std::size_t k, bool flip, bool negate
   }
 }
 
+// Whether a vec3 or rotation track samples to one value at every time: every key's value is the
+// first key's (bit for bit) and, for cubic tracks, every tangent is zero.
+bool is_constant(const Track& track) {
+  const std::span<const float> values = track.values();
+  const std::size_t c = std::size_t(track.components());
+  for (std::size_t i = c; i < values.size(); ++i) {
+    if (values[i] != values[i % c]) return false;
+  }
+  if (track.interpolation() == Interpolation::kCubic) {
+    for (const float t : track.in_tangents()) {
+      if (t != 0.0f) return false;
+    }
+    for (const float t : track.out_tangents()) {
+      if (t != 0.0f) return false;
+    }
+  }
+  return true;
+}
+
+// What the reference evaluator gives at any time for a constant track: the key, and for rotations
+// the key normalised in double precision as it reads every rotation key.
+void constant_value(const Track& track, float* out) {
+  const std::span<const float> v = track.values();
+  if (track.type() != ValueType::kQuat) {
+    std::copy_n(v.begin(), 3, out);
+    return;
+  }
+  const double norm = std::sqrt(double(v[0]) * v[0] + double(v[1]) * v[1] + double(v[2]) * v[2] +
+                                double(v[3]) * v[3]);
+  for (int i = 0; i < 4; ++i) out[i] = static_cast<float>(v[std::size_t(i)] / norm);
+}
+
+// What CompileOptions::quantize applies to (layout.h): step and linear vec3 tracks; step, linear
+// and nlerp rotations, whose components lie in [−1, 1].
+bool quantizable(LaneKind kind, Interpolation interpolation) {
+  if (kind == LaneKind::kScalar || interpolation == Interpolation::kCubic) return false;
+  return kind == LaneKind::kQuat || interpolation != Interpolation::kNlerp;
+}
+
 bool is_uniform(const std::vector<float>& times, double& step) {
   const std::size_t n = times.size();
   if (n < 2) return false;
@@ -145,7 +184,8 @@ class LayoutBuilder {
   }
 
  private:
-  // Phase 1: the layout's header (name, sizes, time line, id), after the size limits.
+  // Phase 1: the layout's header (name, sizes, time line, id), after the size limits, and the rest
+  // pose as floats.
   Status describe_clip() {
     joints_ = skeleton_.joint_count();
     if (joints_ > std::size_t(std::numeric_limits<std::int32_t>::max() / kTransformFloats)) {
@@ -161,11 +201,22 @@ class LayoutBuilder {
     layout_->start_s = clip_.start_time();
     layout_->duration_s = clip_.duration();
     layout_->id = next_clip_id.fetch_add(1, std::memory_order_relaxed);
+    const std::span<const Transform> rest = skeleton_.rest_pose();
+    rest_floats_.resize(joints_ * kTransformFloats);
+    for (std::size_t j = 0; j < joints_; ++j) {
+      const Transform& t = rest[j];
+      float* f = rest_floats_.data() + j * kTransformFloats;
+      f[0] = t.translation.x, f[1] = t.translation.y, f[2] = t.translation.z;
+      f[3] = t.rotation.x, f[4] = t.rotation.y, f[5] = t.rotation.z, f[6] = t.rotation.w;
+      f[7] = t.scale.x, f[8] = t.scale.y, f[9] = t.scale.z;
+    }
     return {};
   }
 
   // Phase 2: a lane per vec3 or quaternion track and per component of a float array, identical
-  // key-time arrays numbered, and the Transform floats that some channel animates.
+  // key-time arrays numbered, and the Transform floats that some lane writes. A vec3 or rotation
+  // track that never changes (glTF exporters write many) gets no lane: its value goes into the
+  // rest floats, written with the rest pose.
   Status collect_lanes() {
     animated_.assign(joints_ * kTransformFloats, false);
     constexpr std::size_t kMaxKeys = std::size_t(1) << 24;
@@ -221,6 +272,9 @@ class LayoutBuilder {
           lane.out_index = channel.float_offset + c;
           lanes_.push_back(lane);
         }
+      } else if (is_constant(track)) {
+        constant_value(track, rest_floats_.data() + joint * kTransformFloats + field);
+        constant_floats_ += std::size_t(components_of(lane.kind));
       } else {
         lane.out_index = joint * kTransformFloats + field;
         for (int c = 0; c < components_of(lane.kind); ++c) {
@@ -233,7 +287,9 @@ class LayoutBuilder {
   }
 
   // Phase 3: lanes grouped by (key times, kind, interpolation); groups of at least
-  // min_grid_tracks lanes share a time grid, the others get per-lane cursors.
+  // min_grid_tracks lanes share a time grid, and so do smaller
+  // groups whose key times are a grid already (its segment is computed once a call anyway, and a
+  // per-lane cursor costs more). The other lanes get per-lane cursors.
   void choose_time_sources() {
     using GroupKey = std::tuple<int, LaneKind, Interpolation>;
     std::map<GroupKey, std::vector<std::size_t>> grid_groups;
@@ -244,27 +300,38 @@ class LayoutBuilder {
     std::map<int, int> grid_of_time;  // time id → grid index
     std::vector<const std::vector<float>*> times_of_id(time_ids_.size());
     for (const auto& [times, id] : time_ids_) times_of_id[std::size_t(id)] = &times;
+    for (const auto& [key, members] : grid_groups) {
+      const int time_id = std::get<0>(key);
+      if (members.size() < min_grid || grid_of_time.count(time_id)) continue;
+      grid_of_time.emplace(time_id, static_cast<int>(layout_->grids.size()));
+      layout_->grids.push_back(make_grid(*times_of_id[std::size_t(time_id)]));
+    }
     for (auto& [key, members] : grid_groups) {
       const auto [time_id, kind, interpolation] = key;
-      if (members.size() < min_grid) {
+      const auto grid = grid_of_time.find(time_id);
+      if (grid == grid_of_time.end()) {
         auto& list = free_groups_[{kind, interpolation}];
         list.insert(list.end(), members.begin(), members.end());
         continue;
       }
-      auto [it, added] = grid_of_time.emplace(time_id, static_cast<int>(layout_->grids.size()));
-      if (added) {
-        Grid grid;
-        grid.times = *times_of_id[std::size_t(time_id)];
-        double step = 0.0;
-        grid.uniform = is_uniform(grid.times, step);
-        grid.start_s = grid.times.front();
-        grid.inv_step = grid.uniform ? 1.0 / step : 0.0;
-        layout_->grids.push_back(std::move(grid));
-      }
-      grid_lane_lists_.emplace_back(it->second, members);
+      grid_lane_lists_.emplace_back(grid->second, members);
     }
     std::stable_sort(grid_lane_lists_.begin(), grid_lane_lists_.end(),
                      [](const auto& a, const auto& b) { return a.first < b.first; });
+  }
+
+  static Grid make_grid(const std::vector<float>& times) {
+    Grid grid;
+    grid.times = times;
+    double step = 0.0;
+    grid.uniform = is_uniform(grid.times, step);
+    grid.start_s = grid.times.front();
+    grid.inv_step = grid.uniform ? 1.0 / step : 0.0;
+    grid.inv_dt.resize(times.size() > 1 ? times.size() - 1 : 0);
+    for (std::size_t k = 0; k + 1 < times.size(); ++k) {
+      grid.inv_dt[k] = 1.0 / (double(times[k + 1]) - double(times[k]));
+    }
+    return grid;
   }
 
   // Within a group, translations before scales (their field offset in the Transform), then by
@@ -315,6 +382,10 @@ class LayoutBuilder {
       for (std::size_t m : p.members) max_keys = std::max(max_keys, lanes_[m].track->key_count());
       b.key_count = static_cast<std::int32_t>(max_keys);
       b.search_step = max_keys > 1 ? static_cast<std::int32_t>(std::bit_floor(max_keys - 1)) : 0;
+      if (source == TimeSource::kGrid) {
+        b.lane_stride = static_cast<std::int32_t>(std::bit_ceil(count));
+        b.quantized = options_.quantize && quantizable(b.kind, b.interpolation);
+      }
       for (int l = 0; l < kLanes; ++l) {
         const bool valid = std::size_t(l) < count;
         b.out_index[l] = valid ? lanes_[p.members[std::size_t(l)]].out_index : 0;
@@ -359,19 +430,33 @@ class LayoutBuilder {
     return floats;
   }
 
-  // Floats a block takes in the arena, rounded up to whole cache lines so every block starts
-  // 64-byte aligned. Grid blocks: key_count × rows × kLanes floats.
-  std::size_t arena_floats_of(const PendingBlock& p) const {
-    if (p.block.time_source == TimeSource::kGrid) {
-      return std::size_t(p.block.key_count) * std::size_t(p.block.rows) * kLanes;
-    }
-    return (free_floats(p) + kLanes - 1) / kLanes * kLanes;
+  // Floats of a quantized vec3 block's decoding parameters (offset and scale per row and lane).
+  static std::size_t param_floats(const Block& b) {
+    return b.kind == LaneKind::kVec3 ? 2 * std::size_t(b.rows) * std::size_t(b.lane_stride) : 0;
   }
 
-  // Phase 6: one aligned, zeroed arena for every block's keys.
+  // Floats a block takes in the arena. Grid blocks: key_count × rows × lane_stride values (floats,
+  // or 16-bit values after their decoding parameters); free blocks: their key records. Nothing
+  // is rounded up: the kernels' loads and gathers need no alignment, and rounding every block to
+  // a cache line would make a clip of a few short tracks larger than its raw float keys.
+  std::size_t arena_floats_of(const PendingBlock& p) const {
+    const Block& b = p.block;
+    std::size_t floats = free_floats(p);
+    if (b.time_source == TimeSource::kGrid) {
+      const std::size_t values =
+          std::size_t(b.key_count) * std::size_t(b.rows) * std::size_t(b.lane_stride);
+      floats = b.quantized ? param_floats(b) + (values + 1) / 2 : values;
+    }
+    return floats;
+  }
+
+  // Phase 6: one aligned, zeroed arena for every block's keys, and kLanes floats of slack at its
+  // end for the kernel groups that load whole vectors from a narrower block's last row.
   void allocate_arena() {
     std::size_t arena_floats = 0;
     for (const PendingBlock& p : pending_) arena_floats += arena_floats_of(p);
+    key_floats_ = arena_floats;
+    if (arena_floats > 0) arena_floats += kLanes;
     layout_->arena_floats = arena_floats;
     if (arena_floats > 0) {
       layout_->arena.reset(static_cast<float*>(
@@ -385,7 +470,9 @@ class LayoutBuilder {
     float* cursor = layout_->arena.get();
     for (PendingBlock& p : pending_) {
       p.block.keys = cursor;
-      if (p.block.time_source == TimeSource::kGrid) {
+      if (p.block.quantized) {
+        fill_quantized_block(p, cursor);
+      } else if (p.block.time_source == TimeSource::kGrid) {
         fill_grid_block(p, cursor);
       } else {
         fill_free_block(p, cursor);
@@ -402,12 +489,13 @@ class LayoutBuilder {
     const Block& b = p.block;
     const std::size_t keys = std::size_t(b.key_count);
     const bool flip = flips_keys(b.kind, b.interpolation);
-    const std::size_t stride = std::size_t(b.rows) * kLanes;
+    const std::size_t lanes = std::size_t(b.lane_stride);
+    const std::size_t stride = std::size_t(b.rows) * lanes;
     float rows[12];
-    for (std::size_t l = 0; l < kLanes; ++l) {
+    for (std::size_t l = 0; l < lanes; ++l) {
       if (l >= p.members.size()) {
         if (b.kind == LaneKind::kQuat) {
-          for (std::size_t k = 0; k < keys; ++k) keys_out[k * stride + 3 * kLanes + l] = 1.0f;
+          for (std::size_t k = 0; k < keys; ++k) keys_out[k * stride + 3 * lanes + l] = 1.0f;
         }
         continue;
       }
@@ -416,7 +504,63 @@ class LayoutBuilder {
       for (std::size_t k = 0; k < keys; ++k) {
         lane_key_rows(lane, k, flip, flip && negated[k], rows);
         for (int r = 0; r < b.rows; ++r) {
-          keys_out[k * stride + std::size_t(r) * kLanes + l] = rows[r];
+          keys_out[k * stride + std::size_t(r) * lanes + l] = rows[r];
+        }
+      }
+    }
+  }
+
+  // A quantized grid block (layout.h says how values are coded): vec3 blocks' decoding parameters
+  // first, then the 16-bit keys, laid out like a float block's. Padding lanes hold zeros (decoding
+  // to the identity rotation's w of 0: they are never stored, and a zero norm only gives them
+  // garbage).
+  void fill_quantized_block(PendingBlock& p, float* out) const {
+    Block& b = p.block;
+    const std::size_t keys = std::size_t(b.key_count);
+    const std::size_t lanes = std::size_t(b.lane_stride);
+    const std::size_t rows_n = std::size_t(b.rows);
+    const std::size_t stride = rows_n * lanes;
+    const bool flip = flips_keys(b.kind, b.interpolation);
+    float* const offsets = out;
+    float* const scales = out + rows_n * lanes;
+    auto* const q = reinterpret_cast<std::uint16_t*>(out + param_floats(b));
+    b.qkeys = q;
+    float rows[12];
+    for (std::size_t l = 0; l < p.members.size(); ++l) {
+      const LaneSource& lane = lanes_[p.members[l]];
+      const std::vector<bool> negated = flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
+      if (b.kind == LaneKind::kVec3) {
+        for (std::size_t r = 0; r < rows_n; ++r) {
+          float lo = std::numeric_limits<float>::max(), hi = std::numeric_limits<float>::lowest();
+          for (std::size_t k = 0; k < keys; ++k) {
+            lane_key_rows(lane, k, false, false, rows);
+            lo = std::min(lo, rows[r]);
+            hi = std::max(hi, rows[r]);
+          }
+          offsets[r * lanes + l] = lo;
+          scales[r * lanes + l] = static_cast<float>((double(hi) - double(lo)) / 65535.0);
+        }
+      }
+      for (std::size_t k = 0; k < keys; ++k) {
+        const bool negate = flip && negated[k];
+        lane_key_rows(lane, k, false, negate, rows);
+        for (std::size_t r = 0; r < rows_n; ++r) {
+          std::uint16_t code;
+          if (b.kind == LaneKind::kVec3) {
+            const double scale = scales[r * lanes + l];
+            const double steps =
+                scale > 0.0 ? (double(rows[r]) - offsets[r * lanes + l]) / scale : 0.0;
+            code = static_cast<std::uint16_t>(std::clamp(std::lround(steps), 0L, 65535L));
+          } else {
+            const double x = double(rows[r]) * 32767.0;
+            long c = std::clamp(std::lround(x), -32767L, 32767L);
+            if (flip && r == 3 && (c & 1) != (negate ? 1 : 0)) {
+              // The nearest integer of the flag's parity, inside the range.
+              c += (double(c) < x && c < 32767) || c == -32767 ? 1 : -1;
+            }
+            code = static_cast<std::uint16_t>(static_cast<std::int16_t>(c));
+          }
+          q[k * stride + r * lanes + l] = code;
         }
       }
     }
@@ -466,18 +610,10 @@ class LayoutBuilder {
     }
   }
 
-  // Phase 9: rest-pose runs, maximal stretches of at most one Transform's floats that no channel
-  // writes.
+  // Phase 9: the rest pose's part of every run: exact runs of the floats no lane writes (at most
+  // one Transform's floats each), and copy spans over the rest image that join runs less than
+  // kSpanGap floats apart (the kernels overwrite the animated floats between them).
   void collect_rest() {
-    const std::span<const Transform> rest = skeleton_.rest_pose();
-    std::vector<float> rest_floats(joints_ * kTransformFloats);
-    for (std::size_t j = 0; j < joints_; ++j) {
-      const Transform& t = rest[j];
-      float* f = rest_floats.data() + j * kTransformFloats;
-      f[0] = t.translation.x, f[1] = t.translation.y, f[2] = t.translation.z;
-      f[3] = t.rotation.x, f[4] = t.rotation.y, f[5] = t.rotation.z, f[6] = t.rotation.w;
-      f[7] = t.scale.x, f[8] = t.scale.y, f[9] = t.scale.z;
-    }
     for (std::size_t i = 0; i < animated_.size();) {
       if (animated_[i]) {
         ++i;
@@ -486,10 +622,20 @@ class LayoutBuilder {
       RestRun run;
       run.offset = static_cast<std::int32_t>(i);
       while (i < animated_.size() && !animated_[i] && run.count < kTransformFloats) {
-        run.values[run.count++] = rest_floats[i++];
+        run.values[run.count++] = rest_floats_[i++];
       }
       layout_->rest.push_back(run);
     }
+    constexpr std::int32_t kSpanGap = 64;
+    std::vector<RestSpan>& spans = layout_->rest_spans;
+    for (const RestRun& run : layout_->rest) {
+      if (!spans.empty() && run.offset - (spans.back().offset + spans.back().count) < kSpanGap) {
+        spans.back().count = run.offset + run.count - spans.back().offset;
+      } else {
+        spans.push_back({run.offset, run.count});
+      }
+    }
+    layout_->rest_image = rest_floats_;
   }
 
   // Phase 10: what the sampler reads, against the same keys as raw floats.
@@ -502,7 +648,7 @@ class LayoutBuilder {
       storage.raw_float_bytes +=
           track.key_count() * sizeof(float) * (1 + per_value * std::size_t(track.components()));
     }
-    storage.bytes = layout_->arena_floats * sizeof(float);
+    storage.bytes = (key_floats_ + constant_floats_) * sizeof(float);
     for (const Grid& grid : layout_->grids) storage.bytes += grid.times.size() * sizeof(float);
   }
 
@@ -511,6 +657,10 @@ class LayoutBuilder {
   const CompileOptions& options_;
   std::unique_ptr<ClipLayout> layout_ = std::make_unique<ClipLayout>();
   std::size_t joints_ = 0;
+  // The rest pose as floats (Transform layout), with the values of constant tracks in place.
+  std::vector<float> rest_floats_;
+  std::size_t constant_floats_ = 0;  // floats of constant tracks' values
+  std::size_t key_floats_ = 0;       // the arena without its slack
 
   std::map<std::vector<float>, int> time_ids_;  // key times → time id
   std::vector<LaneSource> lanes_;

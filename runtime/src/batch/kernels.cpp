@@ -114,17 +114,65 @@ HWY_INLINE void SlerpWeights(D d, V dot, V s, V one_minus_s, V& wa, V& wb) {
 // ---------------------------------------------------------------------------------------------
 // Key access: rows of the two keys around the time, for one group of lanes.
 
-// Grid blocks (and the segments cached for free blocks): every lane's row at one place, so rows
-// are aligned loads.
+// Grid blocks (and the segments cached for free blocks): every lane's row at one place, so a row
+// is one load. Unaligned loads: a narrow block's rows (Block::lane_stride 4 or 8) are 16 or 32
+// bytes apart. SignBits: the hemisphere flag of each lane's key k0 as a sign bit (layout.h).
 struct GridRows {
-  const float* a;  // key k0, row 0, first lane of the group
-  const float* b;  // key k1
-  HWY_INLINE V A(D d, int row) const { return hn::Load(d, a + row * kLanes); }
-  HWY_INLINE V B(D d, int row) const { return hn::Load(d, b + row * kLanes); }
+  const float* a;      // key k0, row 0, first lane of the group
+  const float* b;      // key k1
+  std::size_t stride;  // floats from one row to the next
+  HWY_INLINE V A(D d, int row) const { return hn::LoadU(d, a + std::size_t(row) * stride); }
+  HWY_INLINE V B(D d, int row) const { return hn::LoadU(d, b + std::size_t(row) * stride); }
+  HWY_INLINE VU SignBits(D d) const { return hn::ShiftLeft<31>(hn::BitCast(DU(), A(d, 3))); }
+};
+
+// Quantized vec3 rows: uint16 codes decoded as offset + code · scale (per row and lane).
+struct QuantizedVec3Rows {
+  const std::uint16_t* a;
+  const std::uint16_t* b;
+  const float* offset;  // row 0, first lane of the group; scale rows follow the offset rows
+  const float* scale;
+  std::size_t stride;
+  HWY_INLINE V Decode(D d, const std::uint16_t* q, int row) const {
+    const hn::Rebind<std::uint16_t, D> d16;
+    const std::size_t at = std::size_t(row) * stride;
+    const V code = hn::ConvertTo(d, hn::BitCast(DI(), hn::PromoteTo(DU(), hn::LoadU(d16, q + at))));
+    return hn::MulAdd(code, hn::LoadU(d, scale + at), hn::LoadU(d, offset + at));
+  }
+  HWY_INLINE V A(D d, int row) const { return Decode(d, a, row); }
+  HWY_INLINE V B(D d, int row) const { return Decode(d, b, row); }
+};
+
+// Quantized rotation rows: int16 codes of components, c = code / 32767; the lowest bit of w's code
+// is the hemisphere flag.
+struct QuantizedQuatRows {
+  const std::uint16_t* a;
+  const std::uint16_t* b;
+  std::size_t stride;
+  HWY_INLINE VI Code(const std::uint16_t* q, int row) const {
+    const hn::Rebind<std::int16_t, D> d16;
+    const auto* codes = reinterpret_cast<const std::int16_t*>(q + std::size_t(row) * stride);
+    return hn::PromoteTo(DI(), hn::LoadU(d16, codes));
+  }
+  HWY_INLINE V Decode(D d, const std::uint16_t* q, int row) const {
+    return hn::Mul(hn::ConvertTo(d, Code(q, row)), hn::Set(d, 1.0f / 32767.0f));
+  }
+  HWY_INLINE V A(D d, int row) const { return Decode(d, a, row); }
+  HWY_INLINE V B(D d, int row) const { return Decode(d, b, row); }
+  HWY_INLINE VU SignBits(D) const { return hn::ShiftLeft<31>(hn::BitCast(DU(), Code(a, 3))); }
 };
 
 // Where in the segment each lane is: s, 1 − s and the Hermite basis (cubic blocks only).
+// The constructor is spelled out: GCC 12 for aarch64 compiles an implicit one without the
+// target's attributes and then refuses to inline Highway's vector constructors into it.
 struct Param {
+  HWY_INLINE explicit Param(D d)
+      : s(hn::Zero(d)),
+        one_minus_s(hn::Zero(d)),
+        h00(hn::Zero(d)),
+        h10(hn::Zero(d)),
+        h01(hn::Zero(d)),
+        h11(hn::Zero(d)) {}
   V s, one_minus_s;
   V h00, h10, h01, h11;
 };
@@ -132,8 +180,10 @@ struct Param {
 // ---------------------------------------------------------------------------------------------
 // What one block kernel is specialised on, so that no per-lane-group branch is left in it.
 
-template <LaneKind K, Interpolation I, bool kSlerp, bool kStrided>
+template <LaneKind K, Interpolation I, bool kSlerp, bool kStrided, bool kQuant = false>
 struct Traits {
+  // Quantized keys (Block::quantized; grid blocks only).
+  static constexpr bool kQuantized = kQuant;
   static constexpr LaneKind kKind = K;
   static constexpr int kComponents = K == LaneKind::kVec3 ? 3 : K == LaneKind::kQuat ? 4 : 1;
   // kStep, kLinear (kNlerp tracks too: they blend with lerp weights) or kCubic.
@@ -298,7 +348,7 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
     } else {
       V a[4], b[4];
       for (int r = 0; r < 4; ++r) a[r] = rows.A(d, r), b[r] = rows.B(d, r);
-      sign_bits = hn::ShiftLeft<31>(hn::BitCast(du, a[3]));
+      sign_bits = rows.SignBits(d);
       V wa = p.one_minus_s, wb = p.s;
       if constexpr (kSlerp) {
         V dot = hn::Mul(a[0], b[0]);
@@ -351,7 +401,7 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
   const D d;
   const std::size_t n = hn::Lanes(d);
   float* const base = OutputOf<T>(run);
-  Param p;
+  Param p(d);
   p.s = hn::Set(d, g.s);
   p.one_minus_s = hn::Set(d, 1.0f - g.s);
   if constexpr (T::kInterpolation == Interpolation::kCubic) {
@@ -362,13 +412,25 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
   }
   for (std::size_t i = 0; i < count; ++i) {
     const Block& b = blocks[i];
-    const std::size_t key_floats = std::size_t(b.rows) * kLanes;
-    const float* const ka = b.keys + std::size_t(g.k0) * key_floats;
-    const float* const kb = b.keys + std::size_t(g.k1) * key_floats;
+    const std::size_t stride = std::size_t(b.lane_stride);
+    const std::size_t key_values = std::size_t(b.rows) * stride;
+    const std::size_t a_at = std::size_t(g.k0) * key_values;
+    const std::size_t b_at = std::size_t(g.k1) * key_values;
     const std::size_t lanes = b.lane_count;
     for (std::size_t h = 0; h < lanes; h += n) {
-      EvaluateGroup<T>(d, b.out_index + h, std::min(n, lanes - h), GridRows{ka + h, kb + h}, p,
-                       base);
+      const std::size_t valid = std::min(n, lanes - h);
+      if constexpr (!T::kQuantized) {
+        const GridRows rows{b.keys + a_at + h, b.keys + b_at + h, stride};
+        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+      } else if constexpr (T::kKind == LaneKind::kQuat) {
+        const QuantizedQuatRows rows{b.qkeys + a_at + h, b.qkeys + b_at + h, stride};
+        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+      } else {
+        const float* const offset = b.keys + h;
+        const float* const scale = offset + std::size_t(b.rows) * stride;
+        const QuantizedVec3Rows rows{b.qkeys + a_at + h, b.qkeys + b_at + h, offset, scale, stride};
+        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+      }
     }
   }
 }
@@ -483,7 +545,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
   }
 
   // s = (t − t0) / (t1 − t0); 0 before the first key and at the last key (where t1 = t0).
-  Param p;
+  Param p(d);
   const M at_end = hn::RebindMask(d, hn::Eq(k, last));
   const V dt = hn::IfThenElse(at_end, hn::Set(d, 1.0f), hn::Sub(t1, t0));
   const V delta = hn::Add(hn::Sub(t_hi, t0), t_lo);
@@ -498,7 +560,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);  // s³ − 2s² + s
   }
   const std::size_t count = std::min(hn::Lanes(d), std::size_t(b.lane_count) - h);
-  EvaluateGroup<T>(d, b.out_index + h, count, GridRows{cached_a, cached_b}, p, base);
+  EvaluateGroup<T>(d, b.out_index + h, count, GridRows{cached_a, cached_b, kLanes}, p, base);
 }
 
 template <class T>
@@ -512,16 +574,25 @@ void FreeBlocks(const Block* blocks, std::size_t count, const InstanceRun& run) 
   }
 }
 
-// Calls F::Run<Traits<…>>(b, args…) for the block's kind, interpolation and output layout.
+// Calls F::Run<Traits<…>>(b, args…) for the block's kind, interpolation, output layout and key
+// coding (quantized keys: grid kernels only, never cubic or float blocks).
+template <class F, LaneKind K, Interpolation I, bool S, bool kStrided, class... Args>
+HWY_INLINE void DispatchQuantized(const Block& b, const Args&... args) {
+  if constexpr (F::kQuantizable && K != LaneKind::kScalar && I != Interpolation::kCubic) {
+    if (b.quantized) return F::template Run<Traits<K, I, S, kStrided, true>>(args...);
+  }
+  F::template Run<Traits<K, I, S, kStrided>>(args...);
+}
+
 template <class F, LaneKind K, Interpolation I, bool S, class... Args>
 HWY_INLINE void DispatchStride(const Block& b, const Args&... args) {
   // Float blocks (morph weights, properties) are rare: one general kernel serves them.
   if constexpr (K == LaneKind::kScalar) {
     F::template Run<Traits<K, I, S, false>>(args...);
   } else if (b.strided) {
-    F::template Run<Traits<K, I, S, true>>(args...);
+    DispatchQuantized<F, K, I, S, true>(b, args...);
   } else {
-    F::template Run<Traits<K, I, S, false>>(args...);
+    DispatchQuantized<F, K, I, S, false>(b, args...);
   }
 }
 
@@ -556,12 +627,14 @@ HWY_INLINE void Dispatch(const Block& b, const InstanceRun& run, const Args&... 
 }
 
 struct GridKernel {
+  static constexpr bool kQuantizable = true;
   template <class T>
   static void Run(const Block* b, std::size_t count, const GridSample& g, const InstanceRun& run) {
     GridBlocks<T>(b, count, g, run);
   }
 };
 struct FreeKernel {
+  static constexpr bool kQuantizable = false;
   template <class T>
   static void Run(const Block* b, std::size_t count, const InstanceRun& run) {
     FreeBlocks<T>(b, count, run);

@@ -17,6 +17,16 @@
 // the kernel reads it for free with the key and negates the result back, so results equal the
 // reference's component for component, and no extra byte is stored.
 //
+// Quantized grid blocks (CompileOptions::quantize; step and linear vec3 tracks, step, linear and
+// nlerp rotations): every value is 16 bits, laid out like the floats above.
+// - Rotation components c ∈ [−1, 1] are stored as the int16 round(c · 32767); w is rounded to the
+//   nearest integer of the parity that is the hemisphere flag (its lowest bit, as for floats), so
+//   a component is off by at most 1/32767 ≈ 3.1e-5 and a key by at most 0.0036° as a rotation.
+// - vec3 components are normalised per lane and row to the range of that component over the
+//   track's keys: the uint16 q decodes to offset + q · scale, scale = (max − min) / 65535, so a
+//   value is off by at most half a step, (max − min) / 131070 ≈ 7.6e-6 of the range, plus float
+//   rounding.
+//
 // Time sources:
 // - kGrid: every lane shares one array of key times (a Grid). The key index and the segment
 //   parameter are computed once per instance and grid, in double precision exactly like the
@@ -73,6 +83,9 @@ struct Grid {
   double start_s = 0.0;
   double inv_step = 0.0;  // uniform grids: 1 / step, in keys per second
   bool cubic = false;     // some block on this grid is cubic (needs the Hermite basis)
+  // 1 / (times[k + 1] − times[k]) in double, per segment k: a segment parameter is then a
+  // product, not a division, in the scalar path every call takes.
+  std::vector<double> inv_dt;
 };
 
 struct alignas(kAlignment) Block {
@@ -101,8 +114,19 @@ struct alignas(kAlignment) Block {
   std::int32_t cursor_offset = 0;   // kFree: this block's first lane cursor in the context
   std::int32_t segment_offset = 0;  // kFree: its cached segments in the context (floats)
   std::int32_t search_step = 0;  // kFree: the largest power of two ≤ key_count − 1 (0: one key)
-  // Into the layout's arena, 64-byte aligned.
+  // kGrid: floats (or 16-bit values) from one lane of a key row to the same lane of the next row:
+  // keys[(key · rows + row) · lane_stride + lane]. 1, 2, 4, 8 or 16, the fewest that hold
+  // lane_count lanes, so a block of a few tracks is not padded to 16 lanes. A kernel group loads
+  // Lanes(d) values from a row even when lane_stride is smaller; the lanes past lane_count read
+  // the next rows (or the arena's slack), compute garbage and are never stored.
+  std::int32_t lane_stride = kLanes;
+  // kGrid, CompileOptions::quantize: the keys are 16-bit integers (layout.h's header says how).
+  bool quantized = false;
+  // Into the layout's arena (64-byte aligned; a block in it is not). Quantized blocks: `keys` holds
+  // the decoding parameters of vec3 lanes (offset rows then scale rows, rows × lane_stride floats
+  // each; none for rotations) and `qkeys` the 16-bit keys.
   const float* keys = nullptr;
+  const std::uint16_t* qkeys = nullptr;
 };
 
 // Fields of one joint that no channel animates, copied from the rest pose each run.
@@ -110,6 +134,14 @@ struct RestRun {
   std::int32_t offset = 0;  // into the Transform array seen as floats
   std::int32_t count = 0;   // 1..10
   float values[kTransformFloats] = {};
+};
+
+// A stretch of the Transform array (seen as floats) that copy_rest fills from the rest image. Spans
+// cover every float no channel writes, and may cover animated floats between them too, which the
+// kernels then overwrite: one copy of a few hundred bytes is cheaper than a dozen of 12.
+struct RestSpan {
+  std::int32_t offset = 0;
+  std::int32_t count = 0;
 };
 
 struct AlignedFree {
@@ -127,7 +159,12 @@ struct ClipLayout {
 
   std::vector<Grid> grids;
   std::vector<Block> blocks;  // grid blocks first, ordered by grid; then free blocks
+  // The fields no channel writes, exactly (for threads that share an instance), …
   std::vector<RestRun> rest;
+  // … and the same as a few larger copies from rest_image (joint_count × 10 floats: the rest pose,
+  // with constant tracks' values in place), for a thread that then samples every block.
+  std::vector<float> rest_image;
+  std::vector<RestSpan> rest_spans;
   std::size_t lane_cursor_count = 0;  // kFree lanes (16 per free block)
   // Floats of cached segments per context: per free block, kLanes × (2 times + 2 keys of rows).
   std::size_t segment_floats = 0;
@@ -183,9 +220,13 @@ const KernelTable* kernels_for(SimdTarget target);
 // thread samples the instance (an instance split across threads shares its context).
 void bind_context(SamplingContext& context, const ClipLayout& layout);
 
-// Prepares the per-instance values for a run and copies the rest-pose fields.
+// Prepares the per-instance values for a run.
 InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance& instance,
                            RotationBlend blend);
+// Writes the rest-pose fields of local (a Transform array as floats). copy_rest may write animated
+// fields too: call it only when the same thread then samples every block of the instance.
+// copy_rest_exact writes only fields no channel animates, for instances split across threads.
 void copy_rest(const ClipLayout& layout, float* local);
+void copy_rest_exact(const ClipLayout& layout, float* local);
 
 }  // namespace inbetween::batch::detail

@@ -37,8 +37,7 @@ GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, doub
   }
   if (!grid.uniform) cursor.store(k, std::memory_order_relaxed);
   const double t0 = times[k];
-  const double t1 = times[k + 1];
-  const double s = (t - t0) / (t1 - t0);
+  const double s = (t - t0) * grid.inv_dt[std::size_t(k)];
   g.k0 = k;
   g.k1 = k + 1;
   g.s = static_cast<float>(s);
@@ -53,6 +52,13 @@ GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, doub
 }
 
 void copy_rest(const ClipLayout& layout, float* local) {
+  const float* image = layout.rest_image.data();
+  for (const RestSpan& span : layout.rest_spans) {
+    std::memcpy(local + span.offset, image + span.offset, sizeof(float) * std::size_t(span.count));
+  }
+}
+
+void copy_rest_exact(const ClipLayout& layout, float* local) {
   for (const RestRun& run : layout.rest) {
     std::memcpy(local + run.offset, run.values, sizeof(float) * std::size_t(run.count));
   }

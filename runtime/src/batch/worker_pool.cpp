@@ -90,7 +90,13 @@ void process(WorkerPool::Work& work, std::size_t home) {
       const detail::InstanceRun run =
           detail::begin_instance(layout, si, work.sample->rotation_blend);
       if (lo == 0) {
-        detail::copy_rest(layout, run.local);
+        // The whole instance on this thread: the rest copy may cover animated fields, which its
+        // blocks then overwrite. Split across threads: only the fields no other thread writes.
+        if (hi == units) {
+          detail::copy_rest(layout, run.local);
+        } else {
+          detail::copy_rest_exact(layout, run.local);
+        }
         lo = 1;
       }
       if (lo < hi) kernels.sample_blocks(layout, lo - 1, hi - 1, run);

@@ -52,9 +52,18 @@ struct KeyStorage {
 struct CompileOptions {
   // Tracks whose key times are shared by fewer than this many tracks of the same kind and
   // interpolation are sampled with per-track cursors instead of a shared grid (a grid block is
-  // padded to 16 lanes, which is wasteful for a handful of tracks). Each weight of a morph-weight
-  // array counts as a track. Range 1..16 (values outside are clamped).
+  // padded to 16 lanes, which is wasteful for a handful of tracks), unless those key times are a
+  // grid for other tracks already. Each weight of a morph-weight array counts as a track. Range
+  // 1..16 (values outside are clamped).
   int min_grid_tracks = 4;
+  // Stores the keys of translation, scale and rotation tracks on shared key times (step and
+  // linear vec3 tracks; step, linear and nlerp rotations) as 16-bit integers instead of floats:
+  // about half the bytes. Rotation components are rounded to steps of 1/32767, so a sampled
+  // rotation is within 0.01° of the float keys' result (tests/batch checks it); translation and
+  // scale components are normalised to the range of each component over its track's keys, so a
+  // sampled value is within 1e-4 of that range (7.6e-6 by construction) plus float rounding.
+  // Cubic tracks, float arrays and tracks with key times of their own stay float.
+  bool quantize = false;
 };
 
 class CompiledClip {
