@@ -2,6 +2,7 @@
 # (handshake, list, subscribe, playback, frames with their skeleton).
 add_library(inbetween_client
   src/client.cpp
+  src/frame_decoder.cpp
   src/message_stream.cpp
   src/reconnecting_client.cpp
 )

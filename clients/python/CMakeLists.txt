@@ -6,7 +6,7 @@ set(python_out ${CMAKE_BINARY_DIR}/python)
 inbetween_flatc(python_stamp SCHEMA ${INBETWEEN_SCHEMA_FILE} OUT_DIR ${python_out}
                 LANGUAGE python)
 set(package_sources)
-foreach(file __init__.py __main__.py _generated.py client.py)
+foreach(file __init__.py __main__.py _generated.py client.py compact.py)
   list(APPEND package_sources ${CMAKE_CURRENT_SOURCE_DIR}/inbetween_client/${file})
 endforeach()
 set(package_stamp ${python_out}/inbetween_client.stamp)

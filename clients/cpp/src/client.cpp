@@ -19,7 +19,9 @@ std::string describe(const ServerError& e) {
   return protocol::error_code_name(e.code) + ": " + e.message;
 }
 
-Result<std::shared_ptr<const SubscriptionInfo>> to_info(const protocol::Subscribed& s) {
+}  // namespace
+
+Result<std::shared_ptr<const SubscriptionInfo>> read_subscription(const protocol::Subscribed& s) {
   auto info = std::make_shared<SubscriptionInfo>();
   info->id = s.subscription_id();
   info->clip = str(s.clip());
@@ -58,10 +60,22 @@ Result<std::shared_ptr<const SubscriptionInfo>> to_info(const protocol::Subscrib
   info->rate = s.rate();
   info->paused = s.paused();
   info->tick = s.tick();
+  if (s.encoding() == protocol::Encoding::Compact) {
+    if (info->space != Space::kLocal) {
+      return make_error("subscription ", info->id, " is Compact in model space, which the "
+                        "protocol does not define");
+    }
+    Result<protocol::CompactScheme> scheme =
+        protocol::read_compact_scheme(s.compact(), info->joints.size());
+    if (!scheme) return make_error("subscription ", info->id, ": ", scheme.error().message);
+    info->encoding = Encoding::kCompact;
+    info->compact = std::move(*scheme);
+  } else if (s.encoding() != protocol::Encoding::Float32) {
+    return make_error("subscription ", info->id, " uses encoding ", unsigned(s.encoding()),
+                      ", which this client does not know");
+  }
   return std::shared_ptr<const SubscriptionInfo>(std::move(info));
 }
-
-}  // namespace
 
 Client::Client(MessageStream stream, ClientOptions options)
     : stream_(std::move(stream)), options_(std::move(options)) {}
@@ -156,42 +170,23 @@ Status Client::on_unsolicited(const ReceivedMessage& message) {
   switch (e.message_type()) {
     case Message::PoseFrame: {
       const protocol::PoseFrame& f = *e.message_as_PoseFrame();
-      auto sub = subscriptions_.find(f.subscription_id());
+      auto decoder = decoders_.find(f.subscription_id());
       // Frames of a subscription this client ended are none of its business any more.
-      if (sub == subscriptions_.end()) return {};
+      if (decoder == decoders_.end()) return {};
       Event event;
       event.kind = Event::Kind::kFrame;
-      Frame& frame = event.frame;
-      frame.subscription = sub->second;
-      frame.sequence = f.sequence();
-      frame.tick = f.tick();
-      frame.time_ns = f.time_ns();
-      frame.clip_time_s = f.clip_time();
-      const std::size_t n = sub->second->joints.size();
-      if (sub->second->space == Space::kLocal) {
-        if (!f.local() || f.local()->size() != n) {
-          return make_error("frame of subscription ", f.subscription_id(), " carries ",
-                            f.local() ? f.local()->size() : 0, " local transforms, expected ", n);
-        }
-        frame.local.reserve(n);
-        for (const protocol::Transform* t : *f.local())
-          frame.local.push_back(protocol::from_wire(*t));
-      } else {
-        if (!f.model() || f.model()->size() != n) {
-          return make_error("frame of subscription ", f.subscription_id(), " carries ",
-                            f.model() ? f.model()->size() : 0, " model matrices, expected ", n);
-        }
-        frame.model.reserve(n);
-        for (const protocol::Affine* a : *f.model()) frame.model.push_back(protocol::from_wire(*a));
+      if (Status s = decoder->second.decode(f, event.frame); !s) return s;
+      if (decoder->second.subscription()->encoding == Encoding::kCompact &&
+          options_.acknowledge_compact_frames) {
+        if (Status s = acknowledge(f.subscription_id(), f.sequence()); !s) return s;
       }
-      if (f.floats()) frame.floats.assign(f.floats()->begin(), f.floats()->end());
       queue(std::move(event));
       return {};
     }
     case Message::Subscribed: {
-      Result<std::shared_ptr<const SubscriptionInfo>> info = to_info(*e.message_as_Subscribed());
+      Result<std::shared_ptr<const SubscriptionInfo>> info = read_subscription(*e.message_as_Subscribed());
       if (!info) return info.error();
-      subscriptions_[(*info)->id] = *info;
+      add_subscription(*info);
       Event event;
       event.kind = Event::Kind::kResubscribed;
       event.subscription = *info;
@@ -204,6 +199,7 @@ Status Client::on_unsolicited(const ReceivedMessage& message) {
       event.kind = Event::Kind::kServerError;
       if (event.error.subscription_id != 0 &&
           subscriptions_.erase(event.error.subscription_id) > 0) {
+        decoders_.erase(event.error.subscription_id);
         event.kind = Event::Kind::kSubscriptionEnded;
       }
       if (event.error.fatal) close();
@@ -280,16 +276,29 @@ Result<std::shared_ptr<const SubscriptionInfo>> Client::subscribe(const Subscrib
   const auto subscribe = protocol::CreateSubscribe(
       b, b.CreateString(o.clip), o.rate, o.start_time_s, static_cast<protocol::LoopMode>(o.loop),
       o.space == Space::kModel ? protocol::Space::Model : protocol::Space::Local, joints, o.send_hz,
-      o.paused);
+      o.paused,
+      o.encoding == Encoding::kCompact ? protocol::Encoding::Compact : protocol::Encoding::Float32);
   protocol::finish_envelope(b, rid, subscribe);
   const std::string what = "Subscribe to '" + o.clip + "'";
   Result<ReceivedMessage> reply = request(b, rid, Message::Subscribed, what.c_str());
   if (!reply) return reply.error();
   Result<std::shared_ptr<const SubscriptionInfo>> info =
-      to_info(*reply->envelope().message_as_Subscribed());
+      read_subscription(*reply->envelope().message_as_Subscribed());
   if (!info) return info.error();
-  subscriptions_[(*info)->id] = *info;
+  add_subscription(*info);
   return info;
+}
+
+void Client::add_subscription(std::shared_ptr<const SubscriptionInfo> info) {
+  // A reload starts a new decoder: the new skeleton's frames never refer to the old ones.
+  decoders_.insert_or_assign(info->id, FrameDecoder(info));
+  subscriptions_[info->id] = std::move(info);
+}
+
+Status Client::acknowledge(std::uint32_t subscription_id, std::uint64_t sequence) {
+  flatbuffers::FlatBufferBuilder b(64);
+  protocol::finish_envelope(b, 0, protocol::CreateAck(b, subscription_id, sequence));
+  return stream_.send(b.GetBufferSpan(), options_.request_timeout);
 }
 
 Result<PlaybackState> Client::change_playback(std::uint32_t id, const PlaybackChange& change) {
@@ -317,6 +326,7 @@ Status Client::unsubscribe(std::uint32_t id) {
   Result<ReceivedMessage> reply = request(b, rid, Message::Unsubscribed, "Unsubscribe");
   if (!reply) return reply.error();
   subscriptions_.erase(id);
+  decoders_.erase(id);
   // Frames that arrived before the answer are dropped too: none is handed out after this call.
   std::erase_if(events_, [id](const Event& e) {
     return e.kind == Event::Kind::kFrame && e.frame.subscription->id == id;

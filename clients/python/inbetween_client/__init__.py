@@ -12,10 +12,10 @@ A ReconnectingClient rides out a server restart (see `python3 -m inbetween_clien
 --reconnect`); Client.change_playback pauses, seeks and sets the rate.
 """
 
-from .client import (ClipInfo, Client, ConnectionLost, Frame, InbetweenError, Joint,
-                     ModelJoint, PlaybackState, ProtocolError, ReconnectingClient, ServerError,
-                     Subscription, Timeout, parse_server)
+from .client import (ClipInfo, Client, ConnectionLost, Frame, FrameDecoder, InbetweenError,
+                     Joint, ModelJoint, PlaybackState, ProtocolError, ReconnectingClient,
+                     ServerError, Subscription, Timeout, parse_server)
 
-__all__ = ["Client", "ClipInfo", "ConnectionLost", "Frame", "InbetweenError", "Joint",
-           "ModelJoint", "PlaybackState", "ProtocolError", "ReconnectingClient", "ServerError",
-           "Subscription", "Timeout", "parse_server"]
+__all__ = ["Client", "ClipInfo", "ConnectionLost", "Frame", "FrameDecoder", "InbetweenError",
+           "Joint", "ModelJoint", "PlaybackState", "ProtocolError", "ReconnectingClient",
+           "ServerError", "Subscription", "Timeout", "parse_server"]

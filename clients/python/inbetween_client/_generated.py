@@ -19,7 +19,7 @@ try:
         ChangePlayback, ClipInfo, ClipList, Envelope, Error, ErrorCode, Hello,
         ListClips, LoopMode, Message, Ping, Pong, PoseFrame, Space, Subscribe,
         Subscribed, Unsubscribe, Unsubscribed, Welcome, PlaybackChanged,
-        ServerStats, SubscribedReason, Vec3, Quat)
+        ServerStats, SubscribedReason, Vec3, Quat, Ack, CompactLayout, Encoding)
 except ImportError as error:  # pragma: no cover - depends on the build
     raise ImportError(
         "the generated protocol code (package inbetween.protocol) was not found: "

@@ -6,12 +6,14 @@ length followed by a FlatBuffer whose root is an Envelope with the file
 identifier "INBT" (see schema/README.md).
 
 It behaves as the C++ client (clients/cpp) does: the same HOST:PORT rules and
-messages, frames in local or model space, change_playback, and a
+messages, frames in local or model space, in either encoding (float32, or the
+1.3 Compact encoding, decoded by compact.py), change_playback, and a
 ReconnectingClient that rides out a lost server.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import select
 import socket
@@ -22,9 +24,10 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 import flatbuffers
 
 from . import _generated as g
+from . import compact
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 2
+PROTOCOL_MINOR = 3
 FILE_IDENTIFIER = b"INBT"
 # The largest message this client accepts; bigger prefixes are refused before reading.
 MAX_MESSAGE_BYTES = 64 * 1024 * 1024
@@ -32,6 +35,8 @@ MAX_MESSAGE_BYTES = 64 * 1024 * 1024
 LOOP_MODES = {"clamp": g.LoopMode.LoopMode.Clamp, "loop": g.LoopMode.LoopMode.Loop,
               "pingpong": g.LoopMode.LoopMode.PingPong}
 SPACES = {"local": g.Space.Space.Local, "model": g.Space.Space.Model}
+ENCODINGS = {"float32": g.Encoding.Encoding.Float32, "compact": g.Encoding.Encoding.Compact}
+_ENCODING_NAMES = {value: name for name, value in ENCODINGS.items()}
 _SPACE_NAMES = {value: name for name, value in SPACES.items()}
 
 _MESSAGE_NAMES = {value: name for name, value in vars(g.Message.Message).items()
@@ -133,6 +138,8 @@ class Subscription:
     paused: bool = False
     tick: int = 0  # the first tick of this (re)subscription
     reloaded: bool = False  # sent because the clip's file was reloaded
+    encoding: str = "float32"  # what the server chose: "compact" only when asked (1.3)
+    compact: Optional[compact.CompactScheme] = None  # the quantisation of Compact frames
 
 
 @dataclasses.dataclass
@@ -175,7 +182,7 @@ def _matrix(a) -> Tuple[tuple, ...]:
 
 
 def _subscription(s) -> Subscription:
-    return Subscription(
+    sub = Subscription(
         id=s.SubscriptionId(), clip=(s.Clip() or b"").decode(), duration=s.Duration(),
         joint_names=[s.JointNames(i).decode() for i in range(s.JointNamesLength())],
         parents=[s.Parents(i) for i in range(s.ParentsLength())],
@@ -184,6 +191,82 @@ def _subscription(s) -> Subscription:
         float_names=[s.FloatNames(i).decode() for i in range(s.FloatNamesLength())],
         rate=s.Rate(), paused=s.Paused(), tick=s.Tick(),
         reloaded=s.Reason() != g.SubscribedReason.SubscribedReason.Subscribed)
+    encoding = s.Encoding()
+    if encoding not in _ENCODING_NAMES:
+        raise ProtocolError(f"subscription {sub.id} uses encoding {encoding}, which this client "
+                            f"does not know")
+    sub.encoding = _ENCODING_NAMES[encoding]
+    if sub.encoding == "compact":
+        if sub.space != "local":
+            raise ProtocolError(f"subscription {sub.id} is Compact in model space, which the "
+                                f"protocol does not define")
+        try:
+            sub.compact = compact.read_scheme(s.Compact(), len(sub.joints))
+        except compact.CompactError as error:
+            raise ProtocolError(f"subscription {sub.id}: {error}") from error
+    return sub
+
+
+class FrameDecoder:
+    """Decodes the PoseFrames of one subscription, whatever their encoding, and keeps what
+    Compact deltas refer to: the latest compact.BASE_WINDOW decoded frames. Usable without a
+    connection (a recording, a test)."""
+
+    def __init__(self, subscription: Subscription):
+        self.subscription = subscription
+        self._kept: collections.deque = collections.deque(maxlen=compact.BASE_WINDOW)
+
+    def decode(self, f) -> Frame:
+        """f: a generated PoseFrame. Raises ProtocolError when it does not fit the
+        subscription (the wrong number of transforms, a Compact stream that does not decode, a
+        delta against a frame this decoder does not keep)."""
+        sub = self.subscription
+        n = len(sub.joints)
+
+        def name(i: int) -> str:
+            j = sub.joints[i]
+            return sub.joint_names[j] if j < len(sub.joint_names) else ""
+
+        joints, model = [], []
+        if sub.encoding == "compact":
+            for i, (t, r, s) in enumerate(self._decode_compact(f)):
+                joints.append(Joint(name(i), t, r, s))
+        elif sub.space == "local":
+            if f.LocalLength() != n:
+                raise ProtocolError(f"frame of subscription {sub.id} carries {f.LocalLength()} "
+                                    f"local transforms, expected {n}")
+            for i in range(n):
+                t, r, s = _transform(f.Local(i))
+                joints.append(Joint(name(i), t, r, s))
+        else:
+            if f.ModelLength() != n:
+                raise ProtocolError(f"frame of subscription {sub.id} carries {f.ModelLength()} "
+                                    f"model matrices, expected {n}")
+            model = [ModelJoint(name(i), _matrix(f.Model(i))) for i in range(n)]
+        floats = [f.Floats(i) for i in range(f.FloatsLength())]
+        return Frame(f.SubscriptionId(), f.Sequence(), f.Tick(), f.TimeNs(), f.ClipTime(),
+                     joints, floats, model, sub)
+
+    def _decode_compact(self, f):
+        sub = self.subscription
+        length = f.CompactLength()
+        data = bytes(f.Compact(j) for j in range(length))
+        base_sequence = f.CompactBase()
+        base = None
+        if base_sequence is not None:
+            base = next((joints for seq, joints in self._kept if seq == base_sequence), None)
+            if base is None:
+                raise ProtocolError(
+                    f"frame {f.Sequence()} of subscription {sub.id} is a delta against frame "
+                    f"{base_sequence}, which this client does not keep (it keeps the latest "
+                    f"{compact.BASE_WINDOW})")
+        try:
+            decoded = compact.decode_joints(sub.compact, data, base)
+        except compact.CompactError as error:
+            raise ProtocolError(f"frame {f.Sequence()} of subscription {sub.id}: {error}") \
+                from error
+        self._kept.append((f.Sequence(), decoded))
+        return compact.dequantize(sub.compact, decoded)
 
 
 class Client:
@@ -195,7 +278,9 @@ class Client:
     """
 
     def __init__(self, server: str = "127.0.0.1:7450", timeout_s: float = 5.0,
-                 client_name: str = "inbetween-python/0.2"):
+                 client_name: str = "inbetween-python/0.2", acknowledge_compact: bool = True):
+        """acknowledge_compact: send an Ack for every decoded Compact frame, so the server may
+        send deltas against it (False: key frames only)."""
         host, port = parse_server(server)
         self.timeout_s = timeout_s
         try:
@@ -208,6 +293,8 @@ class Client:
         self._next_request = 1
         self._pending_frames: List[Frame] = []
         self.subscriptions: Dict[int, Subscription] = {}
+        self._decoders: Dict[int, FrameDecoder] = {}
+        self.acknowledge_compact = acknowledge_compact
         try:
             self.welcome = self._hello(client_name)
         except BaseException:
@@ -327,8 +414,7 @@ class Client:
         if mtype == g.Message.Message.Subscribed:
             s = g.Subscribed.Subscribed()
             s.Init(table.Bytes, table.Pos)
-            sub = _subscription(s)
-            self.subscriptions[sub.id] = sub
+            self._add_subscription(_subscription(s))
             return True
         if mtype == g.Message.Message.Error:
             self._raise_error(table)
@@ -379,11 +465,15 @@ class Client:
     def subscribe(self, clip: str, rate: float = 1.0, start_time: float = 0.0,
                   loop: str = "loop", space: str = "local",
                   joints: Optional[Sequence[str]] = None, send_hz: float = 0.0,
-                  paused: bool = False) -> Subscription:
+                  paused: bool = False, encoding: str = "float32") -> Subscription:
+        """encoding: "float32" or "compact" (protocol 1.3, space "local" only); a server
+        older than 1.3 sends float32 whatever was asked, as Subscription.encoding says."""
         if loop not in LOOP_MODES:
             raise InbetweenError(f"unknown loop mode '{loop}' (clamp, loop or pingpong)")
         if space not in SPACES:
             raise InbetweenError(f"unknown space '{space}' (local or model)")
+        if encoding not in ENCODINGS:
+            raise InbetweenError(f"unknown encoding '{encoding}' (float32 or compact)")
         b = flatbuffers.Builder(256)
         clip_offset = b.CreateString(clip)
         joints_offset = None
@@ -403,13 +493,20 @@ class Client:
             g.Subscribe.AddJoints(b, joints_offset)
         g.Subscribe.AddSendHz(b, send_hz)
         g.Subscribe.AddPaused(b, paused)
+        if encoding != "float32":
+            g.Subscribe.AddEncoding(b, ENCODINGS[encoding])
         table = self._request(b, g.Message.Message.Subscribe, g.Subscribe.End(b),
                               g.Message.Message.Subscribed)
         s = g.Subscribed.Subscribed()
         s.Init(table.Bytes, table.Pos)
         sub = _subscription(s)
-        self.subscriptions[sub.id] = sub
+        self._add_subscription(sub)
         return sub
+
+    def _add_subscription(self, sub: Subscription) -> None:
+        # A reload starts a new decoder: the new skeleton's frames never refer to the old ones.
+        self.subscriptions[sub.id] = sub
+        self._decoders[sub.id] = FrameDecoder(sub)
 
     def change_playback(self, subscription_id: int, paused: Optional[bool] = None,
                         seek_time: Optional[float] = None,
@@ -440,6 +537,7 @@ class Client:
         self._request(b, g.Message.Message.Unsubscribe, g.Unsubscribe.End(b),
                       g.Message.Message.Unsubscribed)
         self.subscriptions.pop(subscription_id, None)
+        self._decoders.pop(subscription_id, None)
         # Frames that arrived before the answer are dropped too: none is handed out after this.
         self._pending_frames = [f for f in self._pending_frames
                                 if f.subscription_id != subscription_id]
@@ -461,32 +559,25 @@ class Client:
     def _decode_frame(self, table) -> Optional[Frame]:
         f = g.PoseFrame.PoseFrame()
         f.Init(table.Bytes, table.Pos)
-        sub = self.subscriptions.get(f.SubscriptionId())
+        decoder = self._decoders.get(f.SubscriptionId())
         # Frames of a subscription this client ended are none of its business any more.
-        if sub is None:
+        if decoder is None:
             return None
-        n = len(sub.joints)
+        try:
+            frame = decoder.decode(f)
+        except ProtocolError as error:
+            raise self._lost(str(error)) from error
+        if decoder.subscription.encoding == "compact" and self.acknowledge_compact:
+            self._acknowledge(frame.subscription_id, frame.sequence)
+        return frame
 
-        def name(i: int) -> str:
-            j = sub.joints[i]
-            return sub.joint_names[j] if j < len(sub.joint_names) else ""
-
-        joints, model = [], []
-        if sub.space == "local":
-            if f.LocalLength() != n:
-                raise self._lost(f"frame of subscription {sub.id} carries {f.LocalLength()} "
-                                 f"local transforms, expected {n}")
-            for i in range(n):
-                t, r, s = _transform(f.Local(i))
-                joints.append(Joint(name(i), t, r, s))
-        else:
-            if f.ModelLength() != n:
-                raise self._lost(f"frame of subscription {sub.id} carries {f.ModelLength()} "
-                                 f"model matrices, expected {n}")
-            model = [ModelJoint(name(i), _matrix(f.Model(i))) for i in range(n)]
-        floats = [f.Floats(i) for i in range(f.FloatsLength())]
-        return Frame(f.SubscriptionId(), f.Sequence(), f.Tick(), f.TimeNs(), f.ClipTime(),
-                     joints, floats, model, sub)
+    def _acknowledge(self, subscription_id: int, sequence: int) -> None:
+        """Ack (1.3, request id 0, not answered): the server may base deltas on this frame."""
+        b = flatbuffers.Builder(64)
+        g.Ack.Start(b)
+        g.Ack.AddSubscriptionId(b, subscription_id)
+        g.Ack.AddSequence(b, sequence)
+        self._send(b, g.Message.Message.Ack, g.Ack.End(b))
 
     def next_frame(self, timeout_s: Optional[float] = None) -> Frame:
         """The next frame of any subscription, waiting at most timeout_s (default: the

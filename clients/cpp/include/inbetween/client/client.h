@@ -21,6 +21,7 @@
 #include "inbetween/client/message_stream.h"
 #include "inbetween/clip.h"
 #include "inbetween/math.h"
+#include "inbetween/protocol/compact_codec.h"
 #include "inbetween/result.h"
 #include "inbetween/skeleton.h"
 
@@ -34,6 +35,9 @@ struct ClientOptions {
   // The largest message accepted from the server (size prefix excluded).
   std::uint32_t max_message_bytes = 64u << 20;
   std::size_t max_buffered_events = 4096;
+  // Acknowledge every decoded Compact frame (an Ack message), so the server may send deltas
+  // against it; false gets key frames only.
+  bool acknowledge_compact_frames = true;
   // What Hello announces (tests set other values to exercise the version check).
   std::uint16_t protocol_major = protocol::kProtocolMajor;
   std::uint16_t protocol_minor = protocol::kProtocolMinor;
@@ -62,6 +66,10 @@ struct ClipInfo {
 
 enum class Space : std::uint8_t { kLocal, kModel };
 
+// How frames carry their joints (protocol 1.3): float32 structs, or the Compact encoding
+// (quantised, optionally deltas; Space::kLocal only). Either way a Frame holds float transforms.
+enum class Encoding : std::uint8_t { kFloat32, kCompact };
+
 struct SubscribeOptions {
   std::string clip;
   float rate = 1.0f;          // clip seconds per server second
@@ -71,6 +79,9 @@ struct SubscribeOptions {
   std::vector<std::string> joints;  // empty: every joint, in skeleton order
   double send_hz = 0.0;             // 0: every tick
   bool paused = false;
+  // Asked for; a server older than 1.3 ignores it and sends float32 (SubscriptionInfo::encoding
+  // says what it chose).
+  Encoding encoding = Encoding::kFloat32;
 };
 
 // A subscription as the server described it in Subscribed. Immutable; a reload replaces it with
@@ -92,6 +103,9 @@ struct SubscriptionInfo {
   float rate = 1.0f;
   bool paused = false;
   std::uint64_t tick = 0;  // the first tick of this (re)subscription
+  // What the frames use; compact is set for Encoding::kCompact (validated against joints).
+  Encoding encoding = Encoding::kFloat32;
+  std::optional<protocol::CompactScheme> compact;
 };
 
 struct Frame {
@@ -105,6 +119,36 @@ struct Frame {
   std::vector<Transform> local;
   std::vector<glm::mat4> model;
   std::vector<float> floats;
+};
+
+// A subscription as a Subscribed message describes it, validated: the skeleton, the frame joints
+// against it, and the Compact layout (which needs space Local) against the frame joints.
+Result<std::shared_ptr<const SubscriptionInfo>> read_subscription(const protocol::Subscribed& s);
+
+// Decodes the PoseFrames of one subscription into Frames, whatever their encoding, and keeps
+// what Compact deltas refer to: the latest protocol::kCompactBaseWindow decoded frames. The
+// Client owns one per subscription; usable on its own (a recording, a test). Not thread-safe.
+class FrameDecoder {
+ public:
+  explicit FrameDecoder(std::shared_ptr<const SubscriptionInfo> subscription);
+
+  // Fills frame (subscription, header fields, local or model, floats) from f. An error, frame
+  // then unspecified, when f does not match the subscription: the wrong number of transforms,
+  // a Compact stream that does not decode, or a delta whose base this decoder does not have.
+  Status decode(const protocol::PoseFrame& f, Frame& frame);
+
+  const std::shared_ptr<const SubscriptionInfo>& subscription() const { return subscription_; }
+
+ private:
+  struct Kept {
+    std::uint64_t sequence = 0;
+    std::vector<protocol::QuantizedJoint> joints;
+  };
+  Status decode_compact(const protocol::PoseFrame& f, Frame& frame);
+
+  std::shared_ptr<const SubscriptionInfo> subscription_;
+  // Oldest first; at most protocol::kCompactBaseWindow.
+  std::deque<Kept> kept_;
 };
 
 struct PlaybackChange {
@@ -218,12 +262,18 @@ class Client {
   // Turns an unsolicited message into an event (queued), or applies it.
   Status on_unsolicited(const ReceivedMessage& message);
   void queue(Event event);
+  // Registers a (re)subscription and gives it a fresh FrameDecoder.
+  void add_subscription(std::shared_ptr<const SubscriptionInfo> info);
+  // Sends Ack for a decoded Compact frame (request id 0; the server does not answer).
+  Status acknowledge(std::uint32_t subscription_id, std::uint64_t sequence);
 
   MessageStream stream_;
   ClientOptions options_;
   ServerInfo server_;
   std::uint32_t next_request_id_ = 1;
   std::map<std::uint32_t, std::shared_ptr<const SubscriptionInfo>> subscriptions_;
+  // One per subscription, replaced with it at a reload: Compact frames' delta bases.
+  std::map<std::uint32_t, FrameDecoder> decoders_;
   std::deque<Event> events_;
   std::optional<ServerError> last_server_error_;
   std::uint64_t frames_discarded_ = 0;

@@ -1,0 +1,79 @@
+// FrameDecoder (declared in client.h): one subscription's PoseFrames into Frames, every encoding.
+#include <algorithm>
+#include <utility>
+
+#include "inbetween/client/client.h"
+#include "inbetween/protocol/wire.h"
+
+namespace inbetween::client {
+
+FrameDecoder::FrameDecoder(std::shared_ptr<const SubscriptionInfo> subscription)
+    : subscription_(std::move(subscription)) {}
+
+Status FrameDecoder::decode(const protocol::PoseFrame& f, Frame& frame) {
+  const SubscriptionInfo& sub = *subscription_;
+  frame.subscription = subscription_;
+  frame.sequence = f.sequence();
+  frame.tick = f.tick();
+  frame.time_ns = f.time_ns();
+  frame.clip_time_s = f.clip_time();
+  frame.local.clear();
+  frame.model.clear();
+  frame.floats.clear();
+  const std::size_t n = sub.joints.size();
+  if (sub.encoding == Encoding::kCompact) {
+    if (Status s = decode_compact(f, frame); !s) return s;
+  } else if (sub.space == Space::kLocal) {
+    if (!f.local() || f.local()->size() != n) {
+      return make_error("frame of subscription ", f.subscription_id(), " carries ",
+                        f.local() ? f.local()->size() : 0, " local transforms, expected ", n);
+    }
+    frame.local.reserve(n);
+    for (const protocol::Transform* t : *f.local()) frame.local.push_back(protocol::from_wire(*t));
+  } else {
+    if (!f.model() || f.model()->size() != n) {
+      return make_error("frame of subscription ", f.subscription_id(), " carries ",
+                        f.model() ? f.model()->size() : 0, " model matrices, expected ", n);
+    }
+    frame.model.reserve(n);
+    for (const protocol::Affine* a : *f.model()) frame.model.push_back(protocol::from_wire(*a));
+  }
+  if (f.floats()) frame.floats.assign(f.floats()->begin(), f.floats()->end());
+  return {};
+}
+
+Status FrameDecoder::decode_compact(const protocol::PoseFrame& f, Frame& frame) {
+  const SubscriptionInfo& sub = *subscription_;
+  const protocol::CompactScheme& scheme = *sub.compact;
+  if (!f.compact()) {
+    return make_error("frame ", f.sequence(), " of Compact subscription ", sub.id,
+                      " has no compact joints");
+  }
+  std::span<const protocol::QuantizedJoint> base;
+  if (const auto base_sequence = f.compact_base()) {
+    const auto it = std::find_if(kept_.begin(), kept_.end(),
+                                 [&](const Kept& k) { return k.sequence == *base_sequence; });
+    if (it == kept_.end()) {
+      return make_error("frame ", f.sequence(), " of subscription ", sub.id,
+                        " is a delta against frame ", *base_sequence,
+                        ", which this client does not keep (it keeps the latest ",
+                        protocol::kCompactBaseWindow, ")");
+    }
+    base = it->joints;
+  }
+  Kept decoded{f.sequence(), std::vector<protocol::QuantizedJoint>(scheme.joint_count())};
+  if (Status s = protocol::decode_compact_joints(
+          scheme, std::span<const std::uint8_t>(f.compact()->data(), f.compact()->size()), base,
+          decoded.joints);
+      !s) {
+    return make_error("frame ", f.sequence(), " of subscription ", sub.id, ": ",
+                      s.error().message);
+  }
+  frame.local.resize(scheme.joint_count());
+  protocol::dequantize_pose(scheme, decoded.joints, frame.local);
+  if (kept_.size() >= protocol::kCompactBaseWindow) kept_.pop_front();
+  kept_.push_back(std::move(decoded));
+  return {};
+}
+
+}  // namespace inbetween::client

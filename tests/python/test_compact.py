@@ -1,0 +1,197 @@
+"""The cross-check of the Compact decoders: C++ (clients/cpp) and Python (clients/python).
+
+tests/clients/compact_stream_fixture (a ctest fixture that runs first) encodes the demo rig's
+walk, sampled with the reference evaluator at 60 Hz, as a 1.3 server sends it (a Subscribed,
+key frames and deltas), decodes it with the C++ client's FrameDecoder and writes the stream, the
+source transforms and the C++ decoding as float bits. Here the Python client decodes the same
+stream, offline and over a socket from a fake server, and must give the C++ floats exactly and
+the source within the documented bounds.
+"""
+
+import json
+import math
+import os
+import socket
+import struct
+import threading
+import unittest
+
+import flatbuffers
+
+from inbetween_client import Client, FrameDecoder, ProtocolError
+from inbetween_client import _generated as g
+from inbetween_client import compact
+from inbetween_client.client import _subscription
+
+STREAM_DIR = os.environ["INBETWEEN_COMPACT_STREAM_DIR"]
+
+
+def messages(data: bytes):
+    """(type, table) of each size-prefixed envelope in data."""
+    out = []
+    at = 0
+    while at < len(data):
+        (size,) = struct.unpack_from("<I", data, at)
+        body = data[at + 4:at + 4 + size]
+        envelope = g.Envelope.Envelope.GetRootAs(body, 0)
+        out.append((envelope.MessageType(), envelope.Message()))
+        at += 4 + size
+    return out
+
+
+def float_bits(x: float) -> int:
+    return struct.unpack("<I", struct.pack("<f", x))[0]
+
+
+def angle_between(a, b) -> float:
+    """Rotation angle between quaternions (x, y, z, w), each normalised in double first."""
+    na = math.sqrt(sum(v * v for v in a))
+    nb = math.sqrt(sum(v * v for v in b))
+    dot = abs(sum(x * y for x, y in zip(a, b))) / (na * nb)
+    return 2.0 * math.acos(min(1.0, dot))
+
+
+def load():
+    with open(os.path.join(STREAM_DIR, "stream.bin"), "rb") as f:
+        stream = f.read()
+    with open(os.path.join(STREAM_DIR, "expected.json")) as f:
+        expected = json.load(f)
+    return stream, expected
+
+
+def decode_offline(stream: bytes):
+    decoder, frames = None, []
+    for mtype, table in messages(stream):
+        if mtype == g.Message.Message.Subscribed:
+            s = g.Subscribed.Subscribed()
+            s.Init(table.Bytes, table.Pos)
+            decoder = FrameDecoder(_subscription(s))
+        elif mtype == g.Message.Message.PoseFrame:
+            f = g.PoseFrame.PoseFrame()
+            f.Init(table.Bytes, table.Pos)
+            frames.append(decoder.decode(f))
+    return decoder, frames
+
+
+class CompactCrossCheck(unittest.TestCase):
+    def check_frames(self, frames, expected):
+        self.assertEqual(len(frames), len(expected["frames"]))
+        rotation_bound = expected["rotation_bound_rad"]
+        self.assertLessEqual(rotation_bound, math.radians(0.05))
+        keys = 0
+        for frame, want in zip(frames, expected["frames"]):
+            self.assertEqual(frame.sequence, want["sequence"])
+            keys += want["key"]
+            self.assertEqual(len(frame.joints), expected["joints"])
+            for k, joint in enumerate(frame.joints):
+                mine = [*joint.translation, *joint.rotation, *joint.scale]
+                # The same floats as the C++ decoder, bit for bit.
+                self.assertEqual([float_bits(v) for v in mine], want["cpp_bits"][k],
+                                 f"frame {frame.sequence} joint {k}")
+                source = want["source"][k]
+                self.assertLessEqual(angle_between(joint.rotation, source[3:7]),
+                                     rotation_bound + 1e-6)
+                self.assertLessEqual(math.dist(joint.translation, source[0:3]),
+                                     expected["translation_bound_m"][k] + 1e-6)
+                self.assertLessEqual(math.dist(joint.scale, source[7:10]),
+                                     expected["scale_bound"][k] + 1e-6)
+        # Both kinds of frame were exercised.
+        self.assertGreater(keys, 0)
+        self.assertLess(keys, len(frames))
+
+    def test_offline_decoding_equals_cpp_and_stays_within_the_bounds(self):
+        stream, expected = load()
+        decoder, frames = decode_offline(stream)
+        self.assertEqual(decoder.subscription.encoding, "compact")
+        self.assertEqual(decoder.subscription.compact.rotation_bits, 13)
+        self.check_frames(frames, expected)
+
+    def test_the_client_decodes_and_acknowledges_a_stream_from_a_socket(self):
+        stream, expected = load()
+        acks = []
+        listener = socket.socket()
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(1)
+        listener.settimeout(10)
+
+        def serve():
+            conn, _ = listener.accept()
+            conn.settimeout(10)
+            buffer = bytearray()
+
+            def read_message():
+                while True:
+                    if len(buffer) >= 4:
+                        (size,) = struct.unpack_from("<I", buffer)
+                        if len(buffer) >= 4 + size:
+                            body = bytes(buffer[4:4 + size])
+                            del buffer[:4 + size]
+                            return g.Envelope.Envelope.GetRootAs(body, 0)
+                    chunk = conn.recv(65536)
+                    if not chunk:
+                        return None
+                    buffer.extend(chunk)
+
+            hello = read_message()
+            b = flatbuffers.Builder(128)
+            name = b.CreateString("fake")
+            g.Welcome.Start(b)
+            g.Welcome.AddProtocolMajor(b, 1)
+            g.Welcome.AddProtocolMinor(b, 3)
+            g.Welcome.AddServerName(b, name)
+            g.Welcome.AddTickHz(b, 60.0)
+            welcome = g.Welcome.End(b)
+            g.Envelope.Start(b)
+            g.Envelope.AddRequestId(b, hello.RequestId())
+            g.Envelope.AddMessageType(b, g.Message.Message.Welcome)
+            g.Envelope.AddMessage(b, welcome)
+            b.FinishSizePrefixed(g.Envelope.End(b), file_identifier=b"INBT")
+            conn.sendall(b.Output() + stream)
+            while True:
+                envelope = read_message()
+                if envelope is None:
+                    break
+                if envelope.MessageType() == g.Message.Message.Ack:
+                    ack = g.Ack.Ack()
+                    table = envelope.Message()
+                    ack.Init(table.Bytes, table.Pos)
+                    acks.append((ack.SubscriptionId(), ack.Sequence()))
+            conn.close()
+
+        server = threading.Thread(target=serve)
+        server.start()
+        try:
+            with Client(f"127.0.0.1:{listener.getsockname()[1]}", timeout_s=10) as client:
+                frames = [client.next_frame() for _ in expected["frames"]]
+        finally:
+            server.join(20)
+            listener.close()
+        self.check_frames(frames, expected)
+        # One Ack per decoded frame, in order, for the subscription the stream announced.
+        self.assertEqual(acks, [(1, f["sequence"]) for f in expected["frames"]])
+
+    def test_a_delta_without_its_base_and_a_cut_stream_are_errors(self):
+        stream, _ = load()
+        parsed = messages(stream)
+        s = g.Subscribed.Subscribed()
+        s.Init(parsed[0][1].Bytes, parsed[0][1].Pos)
+        sub = _subscription(s)
+        frames = []
+        for _, table in parsed[1:]:
+            f = g.PoseFrame.PoseFrame()
+            f.Init(table.Bytes, table.Pos)
+            frames.append(f)
+        delta = next(f for f in frames if f.CompactBase() is not None)
+        with self.assertRaisesRegex(ProtocolError, "does not keep"):
+            FrameDecoder(sub).decode(delta)
+        key = bytes(frames[0].Compact(j) for j in range(frames[0].CompactLength()))
+        self.assertEqual(len(compact.decode_joints(sub.compact, key)), len(sub.joints))
+        for cut in (key[:-1], key[:len(key) // 2], b""):
+            with self.assertRaisesRegex(compact.CompactError, "ends inside"):
+                compact.decode_joints(sub.compact, cut)
+        with self.assertRaisesRegex(compact.CompactError, "bytes"):
+            compact.decode_joints(sub.compact, key + b"\0")
+
+
+if __name__ == "__main__":
+    unittest.main()
