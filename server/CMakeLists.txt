@@ -3,9 +3,12 @@ add_library(inbetween_server
   src/buffer_pool.cpp
   src/clip_library.cpp
   src/connection.cpp
+  src/frame_encoder.cpp
   src/outbox.cpp
   src/server.cpp
+  src/shared_frame.cpp
   src/tick_evaluator.cpp
+  src/tick_scheduler.cpp
   src/tick_stats.cpp
 )
 add_library(inbetween::server ALIAS inbetween_server)

@@ -20,6 +20,7 @@ struct LoadArgs {
   std::string server = "127.0.0.1:7450";
   load::LoadOptions options;
   std::string clips;
+  std::string encoding = "float32";
   bool json = false;
 };
 
@@ -117,8 +118,15 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
   cmd->add_option("--warmup", args->options.warmup_s, "seconds not measured after subscribing")
       ->check(non_negative())
       ->capture_default_str();
+  cmd->add_option("--encoding", args->encoding,
+                  "frame encoding to subscribe with: float32 or compact (protocol 1.3)")
+      ->check(CLI::IsMember({"float32", "compact"}))
+      ->capture_default_str();
   cmd->add_flag("--json", args->json, "print the summary as one JSON object");
-  cmd->callback([args] { run(*args); });
+  cmd->callback([args] {
+    args->options.compact = args->encoding == "compact";
+    run(*args);
+  });
 }};
 
 }  // namespace

@@ -47,27 +47,29 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::p
   file->path = path.empty() ? fs::path("<builtin>") / asset.name : std::move(path);
   file->stamp = stamp;
   file->warnings = std::move(asset.warnings);
-  auto shared_asset = std::make_shared<const Asset>(std::move(asset));
+  auto rig = std::make_shared<const Skeleton>(std::move(asset.skeleton));
   std::set<std::string, std::less<>> seen;
-  for (std::size_t i = 0; i < shared_asset->clips.size(); ++i) {
-    const Clip& clip = shared_asset->clips[i];
-    std::string name = shared_asset->name + "/" + clip.name();
+  for (std::size_t i = 0; i < asset.clips.size(); ++i) {
+    const Clip& clip = asset.clips[i];
+    std::string name = asset.name + "/" + clip.name();
     if (!seen.insert(name).second) {
       file->warnings.push_back("animation " + std::to_string(i) + " repeats the name '" +
                                clip.name() + "'; only the first is served");
       continue;
     }
-    Result<std::shared_ptr<const PreparedClip>> prepared =
-        prepare_clip(clip, shared_asset->skeleton);
+    Result<std::shared_ptr<const PreparedClip>> prepared = prepare_clip(clip, *rig);
     if (!prepared) {
       return make_error("clip '", name, "' cannot be compiled: ", prepared.error().message);
     }
     auto entry = std::make_shared<LibraryClip>();
     entry->name = std::move(name);
-    entry->asset = shared_asset;
-    entry->clip_index = i;
+    entry->rig = rig;
+    entry->timeline = {clip.start_time(), clip.end_time(), clip.float_count()};
     entry->prepared = std::move(*prepared);
-    entry->float_names = float_names_of(clip, shared_asset->skeleton);
+    entry->float_names = float_names_of(clip, *rig);
+    CompactRanges ranges = compact_ranges_of(*entry->prepared, *rig);
+    entry->compact.translation = std::move(ranges.translation);
+    entry->compact.scale = std::move(ranges.scale);
     file->clips.push_back(std::move(entry));
   }
   return std::shared_ptr<const LibraryFile>(std::move(file));

@@ -5,11 +5,13 @@
 // subscription. The tick also writes directly (flush()) while the writer is parked, never
 // waiting: what the socket does not take at once is the writer's.
 #include <algorithm>
+#include <cassert>
 #include <array>
 #include <cmath>
 #include <set>
 
 #include "inbetween/log_escape.h"
+#include "inbetween/protocol/pose_codec.h"
 #include "server_impl.h"
 
 namespace inbetween::server {
@@ -39,6 +41,22 @@ std::string describe(const std::error_code& ec) {
 
 // Replies are built in the server's shared reply builder, so each is copied out of it.
 Message copy_of(const flatbuffers::FlatBufferBuilder& b) { return message_copy(b.GetBufferSpan()); }
+
+// The quantisation of a Compact subscription's frames: the clip's own for every joint (shared,
+// so that such subscribers share frames), else the clip's ranges of the joints it carries.
+std::shared_ptr<const protocol::CompactScheme> compact_scheme_for(
+    const std::shared_ptr<const LibraryClip>& clip, const std::vector<std::uint32_t>& joints,
+    bool all_joints) {
+  if (all_joints) return std::shared_ptr<const protocol::CompactScheme>(clip, &clip->compact);
+  auto scheme = std::make_shared<protocol::CompactScheme>(clip->compact);
+  scheme->translation.clear();
+  scheme->scale.clear();
+  for (const std::uint32_t j : joints) {
+    scheme->translation.push_back(clip->compact.translation[j]);
+    scheme->scale.push_back(clip->compact.scale[j]);
+  }
+  return scheme;
+}
 
 }  // namespace
 
@@ -124,9 +142,9 @@ void Connection::push_control(Message message) {
   wake_writer();
 }
 
-void Connection::put_frame(std::uint32_t subscription_id, Message message) {
+void Connection::put_frame(std::uint32_t subscription_id, Message message, Message tail) {
   if (!active()) return;
-  if (outbox_.put_frame(subscription_id, std::move(message))) {
+  if (outbox_.put_frame(subscription_id, std::move(message), std::move(tail))) {
     ++frames_dropped_;
     ++server_.frames_dropped;
   }
@@ -365,6 +383,9 @@ void Connection::advance(std::size_t written) {
 
 void Connection::handle(const protocol::Envelope& envelope) {
   using protocol::Message;
+  // A read that completed just as the writer closed the connection (a reset) brings a request
+  // nobody will get the answer to; a subscription made now would outlive the connection.
+  if (!active()) return;
   const std::uint32_t rid = envelope.request_id();
   const Message type = envelope.message_type();
   if (!protocol::is_known_message(type)) {
@@ -393,6 +414,11 @@ void Connection::handle(const protocol::Envelope& envelope) {
       return on_unsubscribe(rid, *envelope.message_as_Unsubscribe());
     case Message::Ping:
       return on_ping(rid, *envelope.message_as_Ping());
+    case Message::Ack:
+      // (1.3) Optional and unanswered. This server sends Compact subscriptions key frames only
+      // (shared by every subscriber of the frame), which the protocol allows: a delta would
+      // depend on what each subscriber acknowledged. So an Ack changes nothing yet.
+      return;
     default:
       send_error(ErrorCode::UnknownMessage,
                  protocol::message_name(type) + " is a server-to-client message", rid);
@@ -528,7 +554,18 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
     send_error(ErrorCode::BadRequest, "unknown space " + std::to_string(unsigned(space)), rid);
     return;
   }
-  auto sub = std::make_unique<Subscription>();
+  const auto encoding = request.encoding();
+  if (std::uint8_t(encoding) > std::uint8_t(protocol::Encoding::MAX)) {
+    send_error(ErrorCode::BadRequest, "unknown encoding " + std::to_string(unsigned(encoding)),
+               rid);
+    return;
+  }
+  if (encoding == protocol::Encoding::Compact && space != protocol::Space::Local) {
+    send_error(ErrorCode::BadRequest, "the Compact encoding needs space local", rid);
+    return;
+  }
+  Subscription sub_value;
+  Subscription* sub = &sub_value;
   if (request.joints()) {
     for (const flatbuffers::String* joint : *request.joints()) {
       sub->requested_joints.push_back(joint ? joint->str() : std::string());
@@ -560,55 +597,53 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
     return;
   }
   const std::uint64_t tick = server_.next_tick;
+  sub->connection = id_;
   sub->id = next_subscription_id_++;
   sub->clip = clip;
   sub->playback = Playback(tick, request.start_time(), rate, request.paused());
   sub->schedule = SendSchedule(tick, send_hz, tick_hz);
   sub->loop = static_cast<LoopMode>(loop);
   sub->space = space;
+  if (encoding == protocol::Encoding::Compact) {
+    sub->compact = compact_scheme_for(clip, sub->joints, sub->requested_joints.empty());
+  }
   sub->start_tick = tick;
   sub->state.prepare(*clip->prepared);
   server_.log->info("connection {} ({}): subscription {} to {} ({} joints, {}, {}, rate {})", id_,
                     peer_, sub->id, escape_for_log(clip->name), sub->joints.size(), protocol::space_name(space),
                     protocol::loop_mode_name(loop), rate);
   send_subscribed(*sub, protocol::SubscribedReason::Subscribed, rid);
-  add_subscription(std::move(sub));
+  add_subscription(std::move(sub_value));
 }
 
 void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
                                  std::uint32_t rid) {
   const LibraryClip& clip = *sub.clip;
   const Skeleton& skeleton = clip.skeleton();
+  protocol::SubscribedContent content;
+  content.subscription_id = sub.id;
+  content.reason = reason;
+  content.clip = clip.name;
+  content.duration_s = clip.clip().duration();
+  content.start_time_s = clip.clip().start_time();
+  content.loop_mode = static_cast<protocol::LoopMode>(sub.loop);
+  content.space = sub.space;
+  content.joint_names = skeleton.joint_names();
+  content.parents = skeleton.parents();
+  content.rest_pose = skeleton.rest_pose();
+  content.joints = sub.joints;
+  content.float_names = clip.float_names;
+  content.send_hz = sub.schedule.send_hz(server_.config.tick_hz);
+  content.rate = float(sub.playback.rate());
+  content.paused = sub.playback.paused();
+  content.tick = sub.start_tick;
+  if (sub.compact) {
+    content.encoding = protocol::Encoding::Compact;
+    content.compact = sub.compact.get();
+  }
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
-  std::vector<protocol::Transform> rest;
-  rest.reserve(skeleton.joint_count());
-  for (const Transform& t : skeleton.rest_pose()) rest.push_back(protocol::to_wire(t));
-  const auto names = b.CreateVectorOfStrings(
-      std::vector<std::string>(skeleton.joint_names().begin(), skeleton.joint_names().end()));
-  const auto parents = b.CreateVector(skeleton.parents().data(), skeleton.parents().size());
-  const auto rest_pose = b.CreateVectorOfStructs(rest);
-  const auto joints = b.CreateVector(sub.joints);
-  const auto float_names = b.CreateVectorOfStrings(clip.float_names);
-  const auto clip_name = b.CreateString(clip.name);
-  protocol::SubscribedBuilder s(b);
-  s.add_subscription_id(sub.id);
-  s.add_reason(reason);
-  s.add_clip(clip_name);
-  s.add_duration(clip.clip().duration());
-  s.add_start_time(clip.clip().start_time());
-  s.add_loop_mode(static_cast<protocol::LoopMode>(sub.loop));
-  s.add_space(sub.space);
-  s.add_joint_names(names);
-  s.add_parents(parents);
-  s.add_rest_pose(rest_pose);
-  s.add_joints(joints);
-  s.add_float_names(float_names);
-  s.add_send_hz(sub.schedule.send_hz(server_.config.tick_hz));
-  s.add_rate(float(sub.playback.rate()));
-  s.add_paused(sub.playback.paused());
-  s.add_tick(sub.start_tick);
-  protocol::finish_envelope(b, rid, s.Finish());
+  protocol::encode_subscribed(b, rid, content);
   push_control(copy_of(b));
 }
 
@@ -637,7 +672,7 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
     send_error(ErrorCode::BadRequest, "seek time must be finite", rid, it->first);
     return;
   }
-  Subscription& sub = *it->second;
+  Subscription& sub = subscription(it->second);
   const std::uint64_t tick = server_.next_tick;
   const double hz = server_.config.tick_hz;
   if (change.seek_time()) sub.playback.seek(tick, hz, *change.seek_time());
@@ -662,7 +697,7 @@ void Connection::on_unsubscribe(std::uint32_t rid, const protocol::Unsubscribe& 
     return;
   }
   server_.log->info("connection {} ({}): subscription {} to {} ended", id_, peer_, it->first,
-                    escape_for_log(it->second->clip->name));
+                    escape_for_log(subscription(it->second).clip->name));
   // No frame of it may follow the answer.
   outbox_.discard_frame(it->first);
   erase_subscription(it);
@@ -685,7 +720,7 @@ void Connection::on_ping(std::uint32_t rid, const protocol::Ping& ping) {
 void Connection::on_clips_replaced(const std::vector<std::string>& names) {
   const std::set<std::string, std::less<>> changed(names.begin(), names.end());
   for (auto it = subs_.begin(); it != subs_.end();) {
-    Subscription& sub = *it->second;
+    Subscription& sub = subscription(it->second);
     if (!changed.count(sub.clip->name)) {
       ++it;
       continue;
@@ -711,6 +746,9 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     }
     sub.clip = std::move(next);
     sub.joints = std::move(joints);
+    if (sub.compact) {
+      sub.compact = compact_scheme_for(sub.clip, sub.joints, sub.requested_joints.empty());
+    }
     // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
     server_.charge(peer_address_, sub.cost, -1);
     sub.cost = server_.cost_of(sub.joints.size(), sub.clip->float_names.size(),
@@ -724,15 +762,23 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
   }
 }
 
-void Connection::add_subscription(std::unique_ptr<Subscription> sub) {
-  server_.charge(peer_address_, sub->cost, +1);
-  const std::uint32_t id = sub->id;
-  subs_.emplace(id, std::move(sub));
+Subscription& Connection::subscription(SubscriptionRef ref) {
+  Subscription* sub = server_.scheduler.table().find(ref);
+  assert(sub != nullptr);  // subs_ holds exactly the live subscriptions of this connection
+  return *sub;
 }
 
-std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator Connection::erase_subscription(
-    std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator it) {
-  server_.charge(peer_address_, it->second->cost, -1);
+void Connection::add_subscription(Subscription sub) {
+  if (!active()) return;  // push_control() may have closed it (a client that reads nothing)
+  server_.charge(peer_address_, sub.cost, +1);
+  const std::uint32_t id = sub.id;
+  subs_.emplace(id, server_.scheduler.table().add(std::move(sub)));
+}
+
+std::map<std::uint32_t, SubscriptionRef>::iterator Connection::erase_subscription(
+    std::map<std::uint32_t, SubscriptionRef>::iterator it) {
+  server_.charge(peer_address_, subscription(it->second).cost, -1);
+  server_.scheduler.table().remove(it->second);
   return subs_.erase(it);
 }
 

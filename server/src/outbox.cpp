@@ -18,23 +18,24 @@ void Outbox::push_control(Message message) {
   control_.push_back(std::move(message));
 }
 
-bool Outbox::put_frame(std::uint32_t subscription_id, Message message) {
-  Message& slot = frames_[subscription_id];
-  const bool replaced = slot.data() != nullptr;
+bool Outbox::put_frame(std::uint32_t subscription_id, Message message, Message tail) {
+  FrameSlot& slot = frames_[subscription_id];
+  const bool replaced = slot.head.data() != nullptr;
   if (replaced) {
     pending_bytes_ -= slot.size();
   } else {
     frame_order_.push_back(subscription_id);
   }
-  pending_bytes_ += message.size();
-  slot = std::move(message);
+  pending_bytes_ += message.size() + tail.size();
+  slot.head = std::move(message);
+  slot.tail = std::move(tail);
   return replaced;
 }
 
 bool Outbox::discard_frame(std::uint32_t subscription_id) {
   auto it = frames_.find(subscription_id);
   if (it == frames_.end()) return false;
-  const bool was_pending = it->second.data() != nullptr;
+  const bool was_pending = it->second.head.data() != nullptr;
   if (was_pending) {
     pending_bytes_ -= it->second.size();
     frame_order_.erase(std::find(frame_order_.begin(), frame_order_.end(), subscription_id));
@@ -56,11 +57,12 @@ void Outbox::take(OutboxBatch& batch, std::size_t max_bytes) {
     control_.pop_front();
   }
   while (!frame_order_.empty()) {
-    Message& slot = frames_.find(frame_order_.front())->second;
-    assert(slot.data() != nullptr);
+    FrameSlot& slot = frames_.find(frame_order_.front())->second;
+    assert(slot.head.data() != nullptr);
     if (!fits(slot.size())) break;
     batch.bytes += slot.size();
-    batch.messages.push_back(std::move(slot));  // leaves the slot empty
+    batch.messages.push_back(std::move(slot.head));  // leaves the slot empty
+    if (slot.tail.data() != nullptr) batch.messages.push_back(std::move(slot.tail));
     ++batch.frames;
     frame_order_.pop_front();
   }

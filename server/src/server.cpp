@@ -6,6 +6,7 @@
 #include <csignal>
 
 #include "inbetween/log_escape.h"
+#include "inbetween/server/frame_encoder.h"
 #include "server_impl.h"
 
 namespace inbetween::server {
@@ -14,8 +15,8 @@ namespace {
 
 // How often housekeeping checks deadlines; timeouts are honoured to within this.
 constexpr std::chrono::milliseconds kHousekeepingPeriod{20};
-// A tick evaluates, encodes and sends this many subscriptions at a time: enough to amortise a
-// batch pass, few enough that their poses stay in cache and the first frames leave early.
+// A tick samples and encodes this many frames (groups of subscribers) at a time: enough to
+// amortise a batch pass, few enough that their poses are still in cache when they are encoded.
 constexpr std::size_t kTickChunk = 64;
 
 Status check_config(const ServerConfig& c) {
@@ -237,25 +238,17 @@ asio::awaitable<void> Server::Impl::tick_loop() {
 void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
                             Clock::time_point woke) {
   reap_closed();
-  // Collect every subscription due on this tick, connection by connection.
-  due.clear();
-  for (auto& [id, connection] : connections) {
-    if (!connection->active()) continue;
-    for (auto& [sub_id, sub] : connection->subscriptions()) {
-      if (!sub->schedule.due(tick)) continue;
-      const Clip& clip = sub->clip->clip();
-      const double t = map_time(sub->playback.time_at(tick, config.tick_hz), clip.start_time(),
-                                clip.duration(), sub->loop);
-      due.push_back({connection.get(), sub.get(), t, 0});
-    }
-  }
-  // Evaluate, encode and send in chunks: the first clients read their frames while the server
-  // still encodes the others', and a chunk's poses are still in cache when they are encoded.
+  // Every subscription due on this tick, grouped by the frame it gets: each group is sampled and
+  // encoded once, then every member gets its own head and the group's shared body.
+  scheduler.plan(tick, config.tick_hz, plan);
   const std::int64_t time_ns = clock_ns(due_time);
-  for (std::size_t first = 0; first < due.size(); first += kTickChunk) {
-    const std::size_t count = std::min(kTickChunk, due.size() - first);
-    send_chunk(std::span<Due>(due).subspan(first, count), tick, time_ns);
+  group_frames.resize(plan.groups.size());
+  for (std::size_t first = 0; first < plan.groups.size(); first += kTickChunk) {
+    build_frames(first, std::min(first + kTickChunk, plan.groups.size()), tick, time_ns);
   }
+  deliver_frames();
+  for (SharedFrame* frame : group_frames) frame->release();  // the views keep what is unsent
+  group_frames.clear();
 
   ++ticks;
   const Clock::time_point done = Clock::now();
@@ -264,72 +257,62 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
   update_snapshot();
 }
 
-void Server::Impl::send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int64_t time_ns) {
-  // A flush of an earlier chunk may have closed a connection (a write error), which ended its
-  // subscriptions: their entries are dropped before anything reads them.
-  const auto open_end = std::remove_if(chunk.begin(), chunk.end(),
-                                       [](const Due& d) { return !d.connection->active(); });
-  chunk = chunk.first(std::size_t(open_end - chunk.begin()));
+void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64_t tick,
+                                std::int64_t time_ns) {
+  // Nothing has been delivered yet, so no connection has closed since the plan: every leader is
+  // live.
+  const std::size_t count = last - first;
   // Instances of one clip side by side: they read the same compiled keys back to back.
-  order.resize(chunk.size());
-  for (std::size_t i = 0; i < chunk.size(); ++i) order[i] = std::uint32_t(i);
-  std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-    return chunk[a].subscription->clip.get() < chunk[b].subscription->clip.get();
+  order.resize(count);
+  for (std::size_t i = 0; i < count; ++i) order[i] = std::uint32_t(first + i);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    const LibraryClip* ca = plan.groups[a].clip;
+    const LibraryClip* cb = plan.groups[b].clip;
+    return ca != cb ? ca < cb : a < b;
   });
-  instances.resize(chunk.size());
-  for (std::size_t k = 0; k < chunk.size(); ++k) {
-    Due& d = chunk[order[k]];
-    Subscription& sub = *d.subscription;
-    d.instance = std::uint32_t(k);
-    instances[k] = {sub.clip->prepared.get(), &sub.clip->skeleton(), &sub.state, d.clip_time_s,
-                    sub.space == protocol::Space::Model};
+  instances.resize(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    const TickPlan::Group& g = plan.groups[order[k]];
+    Subscription* leader = scheduler.table().find(g.leader);
+    assert(leader != nullptr);
+    instances[k] = {g.clip->prepared.get(), &g.clip->skeleton(), &leader->state, g.time_s, g.loop,
+                    g.space == protocol::Space::Model};
   }
   evaluator.evaluate(instances);
+  for (std::size_t k = 0; k < count; ++k) {
+    const TickPlan::Group& g = plan.groups[order[k]];
+    SharedFrame& frame = shared_frames.acquire();
+    const SampledPose pose{evaluator.local(k), evaluator.model(k), evaluator.floats(k)};
+    const FrameFields fields{tick,        time_ns,      g.clip_time_s, g.space,
+                             *g.joints,   g.all_joints, g.compact};
+    if (quantized.size() < g.joints->size()) quantized.resize(g.joints->size());
+    encode_shared_frame(pose, fields, frame_pool, quantized, frame);
+    group_frames[order[k]] = &frame;
+  }
+}
 
-  for (const Due& d : chunk) {
-    Subscription& sub = *d.subscription;
-    const std::size_t n = sub.joints.size();
-    const std::span<const float> floats = evaluator.floats(d.instance);
-    // Built in a pooled buffer big enough for the whole frame and the builder's scratch, which
-    // then moves into the outbox as it is: one allocation from the pool, no copy.
-    const std::size_t joint_bytes = sub.space == protocol::Space::Local
-                                        ? sizeof(protocol::Transform)
-                                        : sizeof(protocol::Affine);
-    flatbuffers::FlatBufferBuilder b(n * joint_bytes + floats.size() * sizeof(float) + 512,
-                                     &frame_pool);
-    flatbuffers::Offset<flatbuffers::Vector<const protocol::Transform*>> local;
-    flatbuffers::Offset<flatbuffers::Vector<const protocol::Affine*>> model;
-    if (sub.space == protocol::Space::Local) {
-      protocol::Transform* out = nullptr;
-      local = b.CreateUninitializedVectorOfStructs(n, &out);
-      const std::span<const Transform> pose = evaluator.local(d.instance);
-      if (sub.requested_joints.empty()) {
-        // Every joint in skeleton order (most subscriptions): no index to look up.
-        assert(n == pose.size());
-        for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(pose[k]);
-      } else {
-        for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(pose[sub.joints[k]]);
-      }
-    } else {
-      protocol::Affine* out = nullptr;
-      model = b.CreateUninitializedVectorOfStructs(n, &out);
-      const std::span<const glm::mat4> matrices = evaluator.model(d.instance);
-      for (std::size_t k = 0; k < n; ++k) out[k] = protocol::to_wire(matrices[sub.joints[k]]);
+void Server::Impl::deliver_frames() {
+  Connection* connection = nullptr;
+  std::uint64_t connection_id = 0;
+  auto flush = [&] {
+    if (connection != nullptr) connection->flush();
+  };
+  for (const TickPlan::Due& due : plan.due) {
+    if (connection == nullptr || due.connection != connection_id) {
+      flush();
+      const auto it = connections.find(due.connection);
+      connection = it == connections.end() ? nullptr : it->second.get();
+      connection_id = due.connection;
     }
-    flatbuffers::Offset<flatbuffers::Vector<float>> float_vector;
-    if (!floats.empty()) float_vector = b.CreateVector(floats.data(), floats.size());
-    const auto frame = protocol::CreatePoseFrame(b, sub.id, sub.sequence++, tick, time_ns,
-                                                 d.clip_time_s, local, model, float_vector);
-    protocol::finish_envelope(b, 0, frame);
-    d.connection->put_frame(sub.id, b.Release());
+    // A flush of an earlier connection cannot close this one, but a write error on this one
+    // closes it and removes its subscriptions: their refs then find nothing.
+    Subscription* sub = scheduler.table().find(due.ref);
+    if (connection == nullptr || sub == nullptr || !connection->active()) continue;
+    SharedFrame& frame = *group_frames[due.group];
+    connection->put_frame(sub->id, frame.head_for(sub->id, sub->sequence++, head_pool),
+                          frame.tail_view());
   }
-  // Each connection's subscriptions are contiguous in the chunk (collected connection by
-  // connection, remove_if keeps the order); one that goes on into the next chunk is flushed again.
-  for (std::size_t i = 0; i < chunk.size(); ++i) {
-    if (i + 1 == chunk.size() || chunk[i + 1].connection != chunk[i].connection) {
-      chunk[i].connection->flush();
-    }
-  }
+  flush();
 }
 
 void Server::Impl::reap_closed() {
@@ -341,13 +324,7 @@ std::size_t Server::Impl::active_connections() const {
                                    [](const auto& entry) { return entry.second->active(); }));
 }
 
-std::size_t Server::Impl::subscription_count() const {
-  std::size_t n = 0;
-  for (const auto& [id, connection] : connections) {
-    if (!connection->closed()) n += connection->subscriptions().size();
-  }
-  return n;
-}
+std::size_t Server::Impl::subscription_count() const { return scheduler.table().size(); }
 
 std::string Server::Impl::connection_refusal(const std::string& address) {
   const std::size_t active = active_connections();

@@ -21,19 +21,15 @@
 #include "inbetween/server/outbox.h"
 #include "inbetween/server/playback.h"
 #include "inbetween/server/server.h"
+#include "inbetween/server/shared_frame.h"
 #include "inbetween/server/tick_evaluator.h"
+#include "inbetween/server/tick_scheduler.h"
 #include "inbetween/server/tick_stats.h"
 
 namespace inbetween::server {
 
 using asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
-
-// What one subscription costs the server's budgets (ServerConfig::max_joints_per_tick, …).
-struct SubscriptionCost {
-  double joints_per_tick = 0;
-  double bytes_per_second = 0;
-};
 
 // What one peer (a remote address) holds, against the per-peer limits; and, summed over every
 // peer, what the server holds.
@@ -43,27 +39,6 @@ struct PeerUsage {
   double joints_per_tick = 0;
   double bytes_per_second = 0;
   bool empty() const { return connections == 0 && subscriptions == 0; }
-};
-
-// A client's stream of one clip.
-struct Subscription {
-  std::uint32_t id = 0;
-  std::shared_ptr<const LibraryClip> clip;
-  Playback playback;
-  SendSchedule schedule;
-  LoopMode loop = LoopMode::kLoop;
-  protocol::Space space = protocol::Space::Local;
-  // The joint names the client asked for (empty: every joint), kept to re-resolve on reload.
-  std::vector<std::string> requested_joints;
-  // The skeleton index of each joint a frame carries, in frame order.
-  std::vector<std::uint32_t> joints;
-  // The sequence number of the next frame.
-  std::uint64_t sequence = 0;
-  // The tick the current (re)subscription started at.
-  std::uint64_t start_tick = 0;
-  InstanceState state;
-  // Charged to the connection's peer and the server while the subscription exists.
-  SubscriptionCost cost;
 };
 
 class Connection : public std::enable_shared_from_this<Connection> {
@@ -82,7 +57,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void push_control(Message message);
   // Queues the latest frame of a subscription (replacing an unsent one, counted as dropped).
   // The frame goes out on the next flush().
-  void put_frame(std::uint32_t subscription_id, Message message);
+  void put_frame(std::uint32_t subscription_id, Message message, Message tail = Message());
   // Writes what the socket takes now, without waiting, when the writer is idle; whatever does
   // not fit is left to the writer. The tick calls it as soon as a connection's frames are
   // encoded, so the client reads them while the server encodes the next connection's.
@@ -101,7 +76,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::uint64_t id() const { return id_; }
   // The remote address without the port: the key of the per-peer limits.
   const std::string& peer_address() const { return peer_address_; }
-  std::map<std::uint32_t, std::unique_ptr<Subscription>>& subscriptions() { return subs_; }
+  std::size_t subscription_count() const { return subs_.size(); }
   // Unsent bytes: the outbox and the batch being written.
   std::size_t backlog_bytes() const { return outbox_.pending_bytes() + in_flight_.bytes; }
 
@@ -132,9 +107,11 @@ class Connection : public std::enable_shared_from_this<Connection> {
   static Status resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
                                std::vector<std::uint32_t>& joints, bool* repeated = nullptr);
   // Every change to subs_ goes through these, so the peer's and the server's usage stay exact.
-  void add_subscription(std::unique_ptr<Subscription> sub);
-  std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator erase_subscription(
-      std::map<std::uint32_t, std::unique_ptr<Subscription>>::iterator it);
+  // The subscription a ref of subs_ names (live while it is in subs_).
+  Subscription& subscription(SubscriptionRef ref);
+  void add_subscription(Subscription sub);
+  std::map<std::uint32_t, SubscriptionRef>::iterator erase_subscription(
+      std::map<std::uint32_t, SubscriptionRef>::iterator it);
   void clear_subscriptions();
   // A peer that sent text (an HTTP request, a telnet session) instead of a size prefix: says
   // what it saw in the log and, to an HTTP client, in an HTTP response; then closes.
@@ -153,7 +130,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::vector<asio::const_buffer> in_flight_buffers_;
   std::size_t in_flight_first_ = 0;
   std::vector<std::uint8_t> read_buffer_;
-  std::map<std::uint32_t, std::unique_ptr<Subscription>> subs_;
+  // The client's subscription ids and where the scheduler's table keeps them.
+  std::map<std::uint32_t, SubscriptionRef> subs_;
   std::uint32_t next_subscription_id_ = 1;
   bool welcomed_ = false;
   bool failing_ = false;
@@ -176,14 +154,6 @@ class Connection : public std::enable_shared_from_this<Connection> {
 struct Server::Impl {
   Impl(ServerConfig config, ClipLibrary library);
 
-  // A subscription due on the tick being run.
-  struct Due {
-    Connection* connection;
-    Subscription* subscription;
-    double clip_time_s;
-    std::uint32_t instance;  // its index in the evaluator's pass
-  };
-
   // The instant of tick n, and the tick whose interval holds t.
   Clock::time_point tick_time(std::uint64_t n) const;
   std::uint64_t tick_at(Clock::time_point t) const;
@@ -196,9 +166,11 @@ struct Server::Impl {
   asio::awaitable<void> housekeeping_loop();
   void wait_for_signal();
   void run_tick(std::uint64_t tick, Clock::time_point due, Clock::time_point woke);
-  // Evaluates, encodes and flushes the frames of chunk (each connection's subscriptions
-  // contiguous).
-  void send_chunk(std::span<Due> chunk, std::uint64_t tick, std::int64_t time_ns);
+  // Samples and encodes the plan's groups first..last, one frame each.
+  void build_frames(std::size_t first, std::size_t last, std::uint64_t tick, std::int64_t time_ns);
+  // Gives every due subscriber its frame (its own head, the group's shared body), connection by
+  // connection, flushing each connection once its frames are in.
+  void deliver_frames();
   void reap_closed();
   void begin_shutdown();
   // Drops the clips of deleted files, then loads changed files off the I/O thread.
@@ -227,6 +199,8 @@ struct Server::Impl {
   // Every frame's memory: declared before the connections and the I/O context (whose pending
   // handlers hold connections), so it outlives every frame in an outbox.
   BufferPool frame_pool;
+  BufferPool head_pool;
+  SharedFramePool shared_frames;
   asio::io_context io{1};
   tcp::acceptor acceptor{io};
   asio::signal_set signals{io};
@@ -234,6 +208,8 @@ struct Server::Impl {
   asio::steady_timer housekeeping_timer{io};
   ClipLibrary library;
   TickEvaluator evaluator;
+  // Every subscription, for the tick; connections hold refs into its table.
+  TickScheduler scheduler;
   asio::thread_pool loader{1};
   std::string bound_host;
   std::uint16_t bound_port = 0;
@@ -280,9 +256,13 @@ struct Server::Impl {
   ServerSnapshot snapshot;
 
   // Scratch reused by every tick.
-  std::vector<Due> due;
+  TickPlan plan;
   std::vector<std::uint32_t> order;
   std::vector<TickEvaluator::Instance> instances;
+  // The frame of each group of the plan, while the tick delivers them.
+  std::vector<SharedFrame*> group_frames;
+  // Scratch for a Compact frame's quantised joints.
+  std::vector<protocol::QuantizedJoint> quantized;
   // Scratch for replies.
   flatbuffers::FlatBufferBuilder reply_builder{4 * 1024};
 };

@@ -1,6 +1,8 @@
 #include "inbetween/server/tick_evaluator.h"
 
+#include <algorithm>
 #include <cassert>
+#include <cmath>
 
 #include "inbetween/batch/batch.h"
 
@@ -22,6 +24,44 @@ Result<std::shared_ptr<const PreparedClip>> prepare_clip(const Clip& clip,
   auto prepared = std::make_shared<PreparedClip>();
   prepared->compiled = std::move(*compiled);
   return std::shared_ptr<const PreparedClip>(std::move(prepared));
+}
+
+double sampled_time(const PreparedClip& clip, double time_s, LoopMode loop) {
+  return batch::sampled_time(*clip.compiled, time_s, loop);
+}
+
+CompactRanges compact_ranges_of(const PreparedClip& clip, const Skeleton& skeleton) {
+  const batch::CompiledClip& compiled = *clip.compiled;
+  const std::size_t joints = skeleton.joint_count();
+  const double start = compiled.start_time();
+  const double duration = compiled.duration();
+  const std::size_t samples = std::min(
+      kMaxRangeSamples,
+      std::max(kMinRangeSamples, std::size_t(std::ceil(duration * kRangeSamplesPerSecond)) + 1));
+  batch::SamplingContext context;
+  context.prepare(compiled);
+  std::vector<Transform> pose(joints);
+  std::vector<float> floats(compiled.float_count());
+  protocol::CompactRangeBuilder builder(joints);
+  for (std::size_t k = 0; k < samples; ++k) {
+    const double t = start + duration * double(k) / double(samples - 1);
+    batch::sample(compiled, context, t, LoopMode::kClamp, pose, floats);
+    builder.add(pose);
+  }
+  const protocol::CompactScheme scheme = builder.build();
+  auto pad = [](std::vector<protocol::AxisRange> ranges) {
+    for (protocol::AxisRange& r : ranges) {
+      for (int axis = 0; axis < 3; ++axis) {
+        // A constant axis stays constant: extent 0 is not sent at all.
+        if (r.extent[axis] == 0.0f) continue;
+        const float margin = r.extent[axis] * kRangePadding + 1e-5f;
+        r.min[axis] -= margin;
+        r.extent[axis] += 2.0f * margin;
+      }
+    }
+    return ranges;
+  };
+  return {pad(scheme.translation), pad(scheme.scale)};
 }
 
 void InstanceState::prepare(const PreparedClip& clip) { impl_->context.prepare(*clip.compiled); }
@@ -90,8 +130,8 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
     batch::SampleInstance& s = m.sample_instances[i];
     s.clip = instance.clip->compiled.get();
     s.context = &instance.state->impl_->context;
-    s.time_s = instance.clip_time_s;
-    s.loop = LoopMode::kClamp;  // the time is mapped already
+    s.time_s = instance.time_s;
+    s.loop = instance.loop;
     s.local = std::span<Transform>(m.local).subspan(slot.local, slot.joints);
     s.floats = std::span<float>(m.floats).subspan(slot.floats, slot.float_count);
     if (slot.model_space) {

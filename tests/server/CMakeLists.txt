@@ -11,7 +11,9 @@ set(server_test_sources
   playback_test.cpp
   reload_test.cpp
   server_test.cpp
+  shared_frame_test.cpp
   slow_client_test.cpp
+  tick_scheduler_test.cpp
   tick_stats_test.cpp
 )
 inbetween_add_test(server_tests

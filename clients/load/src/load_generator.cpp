@@ -226,9 +226,14 @@ std::vector<std::uint8_t> list_message() {
   return proto::encode_envelope(b, 2, proto::CreateListClips(b));
 }
 
-std::vector<std::uint8_t> subscribe_message(const std::string& clip, std::uint32_t request_id) {
+std::vector<std::uint8_t> subscribe_message(const std::string& clip, std::uint32_t request_id,
+                                            bool compact) {
   flatbuffers::FlatBufferBuilder b;
-  auto subscribe = proto::CreateSubscribeDirect(b, clip.c_str());
+  const auto name = b.CreateString(clip);
+  proto::SubscribeBuilder request(b);
+  request.add_clip(name);
+  if (compact) request.add_encoding(proto::Encoding::Compact);
+  const auto subscribe = request.Finish();
   return proto::encode_envelope(b, request_id, subscribe);
 }
 
@@ -339,7 +344,7 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
   for (int s = 0; s < options.subscriptions_per_connection; ++s) {
     for (auto& connection : connections) {
       co_await connection->send(subscribe_message(clips[next_clip++ % clips.size()],
-                                                  std::uint32_t(100 + s)));
+                                                  std::uint32_t(100 + s), options.compact));
     }
   }
   const std::size_t wanted = std::size_t(options.subscriptions_per_connection);

@@ -103,6 +103,11 @@ void SampleJob::run() const {
   }
 }
 
+double sampled_time(const CompiledClip& clip, double time_s, LoopMode loop) {
+  const detail::ClipLayout& layout = clip.layout();
+  return detail::fast_map_time(time_s, layout.start_s, layout.duration_s, loop);
+}
+
 void sample(const CompiledClip& clip, SamplingContext& context, double time_s, LoopMode loop,
             std::span<Transform> local, std::span<float> floats, RotationBlend rotation_blend) {
   const SampleInstance instance{&clip, &context, time_s, loop, local, floats};

@@ -15,6 +15,7 @@
 
 #include "inbetween/asset.h"
 #include "inbetween/loader/load_animation_file.h"
+#include "inbetween/protocol/compact_codec.h"
 #include "inbetween/result.h"
 #include "inbetween/server/tick_evaluator.h"
 
@@ -27,18 +28,35 @@ struct FileStamp {
   bool operator==(const FileStamp&) const = default;
 };
 
+// What the server reads of a source clip once it is compiled: its time line and output size.
+struct ClipTimeline {
+  float start_time_s = 0.0f;
+  float end_time_s = 0.0f;
+  std::size_t floats = 0;
+
+  float start_time() const { return start_time_s; }
+  float end_time() const { return end_time_s; }
+  float duration() const { return end_time_s - start_time_s; }
+  std::size_t float_count() const { return floats; }
+};
+
 // One served clip. Immutable once built; subscriptions hold it by shared_ptr, so a reload that
-// replaces it never pulls data from under a frame being built.
+// replaces it never pulls data from under a frame being built. It keeps what serving needs (the
+// compiled keys, the skeleton, the time line), not the source Asset with its keys a second time.
 struct LibraryClip {
   std::string name;  // "DemoRig/walk", "Fox/Survey", "CesiumMan/0"
-  std::shared_ptr<const Asset> asset;
-  std::size_t clip_index = 0;  // into asset->clips
+  // Shared by every clip of the file.
+  std::shared_ptr<const Skeleton> rig;
+  ClipTimeline timeline;
   std::shared_ptr<const PreparedClip> prepared;
   // A name per float output: "JOINT/weights/K" for morph target K, or the property name.
   std::vector<std::string> float_names;
+  // The Compact quantisation of a frame of every joint (skeleton order): the range of each
+  // joint's sampled translation and scale over the clip (compact_ranges_of()), the default bits.
+  protocol::CompactScheme compact;
 
-  const Clip& clip() const { return asset->clips[clip_index]; }
-  const Skeleton& skeleton() const { return asset->skeleton; }
+  const ClipTimeline& clip() const { return timeline; }
+  const Skeleton& skeleton() const { return *rig; }
 };
 
 // Everything one source provides: a file's clips, or a built-in asset's.

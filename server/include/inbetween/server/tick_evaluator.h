@@ -12,6 +12,7 @@
 
 #include "inbetween/clip.h"
 #include "inbetween/math.h"
+#include "inbetween/protocol/compact_codec.h"
 #include "inbetween/result.h"
 #include "inbetween/skeleton.h"
 
@@ -24,6 +25,28 @@ struct PreparedClip;
 // clips). The error says what does not fit.
 Result<std::shared_ptr<const PreparedClip>> prepare_clip(const Clip& clip,
                                                          const Skeleton& skeleton);
+
+// The clip time the evaluator samples at for time_s (playback seconds before loop mapping) and
+// loop: the batch sampler's own mapping (batch::sampled_time), equal to map_time bit for bit.
+double sampled_time(const PreparedClip& clip, double time_s, LoopMode loop);
+
+// The range of every joint's translation and scale over a clip (skeleton order), for the Compact
+// encoding's quantisation (computed once, when the clip is loaded). Sampled, not read off the
+// keys: cubic splines overshoot their keys, and what matters is what the sampler produces. The
+// clip is sampled at kRangeSamplesPerSecond (at least kMinRangeSamples times over its duration,
+// both ends included), and every range that is not a single value is then widened by
+// kRangePadding of its extent (plus 1e-5) on each side, which covers what a cubic segment can
+// still overshoot between two samples. An axis that is constant over every sample keeps extent 0
+// (the encoding then sends nothing for it). Values outside a range are clamped by the encoder.
+struct CompactRanges {
+  std::vector<protocol::AxisRange> translation;
+  std::vector<protocol::AxisRange> scale;
+};
+inline constexpr double kRangeSamplesPerSecond = 480.0;
+inline constexpr std::size_t kMinRangeSamples = 256;
+inline constexpr std::size_t kMaxRangeSamples = 100000;
+inline constexpr float kRangePadding = 0.01f;
+CompactRanges compact_ranges_of(const PreparedClip& clip, const Skeleton& skeleton);
 
 // Per-subscription sampling state (key cursors that make forward playback cheap).
 class InstanceState {
@@ -57,8 +80,10 @@ class TickEvaluator {
     const PreparedClip* clip = nullptr;
     const Skeleton* skeleton = nullptr;
     InstanceState* state = nullptr;
-    // Seconds on the clip's time line, already mapped into [start, end] (map_time).
-    double clip_time_s = 0.0;
+    // Playback seconds before loop mapping, and the loop mode: the sampler maps them
+    // (sampled_time() says to what).
+    double time_s = 0.0;
+    LoopMode loop = LoopMode::kClamp;
     // Also compute model-space matrices (local_to_model) for this instance.
     bool model_space = false;
   };

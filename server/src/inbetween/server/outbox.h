@@ -27,7 +27,7 @@ inline std::span<const std::uint8_t> bytes_of(const Message& message) {
   return {message.data(), message.size()};
 }
 
-// Messages taken for one write, in order.
+// Messages taken for one write, in order (a shared frame is two: its head, then its tail).
 struct OutboxBatch {
   std::vector<Message> messages;
   std::size_t frames = 0;  // how many of them are pose frames
@@ -40,9 +40,10 @@ class Outbox {
   void push_control(Message message);
   std::size_t control_count() const { return control_.size(); }
 
-  // Stores the latest frame of a subscription. Returns true when an unsent frame of that
-  // subscription was replaced (and freed), which the caller counts as dropped.
-  bool put_frame(std::uint32_t subscription_id, Message message);
+  // Stores the latest frame of a subscription: message, followed on the wire by tail when it is
+  // not empty (a shared frame's borrowed body, shared_frame.h). Returns true when an unsent frame
+  // of that subscription was replaced (and freed), which the caller counts as dropped.
+  bool put_frame(std::uint32_t subscription_id, Message message, Message tail = Message());
 
   // Discards the unsent frame of a subscription, if any, and forgets the subscription
   // (unsubscribe, reload). Returns true when there was one.
@@ -65,7 +66,12 @@ class Outbox {
   std::deque<Message> control_;
   // A subscription's unsent frame (empty when none), kept from its first frame until
   // discard_frame(): the steady state of a tick neither inserts nor erases.
-  std::unordered_map<std::uint32_t, Message> frames_;
+  struct FrameSlot {
+    Message head;
+    Message tail;  // empty unless the frame is shared
+    std::size_t size() const { return head.size() + tail.size(); }
+  };
+  std::unordered_map<std::uint32_t, FrameSlot> frames_;
   std::deque<std::uint32_t> frame_order_;
   std::size_t pending_bytes_ = 0;
 };

@@ -25,6 +25,9 @@ struct LoadOptions {
   double warmup_s = 1.0;  // frames in the first warmup_s after subscribing are not counted
   double connect_timeout_s = 5.0;
   std::uint32_t max_message_bytes = 16u << 20;
+  // Subscribe with the Compact encoding (protocol 1.3) instead of float32. The generator counts
+  // and times frames; it does not decode their poses either way.
+  bool compact = false;
   // When set, checked every 50 ms: once it reads true the measured window ends there (a Ctrl-C),
   // and the report covers the time until then. Not owned; it must outlive run_load.
   const std::atomic<bool>* stop = nullptr;

@@ -57,6 +57,12 @@ struct SampleJob {
   void run() const;
 };
 
+// The clip time a job samples at for time_s and loop on clip's time line: map_time (clip.h) bit
+// for bit, as run() and WorkerPool::run map every instance, but without its fmod in the usual
+// cases. A caller that needs the time a frame shows (the pose server, which also groups
+// subscribers by it) asks here instead of mapping the time a second, slower way.
+double sampled_time(const CompiledClip& clip, double time_s, LoopMode loop);
+
 // Samples one instance on the calling thread: a SampleJob of one. Asserts what validate() checks.
 void sample(const CompiledClip& clip, SamplingContext& context, double time_s, LoopMode loop,
             std::span<Transform> local, std::span<float> floats,

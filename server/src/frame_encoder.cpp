@@ -1,0 +1,51 @@
+#include "inbetween/server/frame_encoder.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cstddef>
+#include <optional>
+
+#include "inbetween/protocol/pose_codec.h"
+
+namespace inbetween::server {
+
+void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, BufferPool& pool,
+                         std::span<protocol::QuantizedJoint> quantized, SharedFrame& out) {
+  const std::size_t n = fields.all_joints ? pose.local.size() : fields.joints.size();
+  // A bound on the bytes a joint takes (a compact key frame takes at most its float32 size).
+  const std::size_t joint_bytes = fields.space == protocol::Space::Local
+                                      ? sizeof(protocol::Transform)
+                                      : sizeof(protocol::Affine);
+  // Big enough for the frame and the builder's scratch: it never grows, and the buffer moves
+  // into the SharedFrame as it is.
+  flatbuffers::FlatBufferBuilder b(n * joint_bytes + pose.floats.size() * sizeof(float) + 512,
+                                   &pool);
+  // Id and sequence 0 but stored (HeaderFields::kPatchable): every subscriber's frame has this
+  // one layout, and head_for() patches the two fields in a copy of the head.
+  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s};
+  const std::span<const std::uint32_t> joints =
+      fields.all_joints ? std::span<const std::uint32_t>() : fields.joints;
+  if (fields.compact != nullptr) {
+    assert(fields.space == protocol::Space::Local && quantized.size() >= n);
+    const std::span<protocol::QuantizedJoint> frame_joints = quantized.first(n);
+    protocol::quantize_pose(*fields.compact, pose.local, joints, frame_joints);
+    protocol::encode_compact_pose_frame(b, header, *fields.compact, frame_joints, pose.floats);
+  } else if (fields.space == protocol::Space::Local) {
+    protocol::encode_pose_frame(b, header, pose.local, joints, pose.floats);
+  } else {
+    protocol::encode_pose_frame(b, header, pose.model, joints, pose.floats);
+  }
+  out.bytes = b.Release();
+
+  // FlatBuffers writes back to front: the tables built last (PoseFrame, the envelope) come first,
+  // so the two fields sit in the first hundred bytes or so, before the pose.
+  const std::optional<protocol::FrameHeaderOffsets> at =
+      protocol::locate_frame_header({out.bytes.data(), out.bytes.size()});
+  assert(at.has_value());
+  out.patch.subscription_id_offset = at->subscription_id;
+  out.patch.sequence_offset = at->sequence;
+  out.patch.head_bytes = std::max<std::uint32_t>(at->subscription_id + sizeof(std::uint32_t),
+                                                 at->sequence + sizeof(std::uint64_t));
+}
+
+}  // namespace inbetween::server

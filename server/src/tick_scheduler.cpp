@@ -1,0 +1,130 @@
+#include "inbetween/server/tick_scheduler.h"
+
+#include <algorithm>
+#include <bit>
+#include <cassert>
+#include <cstring>
+
+namespace inbetween::server {
+
+SubscriptionRef SubscriptionTable::add(Subscription sub) {
+  std::uint32_t slot;
+  if (free_.empty()) {
+    slot = std::uint32_t(slots_.size());
+    slots_.emplace_back();
+  } else {
+    slot = free_.back();
+    free_.pop_back();
+  }
+  Slot& s = slots_[slot];
+  ++s.generation;  // even (free) to odd (live)
+  s.sub.emplace(std::move(sub));
+  ++live_;
+  return {slot, s.generation};
+}
+
+Subscription* SubscriptionTable::find(SubscriptionRef ref) {
+  if (ref.slot >= slots_.size()) return nullptr;
+  Slot& s = slots_[ref.slot];
+  return s.generation == ref.generation && s.sub ? &*s.sub : nullptr;
+}
+
+const Subscription* SubscriptionTable::find(SubscriptionRef ref) const {
+  return const_cast<SubscriptionTable*>(this)->find(ref);
+}
+
+bool SubscriptionTable::remove(SubscriptionRef ref) {
+  if (find(ref) == nullptr) return false;
+  Slot& s = slots_[ref.slot];
+  s.sub.reset();
+  ++s.generation;  // odd to even: every ref to it is stale from now on
+  free_.push_back(ref.slot);
+  --live_;
+  return true;
+}
+
+namespace {
+
+std::uint64_t mix(std::uint64_t h, std::uint64_t v) {
+  // A 64-bit multiplicative mix (splitmix64's finaliser) over an FNV-style combination.
+  h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
+  h ^= h >> 30;
+  h *= 0xbf58476d1ce4e5b9ull;
+  h ^= h >> 27;
+  return h;
+}
+
+std::uint64_t bits_of(double d) {
+  std::uint64_t u;
+  std::memcpy(&u, &d, sizeof u);
+  return u;
+}
+
+// What makes two subscribers' frames equal but for id and sequence.
+bool same_frame(const TickPlan::Group& g, const Subscription& sub, double clip_time_s) {
+  return g.clip == sub.clip.get() && bits_of(g.clip_time_s) == bits_of(clip_time_s) &&
+         g.space == sub.space && g.compact == sub.compact.get() && g.all_joints == sub.requested_joints.empty() &&
+         (g.all_joints || *g.joints == sub.joints);
+}
+
+}  // namespace
+
+void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
+  plan.groups.clear();
+  plan.due.clear();
+  // A table at most half full: its size is a power of two at least twice the subscriptions.
+  const std::size_t want = std::bit_ceil(std::max<std::size_t>(16, 2 * table_.size()));
+  if (group_index_.size() < want) {
+    group_index_.resize(want);
+    group_hash_.resize(want);
+  }
+  const std::size_t mask = group_index_.size() - 1;
+  std::fill(group_index_.begin(), group_index_.end(), 0u);  // 0: empty; else group index + 1
+
+  bool sorted = true;
+  for (std::size_t slot = 0; slot < table_.slot_count(); ++slot) {
+    Subscription* sub = table_.at_slot(slot);
+    if (sub == nullptr || !sub->schedule.due(tick)) continue;
+    const double time_s = sub->playback.time_at(tick, tick_hz);
+    const double clip_time_s = sampled_time(*sub->clip->prepared, time_s, sub->loop);
+    std::uint64_t h = mix(mix(mix(std::uint64_t(std::uintptr_t(sub->clip.get())),
+                                  bits_of(clip_time_s)),
+                              std::uint64_t(sub->space)),
+                          std::uint64_t(std::uintptr_t(sub->compact.get())) ^
+                              sub->requested_joints.size());
+    for (const std::uint32_t j : sub->joints) {
+      if (sub->requested_joints.empty()) break;  // every joint: the clip says which
+      h = mix(h, j);
+    }
+    std::size_t i = std::size_t(h) & mask;
+    std::uint32_t group = 0;
+    for (;; i = (i + 1) & mask) {
+      const std::uint32_t entry = group_index_[i];
+      if (entry == 0) {
+        group = std::uint32_t(plan.groups.size());
+        group_index_[i] = group + 1;
+        group_hash_[i] = h;
+        plan.groups.push_back({sub->clip.get(), time_s, sub->loop, clip_time_s, sub->space,
+                               sub->compact.get(), table_.ref_at(slot), &sub->joints, sub->requested_joints.empty(),
+                               0});
+        break;
+      }
+      if (group_hash_[i] == h && same_frame(plan.groups[entry - 1], *sub, clip_time_s)) {
+        group = entry - 1;
+        break;
+      }
+    }
+    ++plan.groups[group].members;
+    if (!plan.due.empty() && plan.due.back().connection > sub->connection) sorted = false;
+    plan.due.push_back({table_.ref_at(slot), sub->connection, group});
+  }
+  // Slots are mostly in subscription order, which is mostly connection order: sort only when not
+  // (std::sort, which needs no buffer; slot order breaks ties, so the order is deterministic).
+  if (!sorted) {
+    std::sort(plan.due.begin(), plan.due.end(), [](const TickPlan::Due& a, const TickPlan::Due& b) {
+      return a.connection != b.connection ? a.connection < b.connection : a.ref.slot < b.ref.slot;
+    });
+  }
+}
+
+}  // namespace inbetween::server
