@@ -145,7 +145,8 @@ void run_batch(benchmark::State& state, const RealClip& real, SimdTarget target,
   const SampleJob job{instances};
   std::size_t frame = 0;
   for (auto _ : state) {
-    for (std::size_t i = 0; i < count; ++i) instances[i].time_s = time_of(access, randoms, frame, i);
+    for (std::size_t i = 0; i < count; ++i)
+      instances[i].time_s = time_of(access, randoms, frame, i);
     ++frame;
     job.run();
     benchmark::DoNotOptimize(locals.data());
@@ -205,12 +206,16 @@ void register_all() {
           [&real, access](benchmark::State& state) { run_reference(state, real, access); })
           ->ComputeStatistics("min", min_of);
       for (SimdTarget target : targets) {
-        const std::string name = "BM_Clip/" + real.name + "/" + batch::to_string(target);
-        benchmark::RegisterBenchmark((name + suffix).c_str(),
-                                     [&real, target, access](benchmark::State& state) {
-                                       run_batch(state, real, target, {}, access);
-                                     })
-            ->ComputeStatistics("min", min_of);
+        for (const bool quantize : {false, true}) {
+          CompileOptions options;
+          options.quantize = quantize;
+          const std::string name =
+              "BM_Clip/" + real.name + "/" + batch::to_string(target) + (quantize ? "-q16" : "");
+          benchmark::RegisterBenchmark((name + suffix).c_str(), [&real, target, options,
+                                                                 access](benchmark::State& state) {
+            run_batch(state, real, target, options, access);
+          })->ComputeStatistics("min", min_of);
+        }
       }
     }
   }

@@ -65,6 +65,21 @@ HWY_INLINE V InvSqrt(D d, V x) {
 #endif
 }
 
+// out = ±q / |q| (norm2 = |q|², the sign bits from sign_bits). On x86 the hardware estimate of
+// 1/√x plus one Newton step r(3 − x r²)/2, arranged so that q · r runs beside the refinement:
+// four dependent steps after the estimate instead of six.
+HWY_INLINE void Normalize(D d, const V* q, V norm2, VU sign_bits, V* out) {
+#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128 && HWY_TARGET != HWY_SCALAR
+  const V r = hn::ApproximateReciprocalSqrt(norm2);
+  const V signed_r = hn::Xor(r, hn::BitCast(d, sign_bits));
+  const V refine = hn::NegMulAdd(hn::Mul(norm2, hn::Set(d, 0.5f)), hn::Mul(r, r), hn::Set(d, 1.5f));
+  for (int i = 0; i < 4; ++i) out[i] = hn::Mul(hn::Mul(q[i], signed_r), refine);
+#else
+  const V scale = hn::Xor(InvSqrt(d, norm2), hn::BitCast(d, sign_bits));
+  for (int i = 0; i < 4; ++i) out[i] = hn::Mul(q[i], scale);
+#endif
+}
+
 // 1 / x for key intervals x > 0. On x86 the hardware estimate (≤ 2⁻¹² or 2⁻¹⁴ relative) plus one
 // Newton step is good to about 1e-7 and costs a few cycles, where a division of 16 floats costs
 // ten or more; elsewhere the exact quotient.
@@ -89,23 +104,28 @@ HWY_INLINE V Reciprocal(D d, V x) {
 // Both errors change the weight ratio by less than float rounding does, so the result is SLERP
 // to float precision for any angle up to keys 180° apart (θ = π/2), and exactly lerp at θ = 0.
 HWY_INLINE void SlerpWeights(D d, V dot, V s, V one_minus_s, V& wa, V& wb) {
+  // Few joints mean few lane groups, and then this chain's latency, not the number of
+  // instructions, is what a pose costs: the polynomials are evaluated by Estrin's scheme (powers
+  // beside partial sums) rather than Horner's, and s² y, (1 − s)² y are formed beside A(y).
   const V y = hn::Max(hn::NegMulAdd(hn::Set(d, 2.0f), dot, hn::Set(d, 2.0f)), hn::Zero(d));
-  V a = hn::Set(d, 2.440230559e-05f);
-  a = hn::MulAdd(a, y, hn::Set(d, -5.234688665e-05f));
-  a = hn::MulAdd(a, y, hn::Set(d, 2.349799324e-04f));
-  a = hn::MulAdd(a, y, hn::Set(d, 6.094810114e-04f));
-  a = hn::MulAdd(a, y, hn::Set(d, 4.718215974e-03f));
-  a = hn::MulAdd(a, y, hn::Set(d, 4.166273817e-02f));
-  a = hn::MulAdd(a, y, hn::Set(d, 1.000000081e+00f));
-  const V theta2 = hn::Mul(y, hn::Mul(a, a));
-  const V u = hn::Mul(hn::Mul(s, s), theta2);
-  const V v = hn::Mul(hn::Mul(one_minus_s, one_minus_s), theta2);
+  const V y2 = hn::Mul(y, y);
+  const V y4 = hn::Mul(y2, y2);
+  const V a01 = hn::MulAdd(hn::Set(d, 4.166273817e-02f), y, hn::Set(d, 1.000000081e+00f));
+  const V a23 = hn::MulAdd(hn::Set(d, 6.094810114e-04f), y, hn::Set(d, 4.718215974e-03f));
+  const V a45 = hn::MulAdd(hn::Set(d, -5.234688665e-05f), y, hn::Set(d, 2.349799324e-04f));
+  const V a03 = hn::MulAdd(a23, y2, a01);
+  const V a46 = hn::MulAdd(hn::Set(d, 2.440230559e-05f), y2, a45);
+  const V a = hn::MulAdd(a46, y4, a03);
+  const V a2 = hn::Mul(a, a);
+  // θ² = y · A(y)²; u = s² θ², v = (1 − s)² θ².
+  const V u = hn::Mul(hn::Mul(hn::Mul(s, s), y), a2);
+  const V v = hn::Mul(hn::Mul(hn::Mul(one_minus_s, one_minus_s), y), a2);
   auto sinc = [d](V w) {
-    V p = hn::Set(d, 2.605092958e-06f);
-    p = hn::MulAdd(p, w, hn::Set(d, -1.980901107e-04f));
-    p = hn::MulAdd(p, w, hn::Set(d, 8.333050087e-03f));
-    p = hn::MulAdd(p, w, hn::Set(d, -1.666665794e-01f));
-    return hn::MulAdd(p, w, hn::Set(d, 9.999999957e-01f));
+    const V w2 = hn::Mul(w, w);
+    const V p01 = hn::MulAdd(hn::Set(d, -1.666665794e-01f), w, hn::Set(d, 9.999999957e-01f));
+    const V p23 = hn::MulAdd(hn::Set(d, -1.980901107e-04f), w, hn::Set(d, 8.333050087e-03f));
+    const V p24 = hn::MulAdd(hn::Set(d, 2.605092958e-06f), w2, p23);
+    return hn::MulAdd(p24, w2, p01);
   };
   wa = hn::Mul(one_minus_s, sinc(v));
   wb = hn::Mul(s, sinc(u));
@@ -124,6 +144,9 @@ struct GridRows {
   HWY_INLINE V A(D d, int row) const { return hn::LoadU(d, a + std::size_t(row) * stride); }
   HWY_INLINE V B(D d, int row) const { return hn::LoadU(d, b + std::size_t(row) * stride); }
   HWY_INLINE VU SignBits(D d) const { return hn::ShiftLeft<31>(hn::BitCast(DU(), A(d, 3))); }
+  static constexpr float kRawScale = 1.0f;
+  HWY_INLINE V RawA(D d, int row) const { return A(d, row); }
+  HWY_INLINE V RawB(D d, int row) const { return B(d, row); }
 };
 
 // Quantized vec3 rows: uint16 codes decoded as offset + code · scale (per row and lane).
@@ -154,8 +177,11 @@ struct QuantizedQuatRows {
     const auto* codes = reinterpret_cast<const std::int16_t*>(q + std::size_t(row) * stride);
     return hn::PromoteTo(DI(), hn::LoadU(d16, codes));
   }
+  static constexpr float kRawScale = 1.0f / 32767.0f;
+  HWY_INLINE V RawA(D d, int row) const { return hn::ConvertTo(d, Code(a, row)); }
+  HWY_INLINE V RawB(D d, int row) const { return hn::ConvertTo(d, Code(b, row)); }
   HWY_INLINE V Decode(D d, const std::uint16_t* q, int row) const {
-    return hn::Mul(hn::ConvertTo(d, Code(q, row)), hn::Set(d, 1.0f / 32767.0f));
+    return hn::Mul(hn::ConvertTo(d, Code(q, row)), hn::Set(d, kRawScale));
   }
   HWY_INLINE V A(D d, int row) const { return Decode(d, a, row); }
   HWY_INLINE V B(D d, int row) const { return Decode(d, b, row); }
@@ -346,25 +372,27 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
     if constexpr (I == Interpolation::kCubic) {
       Interpolate<4, I>(d, rows, p, q);
     } else {
+      // Raw rows: quantized rows skip their decoding scale here, since the result is normalised
+      // anyway; only the dot product, which the weights read, needs it (Rows::kRawScale²).
       V a[4], b[4];
-      for (int r = 0; r < 4; ++r) a[r] = rows.A(d, r), b[r] = rows.B(d, r);
+      for (int r = 0; r < 4; ++r) a[r] = rows.RawA(d, r), b[r] = rows.RawB(d, r);
       sign_bits = rows.SignBits(d);
       V wa = p.one_minus_s, wb = p.s;
       if constexpr (kSlerp) {
-        V dot = hn::Mul(a[0], b[0]);
-        dot = hn::MulAdd(a[1], b[1], dot);
-        dot = hn::MulAdd(a[2], b[2], dot);
-        dot = hn::MulAdd(a[3], b[3], dot);
+        // Summed as a tree: two short chains rather than one long one.
+        const V dot01 = hn::MulAdd(a[1], b[1], hn::Mul(a[0], b[0]));
+        const V dot23 = hn::MulAdd(a[3], b[3], hn::Mul(a[2], b[2]));
+        V dot = hn::Add(dot01, dot23);
+        if constexpr (Rows::kRawScale != 1.0f) {
+          dot = hn::Mul(dot, hn::Set(d, Rows::kRawScale * Rows::kRawScale));
+        }
         SlerpWeights(d, dot, p.s, p.one_minus_s, wa, wb);
       }
       for (int r = 0; r < 4; ++r) q[r] = hn::MulAdd(a[r], wa, hn::Mul(b[r], wb));
     }
-    V norm2 = hn::Mul(q[0], q[0]);
-    norm2 = hn::MulAdd(q[1], q[1], norm2);
-    norm2 = hn::MulAdd(q[2], q[2], norm2);
-    norm2 = hn::MulAdd(q[3], q[3], norm2);
-    const V scale = hn::Xor(InvSqrt(d, norm2), hn::BitCast(d, sign_bits));
-    for (int r = 0; r < 4; ++r) out[r] = hn::Mul(q[r], scale);
+    const V norm2 = hn::Add(hn::MulAdd(q[1], q[1], hn::Mul(q[0], q[0])),
+                            hn::MulAdd(q[3], q[3], hn::Mul(q[2], q[2])));
+    Normalize(d, q, norm2, sign_bits, out);
   }
 }
 
