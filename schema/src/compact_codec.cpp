@@ -104,8 +104,8 @@ class BitReader {
     while (got < bits) {
       const int offset = int(position_ & 7u);
       const int take = std::min(8 - offset, bits - got);
-      const std::uint32_t chunk = (std::uint32_t(bytes_[position_ >> 3]) >> offset) &
-                                  ((std::uint32_t(1) << take) - 1u);
+      const std::uint32_t chunk =
+          (std::uint32_t(bytes_[position_ >> 3]) >> offset) & ((std::uint32_t(1) << take) - 1u);
       v |= chunk << got;
       got += take;
       position_ += std::size_t(take);
@@ -168,17 +168,20 @@ void put_joints(Sink& sink, const CompactScheme& scheme, std::span<const Quantiz
     bool t_active[3], s_active[3];
     const int t_count = active_axes(scheme.translation[k], t_active);
     const int s_count = active_axes(scheme.scale[k], s_active);
+    const bool fixed = scheme.is_fixed(k);
     if (!delta) {
-      put_rotation(sink, q, scheme.rotation_bits);
+      if (!fixed) put_rotation(sink, q, scheme.rotation_bits);
       put_axes(sink, q.translation, t_active, scheme.translation_bits);
       put_axes(sink, q.scale, s_active, scheme.scale_bits);
       continue;
     }
     const QuantizedJoint& b = base[k];
-    // Rotation: 0 unchanged; 10 + width + three differences; 11 + a whole rotation (the largest
-    // component changed, so the differences would mean nothing).
-    if (q.largest == b.largest && q.rotation[0] == b.rotation[0] &&
-        q.rotation[1] == b.rotation[1] && q.rotation[2] == b.rotation[2]) {
+    // Rotation (unless fixed): 0 unchanged; 10 + width + three differences; 11 + a whole rotation
+    // (the largest component changed, so the differences would mean nothing).
+    if (fixed) {
+      // Nothing: the layout carries it.
+    } else if (q.largest == b.largest && q.rotation[0] == b.rotation[0] &&
+               q.rotation[1] == b.rotation[1] && q.rotation[2] == b.rotation[2]) {
       sink.put(0, 1);
     } else if (q.largest == b.largest) {
       std::uint32_t z[3];
@@ -221,7 +224,9 @@ CompactRangeBuilder::CompactRangeBuilder(std::size_t frame_joints)
     : translation_min_(frame_joints, glm::vec3(std::numeric_limits<float>::max())),
       translation_max_(frame_joints, glm::vec3(std::numeric_limits<float>::lowest())),
       scale_min_(translation_min_),
-      scale_max_(translation_max_) {}
+      scale_max_(translation_max_),
+      first_rotation_(frame_joints),
+      rotation_constant_(frame_joints, 1) {}
 
 void CompactRangeBuilder::add(std::span<const inbetween::Transform> pose,
                               std::span<const std::uint32_t> joints) {
@@ -233,6 +238,12 @@ void CompactRangeBuilder::add(std::span<const inbetween::Transform> pose,
     translation_max_[k] = glm::max(translation_max_[k], t.translation);
     scale_min_[k] = glm::min(scale_min_[k], t.scale);
     scale_max_[k] = glm::max(scale_max_[k], t.scale);
+    if (empty_) {
+      first_rotation_[k] = t.rotation;
+    } else if (!(t.rotation.x == first_rotation_[k].x && t.rotation.y == first_rotation_[k].y &&
+                 t.rotation.z == first_rotation_[k].z && t.rotation.w == first_rotation_[k].w)) {
+      rotation_constant_[k] = 0;
+    }
   }
   empty_ = false;
 }
@@ -260,7 +271,35 @@ CompactScheme CompactRangeBuilder::build() const {
     scheme.translation[k] = range(translation_min_[k], translation_max_[k]);
     scheme.scale[k] = range(scale_min_[k], scale_max_[k]);
   }
+  if (!empty_ && std::find(rotation_constant_.begin(), rotation_constant_.end(), std::uint8_t(1)) !=
+                     rotation_constant_.end()) {
+    scheme.rotation_fixed = rotation_constant_;
+    scheme.rotation_value = first_rotation_;
+  }
   return scheme;
+}
+
+CompactScheme select_frame_joints(const CompactScheme& scheme,
+                                  std::span<const std::uint32_t> joints) {
+  CompactScheme out;
+  out.rotation_bits = scheme.rotation_bits;
+  out.translation_bits = scheme.translation_bits;
+  out.scale_bits = scheme.scale_bits;
+  out.key_interval = scheme.key_interval;
+  bool any_fixed = false;
+  for (const std::uint32_t j : joints) {
+    assert(j < scheme.joint_count());
+    out.translation.push_back(scheme.translation[j]);
+    out.scale.push_back(scheme.scale[j]);
+    any_fixed |= scheme.is_fixed(j);
+  }
+  if (any_fixed) {
+    for (const std::uint32_t j : joints) {
+      out.rotation_fixed.push_back(scheme.rotation_fixed[j]);
+      out.rotation_value.push_back(scheme.rotation_value[j]);
+    }
+  }
+  return out;
 }
 
 void quantize_pose(const CompactScheme& scheme, std::span<const inbetween::Transform> pose,
@@ -271,6 +310,16 @@ void quantize_pose(const CompactScheme& scheme, std::span<const inbetween::Trans
   for (std::size_t k = 0; k < out.size(); ++k) {
     const inbetween::Transform& t = pose[joints.empty() ? k : joints[k]];
     QuantizedJoint& q = out[k];
+    q.largest = 0;
+    q.rotation[0] = q.rotation[1] = q.rotation[2] = 0;
+    for (int a = 0; a < 3; ++a) {
+      const AxisRange& tr = scheme.translation[k];
+      const AxisRange& sr = scheme.scale[k];
+      q.translation[a] =
+          quantize_axis(t.translation[a], tr.min[a], tr.extent[a], scheme.translation_bits);
+      q.scale[a] = quantize_axis(t.scale[a], sr.min[a], sr.extent[a], scheme.scale_bits);
+    }
+    if (scheme.is_fixed(k)) continue;
     double c[4] = {t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w};
     const double norm = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3]);
     if (!(norm > 0.0) || !std::isfinite(norm)) {
@@ -287,16 +336,8 @@ void quantize_pose(const CompactScheme& scheme, std::span<const inbetween::Trans
     q.largest = std::uint8_t(largest);
     for (int i = 0, j = 0; i < 4; ++i) {
       if (i == largest) continue;
-      q.rotation[j++] = std::uint16_t(
-          std::min(rotation_max, quantize_unit((sign * c[i] * kSqrt2 + 1.0) * 0.5,
-                                               scheme.rotation_bits)));
-    }
-    for (int a = 0; a < 3; ++a) {
-      const AxisRange& tr = scheme.translation[k];
-      const AxisRange& sr = scheme.scale[k];
-      q.translation[a] =
-          quantize_axis(t.translation[a], tr.min[a], tr.extent[a], scheme.translation_bits);
-      q.scale[a] = quantize_axis(t.scale[a], sr.min[a], sr.extent[a], scheme.scale_bits);
+      q.rotation[j++] = std::uint16_t(std::min(
+          rotation_max, quantize_unit((sign * c[i] * kSqrt2 + 1.0) * 0.5, scheme.rotation_bits)));
     }
   }
 }
@@ -316,8 +357,9 @@ void dequantize_pose(const CompactScheme& scheme, std::span<const QuantizedJoint
     double c[4];
     for (int i = 0, j = 0; i < 4; ++i) c[i] = i == q.largest ? largest : r[j++];
     inbetween::Transform& t = out[k];
-    t.rotation = glm::quat(float(c[3] / norm), float(c[0] / norm), float(c[1] / norm),
-                           float(c[2] / norm));
+    t.rotation = scheme.is_fixed(k) ? scheme.rotation_value[k]
+                                    : glm::quat(float(c[3] / norm), float(c[0] / norm),
+                                                float(c[1] / norm), float(c[2] / norm));
     for (int a = 0; a < 3; ++a) {
       const AxisRange& tr = scheme.translation[k];
       const AxisRange& sr = scheme.scale[k];
@@ -383,13 +425,27 @@ flatbuffers::Offset<CompactLayout> write_compact_layout(flatbuffers::FlatBufferB
   const auto t_extent = vectors(scheme.translation, true);
   const auto s_min = vectors(scheme.scale, false);
   const auto s_extent = vectors(scheme.scale, true);
+  flatbuffers::Offset<flatbuffers::Vector<std::uint8_t>> fixed;
+  flatbuffers::Offset<flatbuffers::Vector<const Quat*>> values;
+  if (!scheme.rotation_fixed.empty()) {
+    assert(scheme.rotation_fixed.size() == scheme.joint_count() &&
+           scheme.rotation_value.size() == scheme.joint_count());
+    fixed = b.CreateVector(scheme.rotation_fixed);
+    Quat* out = nullptr;
+    values = b.CreateUninitializedVectorOfStructs(scheme.rotation_value.size(), &out);
+    for (std::size_t k = 0; k < scheme.rotation_value.size(); ++k) {
+      const glm::quat& q = scheme.rotation_value[k];
+      out[k] = Quat(q.x, q.y, q.z, q.w);
+    }
+  }
   return CreateCompactLayout(b, std::uint8_t(scheme.rotation_bits),
                              std::uint8_t(scheme.translation_bits), std::uint8_t(scheme.scale_bits),
-                             t_min, t_extent, s_min, s_extent, scheme.key_interval);
+                             t_min, t_extent, s_min, s_extent, scheme.key_interval, fixed, values);
 }
 
 Result<CompactScheme> read_compact_scheme(const CompactLayout* layout, std::size_t frame_joints) {
-  if (layout == nullptr) return make_error("a Compact subscription's Subscribed has no compact layout");
+  if (layout == nullptr)
+    return make_error("a Compact subscription's Subscribed has no compact layout");
   CompactScheme scheme;
   scheme.rotation_bits = layout->rotation_bits();
   scheme.translation_bits = layout->translation_bits();
@@ -418,6 +474,26 @@ Result<CompactScheme> read_compact_scheme(const CompactLayout* layout, std::size
                         " frame joints");
     }
   }
+  const auto* fixed = layout->rotation_fixed();
+  const auto* values = layout->rotation_value();
+  if (fixed != nullptr || values != nullptr) {
+    const std::size_t fixed_size = fixed == nullptr ? 0 : fixed->size();
+    const std::size_t values_size = values == nullptr ? 0 : values->size();
+    if (fixed_size != frame_joints || values_size != frame_joints) {
+      return make_error("compact layout: rotation_fixed and rotation_value have ", fixed_size,
+                        " and ", values_size, " entries for ", frame_joints, " frame joints");
+    }
+    for (std::size_t k = 0; k < frame_joints; ++k) {
+      const Quat& q = *values->Get(flatbuffers::uoffset_t(k));
+      const bool is_fixed = fixed->Get(flatbuffers::uoffset_t(k)) != 0;
+      if (is_fixed && !(std::isfinite(q.x()) && std::isfinite(q.y()) && std::isfinite(q.z()) &&
+                        std::isfinite(q.w()))) {
+        return make_error("compact layout: frame joint ", k, "'s fixed rotation is not finite");
+      }
+      scheme.rotation_fixed.push_back(is_fixed ? 1 : 0);
+      scheme.rotation_value.emplace_back(q.w(), q.x(), q.y(), q.z());
+    }
+  }
   scheme.translation.resize(frame_joints);
   scheme.scale.resize(frame_joints);
   for (std::size_t k = 0; k < frame_joints; ++k) {
@@ -430,7 +506,8 @@ Result<CompactScheme> read_compact_scheme(const CompactLayout* layout, std::size
     for (const AxisRange* r : {&scheme.translation[k], &scheme.scale[k]}) {
       for (int a = 0; a < 3; ++a) {
         if (!std::isfinite(r->min[a]) || !std::isfinite(r->extent[a]) || r->extent[a] < 0.0f) {
-          return make_error("compact layout: frame joint ", k, " has a range that is not finite "
+          return make_error("compact layout: frame joint ", k,
+                            " has a range that is not finite "
                             "or has a negative extent");
         }
       }
@@ -484,10 +561,13 @@ Status decode_compact_joints(const CompactScheme& scheme, std::span<const std::u
   if (out.size() != n || scheme.scale.size() != n) {
     return make_error("compact frame: ", out.size(), " joints to decode for a layout of ", n);
   }
+  if (!scheme.rotation_fixed.empty() &&
+      (scheme.rotation_fixed.size() != n || scheme.rotation_value.size() != n)) {
+    return make_error("compact frame: the layout's fixed rotations are not one per joint");
+  }
   const bool delta = !base.empty();
   if (delta && base.size() != n) {
-    return make_error("compact frame: the delta base has ", base.size(), " joints, the layout ",
-                      n);
+    return make_error("compact frame: the delta base has ", base.size(), " joints, the layout ", n);
   }
   BitReader in(bits);
   const auto get_rotation = [&](QuantizedJoint& q) {
@@ -506,8 +586,14 @@ Status decode_compact_joints(const CompactScheme& scheme, std::span<const std::u
     bool t_active[3], s_active[3];
     const int t_count = active_axes(scheme.translation[k], t_active);
     const int s_count = active_axes(scheme.scale[k], s_active);
+    const bool fixed = scheme.is_fixed(k);
+    if (fixed) {
+      q.largest = 0;
+      q.rotation[0] = q.rotation[1] = q.rotation[2] = 0;
+    }
     if (!delta) {
-      if (!get_rotation(q) || !get_axes(in, q.translation, t_active, scheme.translation_bits) ||
+      if ((!fixed && !get_rotation(q)) ||
+          !get_axes(in, q.translation, t_active, scheme.translation_bits) ||
           !get_axes(in, q.scale, s_active, scheme.scale_bits)) {
         return truncated(k);
       }
@@ -515,8 +601,11 @@ Status decode_compact_joints(const CompactScheme& scheme, std::span<const std::u
     }
     const QuantizedJoint& b = base[k];
     std::uint32_t changed = 0, whole = 0;
-    if (!in.get(1, &changed)) return truncated(k);
-    if (!changed) {
+    if (fixed) {
+      // No rotation field.
+    } else if (!in.get(1, &changed)) {
+      return truncated(k);
+    } else if (!changed) {
       q.largest = b.largest;
       for (int i = 0; i < 3; ++i) q.rotation[i] = b.rotation[i];
     } else {

@@ -73,8 +73,7 @@ void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeade
   const auto local = joint_vector<Transform>(
       builder, pose, joints, [](const inbetween::Transform& t) { return to_wire(t); });
   const auto floats_offset = float_vector(builder, floats);
-  finish_envelope(builder, 0,
-                  finish_pose_frame(builder, header, local, {}, floats_offset, fields));
+  finish_envelope(builder, 0, finish_pose_frame(builder, header, local, {}, floats_offset, fields));
 }
 
 void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeader& header,
@@ -84,15 +83,14 @@ void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeade
   const auto local =
       joint_vector<Transform>(builder, pose, joints, [](const Transform& t) { return t; });
   const auto floats_offset = float_vector(builder, floats);
-  finish_envelope(builder, 0,
-                  finish_pose_frame(builder, header, local, {}, floats_offset, fields));
+  finish_envelope(builder, 0, finish_pose_frame(builder, header, local, {}, floats_offset, fields));
 }
 
 void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeader& header,
                        std::span<const glm::mat4> model, std::span<const std::uint32_t> joints,
                        std::span<const float> floats, HeaderFields fields) {
-  const auto matrices = joint_vector<Affine>(builder, model, joints,
-                                             [](const glm::mat4& m) { return to_wire(m); });
+  const auto matrices =
+      joint_vector<Affine>(builder, model, joints, [](const glm::mat4& m) { return to_wire(m); });
   const auto floats_offset = float_vector(builder, floats);
   finish_envelope(builder, 0,
                   finish_pose_frame(builder, header, {}, matrices, floats_offset, fields));

@@ -101,8 +101,8 @@ int main(int argc, char** argv) {
   flatbuffers::FlatBufferBuilder sb;
   protocol::encode_subscribed(sb, 0, content);
   append(sb);
-  const auto* subscribed = protocol::GetSizePrefixedEnvelope(sb.GetBufferPointer())
-                               ->message_as_Subscribed();
+  const auto* subscribed =
+      protocol::GetSizePrefixedEnvelope(sb.GetBufferPointer())->message_as_Subscribed();
   auto info = client::read_subscription(*subscribed);
   if (!info) return fail(info.error().message);
   client::FrameDecoder decoder(*info);
@@ -118,8 +118,8 @@ int main(int argc, char** argv) {
         key ? protocol::CompactBase{} : protocol::CompactBase{std::uint64_t(i - 2), sent[i - 2]};
     flatbuffers::FlatBufferBuilder b;
     protocol::encode_compact_pose_frame(
-        b, {1, std::uint64_t(i), 5000 + std::uint64_t(i), 1'000'000'000 + i, i / 60.0}, scheme,
-        q, {}, base);
+        b, {1, std::uint64_t(i), 5000 + std::uint64_t(i), 1'000'000'000 + i, i / 60.0}, scheme, q,
+        {}, base);
     append(b);
     sent.push_back(q);
     const std::vector<std::uint8_t> message(b.GetBufferSpan().begin(), b.GetBufferSpan().end());
@@ -135,8 +135,8 @@ int main(int argc, char** argv) {
       const double distance = glm::length(glm::dvec3(frame.local[k].translation) -
                                           glm::dvec3(source[i][k].translation));
       if (angle > rotation_bound + 1e-6 ||
-          distance > protocol::axis_error_bound(scheme.translation[k], scheme.translation_bits) +
-                         1e-6) {
+          distance >
+              protocol::axis_error_bound(scheme.translation[k], scheme.translation_bits) + 1e-6) {
         return fail("frame " + std::to_string(i) + " joint " + std::to_string(k) +
                     ": C++ decoding outside the bounds (rotation " + std::to_string(angle) +
                     " rad, translation " + std::to_string(distance) + " m)");
@@ -161,7 +161,7 @@ int main(int argc, char** argv) {
   std::ofstream(out_dir / "stream.bin", std::ios::binary)
       .write(reinterpret_cast<const char*>(stream.data()), std::streamsize(stream.size()));
   std::ofstream(out_dir / "expected.json") << expected.dump();
-  std::cout << "compact_stream_fixture: " << kFrames << " frames, " << stream.size()
-            << " bytes → " << out_dir << "\n";
+  std::cout << "compact_stream_fixture: " << kFrames << " frames, " << stream.size() << " bytes → "
+            << out_dir << "\n";
   return 0;
 }

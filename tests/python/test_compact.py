@@ -104,6 +104,10 @@ class CompactCrossCheck(unittest.TestCase):
         decoder, frames = decode_offline(stream)
         self.assertEqual(decoder.subscription.encoding, "compact")
         self.assertEqual(decoder.subscription.compact.rotation_bits, 13)
+        # The walk leaves most joints' rotations alone: both kinds of joint are exercised.
+        fixed = decoder.subscription.compact.fixed_rotations
+        self.assertIsNotNone(fixed)
+        self.assertTrue(any(q is None for q in fixed) and any(q is not None for q in fixed))
         self.check_frames(frames, expected)
 
     def test_the_client_decodes_and_acknowledges_a_stream_from_a_socket(self):

@@ -69,8 +69,8 @@ std::vector<glm::quat> test_rotations() {
     for (double& v : c) v = (rng() & 1 ? 0.5 : -0.5) + tiny(rng);
     add(c[0], c[1], c[2], c[3]);
   }
-  for (int k = 0; k < 2000; ++k) add(tiny(rng), tiny(rng), tiny(rng), 1.0);    // near identity
-  for (int k = 0; k < 2000; ++k) add(tiny(rng), tiny(rng), tiny(rng), -1.0);   // negative w
+  for (int k = 0; k < 2000; ++k) add(tiny(rng), tiny(rng), tiny(rng), 1.0);   // near identity
+  for (int k = 0; k < 2000; ++k) add(tiny(rng), tiny(rng), tiny(rng), -1.0);  // negative w
   for (int k = 0; k < 2000; ++k) add(n(rng), n(rng), n(rng), -std::fabs(n(rng)) - 2.0);
   for (int axis = 0; axis < 4; ++axis) {
     for (const double s : {1.0, -1.0}) {
@@ -144,8 +144,8 @@ TEST(CompactTranslation, ErrorStaysWithinTheBoundForAPlusMinus5MetreRange) {
   // Half a float32 ulp at 5 m, on each of three axes.
   const double float_rounding = std::sqrt(3.0) * 0.5 * std::pow(2.0, -21);
   for (std::size_t k = 0; k < pose.size(); ++k) {
-    const double error = glm::length(glm::dvec3(back[k].translation) -
-                                     glm::dvec3(pose[k].translation));
+    const double error =
+        glm::length(glm::dvec3(back[k].translation) - glm::dvec3(pose[k].translation));
     ASSERT_LE(error, bound + float_rounding) << "translation " << k;
   }
   EXPECT_EQ(back[0].translation, glm::vec3(-5.0f));
@@ -189,13 +189,41 @@ TEST(CompactRanges, CoverEveryPoseAddedAndZeroExtentAxesCostNothing) {
   EXPECT_EQ(s.translation[1].extent, glm::vec3(0.0f));
   EXPECT_EQ(s.scale[1].min, glm::vec3(1.0f));
   EXPECT_GE(s.scale[1].extent.y, 0.1f - 1e-7f);
-  // Joint 0: rotation 2 + 3·13, translation x and y; joint 1: rotation, scale y.
+  // Both rotations are the identity in both poses: fixed, sent in the layout only.
+  ASSERT_EQ(s.rotation_fixed.size(), 2u);
+  EXPECT_TRUE(s.is_fixed(0) && s.is_fixed(1));
+  // Joint 0: translation x and y; joint 1: scale y.
   std::vector<QuantizedJoint> q(2);
   quantize_pose(s, a, joints, q);
-  EXPECT_EQ(compact_stream_bytes(s, q), std::size_t((41 + 34 + 41 + 16 + 7) / 8));
+  EXPECT_EQ(compact_stream_bytes(s, q), std::size_t((34 + 16 + 7) / 8));
   std::vector<inbetween::Transform> back(2);
   dequantize_pose(s, q, back);
   EXPECT_EQ(back[1].translation, a[2].translation);  // sent as its range's min, exactly
+
+  // A rotation that changes in one pose is sent: 2 + 3·13 bits more.
+  b[2].rotation = glm::normalize(glm::quat(0.9f, 0.1f, 0.0f, 0.0f));
+  CompactRangeBuilder moving(2);
+  moving.add(a, joints);
+  moving.add(b, joints);
+  const CompactScheme m = moving.build();
+  EXPECT_TRUE(m.is_fixed(0));
+  EXPECT_FALSE(m.is_fixed(1));
+  quantize_pose(m, b, joints, q);
+  EXPECT_EQ(compact_stream_bytes(m, q), std::size_t((34 + 41 + 16 + 7) / 8));
+  dequantize_pose(m, q, back);
+  EXPECT_EQ(back[0].rotation, b[0].rotation);  // a fixed rotation decodes exactly
+  EXPECT_LE(angle_between(back[1].rotation, b[2].rotation),
+            rotation_error_bound_rad(kCompactRotationBits) + 1e-6);
+  // Selecting frame joints selects every per-joint vector.
+  const std::vector<std::uint32_t> second{1};
+  const CompactScheme only = select_frame_joints(m, second);
+  ASSERT_EQ(only.joint_count(), 1u);
+  EXPECT_TRUE(only.rotation_fixed.empty());  // the one joint left is not fixed
+  EXPECT_EQ(only.scale[0].extent, m.scale[1].extent);
+  const std::vector<std::uint32_t> first{0, 1, 0};
+  const CompactScheme again = select_frame_joints(m, first);
+  EXPECT_EQ(again.rotation_fixed, (std::vector<std::uint8_t>{1, 0, 1}));
+  EXPECT_EQ(again.rotation_value[2], m.rotation_value[0]);
 }
 
 std::vector<inbetween::Transform> moving_pose(std::size_t n, double t) {
@@ -231,8 +259,8 @@ TEST(CompactFrames, KeyAndDeltaFramesDecodeToExactlyTheIntegersEncoded) {
     const std::size_t base_index = key ? 0 : std::size_t(std::max(i - 1 - i % 3, i - i % 20));
     const CompactBase base = key ? CompactBase{} : CompactBase{base_index, sent[base_index]};
     flatbuffers::FlatBufferBuilder b;
-    encode_compact_pose_frame(b, {7, std::uint64_t(i), 100 + std::uint64_t(i), 5, i * 0.05},
-                              scheme, q, {}, base);
+    encode_compact_pose_frame(b, {7, std::uint64_t(i), 100 + std::uint64_t(i), 5, i * 0.05}, scheme,
+                              q, {}, base);
     const auto span = b.GetBufferSpan();
     const Bytes message(span.begin(), span.end());
     const auto envelope = verify_envelope(message);
@@ -283,8 +311,8 @@ TEST(CompactDecoder, RefusesHostileStreamsWithoutReadingOutOfBounds) {
   quantize_pose(scheme, moving_pose(n, 0.0), {}, base);
   quantize_pose(scheme, moving_pose(n, 0.3), {}, q);
   for (const bool delta : {false, true}) {
-    const std::span<const QuantizedJoint> b = delta ? std::span<const QuantizedJoint>(base)
-                                                    : std::span<const QuantizedJoint>();
+    const std::span<const QuantizedJoint> b =
+        delta ? std::span<const QuantizedJoint>(base) : std::span<const QuantizedJoint>();
     Bytes stream(compact_stream_bytes(scheme, q, b));
     {
       flatbuffers::FlatBufferBuilder fb;
@@ -350,6 +378,8 @@ TEST(CompactDecoder, RefusesADeltaThatLeavesTheIntegerRange) {
 TEST(CompactLayoutMessage, RoundTripsThroughSubscribedAndRefusesBadLayouts) {
   CompactScheme scheme = scheme_for(2, kCharacterRange, {glm::vec3(1.0f), glm::vec3(0.0f)});
   scheme.translation[1] = {glm::vec3(0.0f, 0.5f, 0.0f), glm::vec3(0.0f)};
+  scheme.rotation_fixed = {0, 1};
+  scheme.rotation_value = {glm::quat(1.0f, 0.0f, 0.0f, 0.0f), glm::quat(0.5f, -0.5f, 0.5f, 0.5f)};
   const std::vector<std::string> names{"a", "b"};
   const std::vector<std::int32_t> parents{-1, 0};
   const std::vector<inbetween::Transform> rest(2);
@@ -379,12 +409,14 @@ TEST(CompactLayoutMessage, RoundTripsThroughSubscribedAndRefusesBadLayouts) {
   EXPECT_EQ(read->translation[1].min, scheme.translation[1].min);
   EXPECT_EQ(read->translation[0].extent, scheme.translation[0].extent);
   EXPECT_EQ(read->scale[0].min, glm::vec3(1.0f));
+  EXPECT_EQ(read->rotation_fixed, scheme.rotation_fixed);
+  EXPECT_EQ(read->rotation_value[1], scheme.rotation_value[1]);
   // A layout for another number of joints, no layout, bad bit counts, a negative extent.
   EXPECT_FALSE(read_compact_scheme(s->compact(), 3).ok());
   EXPECT_FALSE(read_compact_scheme(nullptr, 2).ok());
-  for (const auto& [r, t, e] : {std::tuple{1, 17, 1.0f}, std::tuple{16, 17, 1.0f},
-                                std::tuple{13, 0, 1.0f}, std::tuple{13, 25, 1.0f},
-                                std::tuple{13, 17, -1.0f}}) {
+  for (const auto& [r, t, e] :
+       {std::tuple{1, 17, 1.0f}, std::tuple{16, 17, 1.0f}, std::tuple{13, 0, 1.0f},
+        std::tuple{13, 25, 1.0f}, std::tuple{13, 17, -1.0f}}) {
     flatbuffers::FlatBufferBuilder bad;
     CompactScheme odd = scheme;
     odd.rotation_bits = r;
@@ -393,6 +425,15 @@ TEST(CompactLayoutMessage, RoundTripsThroughSubscribedAndRefusesBadLayouts) {
     bad.Finish(write_compact_layout(bad, odd));
     const auto* layout = flatbuffers::GetRoot<CompactLayout>(bad.GetBufferPointer());
     EXPECT_FALSE(read_compact_scheme(layout, 2).ok()) << r << " " << t << " " << e;
+  }
+  {
+    // A fixed rotation that is not finite.
+    flatbuffers::FlatBufferBuilder bad;
+    CompactScheme odd = scheme;
+    odd.rotation_value[1].x = std::nanf("");
+    bad.Finish(write_compact_layout(bad, odd));
+    const auto* layout = flatbuffers::GetRoot<CompactLayout>(bad.GetBufferPointer());
+    EXPECT_FALSE(read_compact_scheme(layout, 2).ok());
   }
 }
 
@@ -456,6 +497,9 @@ TEST(CompactFrames, DemoWalkAt60HzFitsIn128KbitPerSecond) {
             << delta_total / (kFrames - 2 * (kFrames / kCompactKeyInterval)) << " B; mixed "
             << total / kFrames << " B/frame = " << kbit_s << " kbit/s\n";
   EXPECT_LE(kbit_s, 128.0);
+  // Key frames alone (what a server that shares frames among subscribers sends) fit too: the
+  // walk's 39 joints whose rotation never changes cost no bits.
+  EXPECT_LE(key_kbit_s, 128.0);
   // A float32 frame is 40 bytes a joint plus the header: what the 1.2 server sent.
   EXPECT_GT(float32_kbit_s, 1000.0);
 }

@@ -173,14 +173,13 @@ Bytes subscribed_as_1_2_server_built_it(std::uint32_t rid, const SubscribedConte
   flatbuffers::FlatBufferBuilder b;
   std::vector<protocol::Transform> rest;
   for (const inbetween::Transform& t : c.rest_pose) rest.push_back(to_wire(t));
-  const auto names = b.CreateVectorOfStrings(
-      std::vector<std::string>(c.joint_names.begin(), c.joint_names.end()));
+  const auto names =
+      b.CreateVectorOfStrings(std::vector<std::string>(c.joint_names.begin(), c.joint_names.end()));
   const auto parents = b.CreateVector(c.parents.data(), c.parents.size());
   const auto rest_pose = b.CreateVectorOfStructs(rest);
-  const auto joints =
-      b.CreateVector(std::vector<std::uint32_t>(c.joints.begin(), c.joints.end()));
-  const auto float_names = b.CreateVectorOfStrings(
-      std::vector<std::string>(c.float_names.begin(), c.float_names.end()));
+  const auto joints = b.CreateVector(std::vector<std::uint32_t>(c.joints.begin(), c.joints.end()));
+  const auto float_names =
+      b.CreateVectorOfStrings(std::vector<std::string>(c.float_names.begin(), c.float_names.end()));
   const auto clip_name = b.CreateString(std::string(c.clip));
   SubscribedBuilder s(b);
   s.add_subscription_id(c.subscription_id);

@@ -62,7 +62,8 @@ Result<std::shared_ptr<const SubscriptionInfo>> read_subscription(const protocol
   info->tick = s.tick();
   if (s.encoding() == protocol::Encoding::Compact) {
     if (info->space != Space::kLocal) {
-      return make_error("subscription ", info->id, " is Compact in model space, which the "
+      return make_error("subscription ", info->id,
+                        " is Compact in model space, which the "
                         "protocol does not define");
     }
     Result<protocol::CompactScheme> scheme =
@@ -184,7 +185,8 @@ Status Client::on_unsolicited(const ReceivedMessage& message) {
       return {};
     }
     case Message::Subscribed: {
-      Result<std::shared_ptr<const SubscriptionInfo>> info = read_subscription(*e.message_as_Subscribed());
+      Result<std::shared_ptr<const SubscriptionInfo>> info =
+          read_subscription(*e.message_as_Subscribed());
       if (!info) return info.error();
       add_subscription(*info);
       Event event;

@@ -66,8 +66,7 @@ Status FrameDecoder::decode_compact(const protocol::PoseFrame& f, Frame& frame) 
           scheme, std::span<const std::uint8_t>(f.compact()->data(), f.compact()->size()), base,
           decoded.joints);
       !s) {
-    return make_error("frame ", f.sequence(), " of subscription ", sub.id, ": ",
-                      s.error().message);
+    return make_error("frame ", f.sequence(), " of subscription ", sub.id, ": ", s.error().message);
   }
   frame.local.resize(scheme.joint_count());
   protocol::dequantize_pose(scheme, decoded.joints, frame.local);

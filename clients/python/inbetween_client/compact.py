@@ -45,6 +45,9 @@ class CompactScheme:
     translation_extent: List[Vec3]
     scale_min: List[Vec3]
     scale_extent: List[Vec3]
+    # Per frame joint, or None when no rotation is fixed: the rotation (x, y, z, w) a fixed joint
+    # always has (it sends no rotation bits); None for a joint whose rotation is sent.
+    fixed_rotations: Optional[List[Optional[Tuple[float, float, float, float]]]] = None
 
 
 # A decoded joint before dequantisation: (largest, (r0, r1, r2), (t0, t1, t2), (s0, s1, s2)).
@@ -70,6 +73,23 @@ def read_scheme(layout, frame_joints: int) -> CompactScheme:
         layout.KeyInterval(), _vec3s(layout, "TranslationMin"),
         _vec3s(layout, "TranslationExtent"), _vec3s(layout, "ScaleMin"),
         _vec3s(layout, "ScaleExtent"))
+    fixed_count, values_count = layout.RotationFixedLength(), layout.RotationValueLength()
+    if not (layout.RotationFixedIsNone() and layout.RotationValueIsNone()):
+        if fixed_count != frame_joints or values_count != frame_joints:
+            raise CompactError(f"compact layout: rotation_fixed and rotation_value have "
+                               f"{fixed_count} and {values_count} entries for {frame_joints} "
+                               f"frame joints")
+        scheme.fixed_rotations = []
+        for k in range(frame_joints):
+            if layout.RotationFixed(k):
+                q = layout.RotationValue(k)
+                value = (q.X(), q.Y(), q.Z(), q.W())
+                if not all(math.isfinite(v) for v in value):
+                    raise CompactError(f"compact layout: frame joint {k}'s fixed rotation is "
+                                       f"not finite")
+                scheme.fixed_rotations.append(value)
+            else:
+                scheme.fixed_rotations.append(None)
     if not MIN_ROTATION_BITS <= scheme.rotation_bits <= MAX_ROTATION_BITS:
         raise CompactError(f"compact layout: rotation_bits {scheme.rotation_bits} is outside "
                            f"{MIN_ROTATION_BITS}..{MAX_ROTATION_BITS}")
@@ -144,20 +164,25 @@ def decode_joints(scheme: CompactScheme, data: bytes,
     bits = _Bits(bytes(data))
     rb, tb, sb = scheme.rotation_bits, scheme.translation_bits, scheme.scale_bits
     rotation_top = (1 << rb) - 1
+    fixed = scheme.fixed_rotations or [None] * n
     out: List[Quantized] = []
     for k in range(n):
         t_active = _active(scheme.translation_extent[k])
         s_active = _active(scheme.scale_extent[k])
         if base is None:
-            largest = bits.get(2, k)
-            rotation = (bits.get(rb, k), bits.get(rb, k), bits.get(rb, k))
+            largest, rotation = 0, (0, 0, 0)
+            if fixed[k] is None:
+                largest = bits.get(2, k)
+                rotation = (bits.get(rb, k), bits.get(rb, k), bits.get(rb, k))
             translation = tuple(bits.get(tb, k) if on else 0 for on in t_active)
             scale = tuple(bits.get(sb, k) if on else 0 for on in s_active)
             out.append((largest, rotation, translation, scale))
             continue
         b_largest, b_rotation, b_translation, b_scale = base[k]
         largest, rotation = b_largest, b_rotation
-        if bits.get(1, k):
+        if fixed[k] is not None:
+            largest, rotation = 0, (0, 0, 0)
+        elif bits.get(1, k):
             if bits.get(1, k):
                 largest = bits.get(2, k)
                 rotation = (bits.get(rb, k), bits.get(rb, k), bits.get(rb, k))
@@ -203,17 +228,21 @@ def dequantize(scheme: CompactScheme, joints: Sequence[Quantized]
     rotation_top = float((1 << scheme.rotation_bits) - 1)
     t_top = float((1 << scheme.translation_bits) - 1)
     s_top = float((1 << scheme.scale_bits) - 1)
+    fixed = scheme.fixed_rotations or [None] * len(joints)
     out = []
     for k, (largest, rotation, translation, scale) in enumerate(joints):
+        t_lo, t_ext = scheme.translation_min[k], scheme.translation_extent[k]
+        s_lo, s_ext = scheme.scale_min[k], scheme.scale_extent[k]
+        t = tuple(_axis(translation[a], t_lo[a], t_ext[a], t_top) for a in range(3))
+        s = tuple(_axis(scale[a], s_lo[a], s_ext[a], s_top) for a in range(3))
+        if fixed[k] is not None:
+            out.append((t, fixed[k], s))
+            continue
         r = [(u / rotation_top * 2.0 - 1.0) / _SQRT2 for u in rotation]
         total = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
         big = math.sqrt(max(0.0, 1.0 - total))
         norm = math.sqrt(total + big * big)
         c = r[:largest] + [big] + r[largest:]
         q = tuple(_f32(v / norm) for v in c)
-        t_lo, t_ext = scheme.translation_min[k], scheme.translation_extent[k]
-        s_lo, s_ext = scheme.scale_min[k], scheme.scale_extent[k]
-        t = tuple(_axis(translation[a], t_lo[a], t_ext[a], t_top) for a in range(3))
-        s = tuple(_axis(scale[a], s_lo[a], s_ext[a], s_top) for a in range(3))
         out.append((t, q, s))
     return out

@@ -11,6 +11,8 @@
 //   scale_bits-bit unsigned integer, over the ranges CompactScheme carries (sent in
 //   Subscribed.compact). A value outside its range is clamped to it (its error is then its distance
 //   to the range, plus the bound below). An axis whose extent is 0 is not sent at all.
+// - a joint whose rotation never changes in the clip (CompactRangeBuilder saw one value only) is
+//   marked fixed: its rotation is sent once, in the layout, and costs no bits in frames.
 // A key frame carries every joint's integers; a delta frame carries, per joint, "unchanged" or the
 // differences to the integers of an earlier frame the client acknowledged (PoseFrame.compact_base),
 // so the client rebuilds exactly the integers a key frame would have carried.
@@ -83,9 +85,20 @@ struct CompactScheme {
   // One per frame joint (Subscribed.joints order); both the same length.
   std::vector<AxisRange> translation;
   std::vector<AxisRange> scale;
+  // Empty (no rotation is fixed), or one per frame joint: rotation_fixed[k] != 0 means frame joint
+  // k's rotation is always rotation_value[k] and is not sent in frames.
+  std::vector<std::uint8_t> rotation_fixed;
+  std::vector<glm::quat> rotation_value;
 
   std::size_t joint_count() const { return translation.size(); }
+  bool is_fixed(std::size_t k) const { return !rotation_fixed.empty() && rotation_fixed[k] != 0; }
 };
+
+// The scheme of a subscription that carries only some joints: frame joint k is scheme's joint
+// joints[k] (every index < scheme.joint_count()). Use it, not a copy of some of the vectors, so
+// that every per-joint vector is selected.
+CompactScheme select_frame_joints(const CompactScheme& scheme,
+                                  std::span<const std::uint32_t> joints);
 
 // One joint as the bit stream carries it: what a delta refers to.
 struct QuantizedJoint {
@@ -111,11 +124,14 @@ class CompactRangeBuilder {
   explicit CompactRangeBuilder(std::size_t frame_joints);
   // Frame joint k is pose[joints[k]] (pose[k] when joints is empty); every index < pose.size().
   void add(std::span<const inbetween::Transform> pose, std::span<const std::uint32_t> joints = {});
-  // The ranges seen (all zero where nothing was added), with the default bit counts.
+  // The ranges seen (all zero where nothing was added), with the default bit counts; a joint whose
+  // every added rotation had the same components, bit for bit, is fixed to that rotation.
   CompactScheme build() const;
 
  private:
   std::vector<glm::vec3> translation_min_, translation_max_, scale_min_, scale_max_;
+  std::vector<glm::quat> first_rotation_;
+  std::vector<std::uint8_t> rotation_constant_;
   bool empty_ = true;
 };
 
@@ -153,8 +169,9 @@ flatbuffers::Offset<CompactLayout> write_compact_layout(flatbuffers::FlatBufferB
                                                         const CompactScheme& scheme);
 
 // Reads and validates Subscribed.compact for a subscription whose frames carry frame_joints
-// joints: bit counts in range, every vector present with frame_joints entries, every min and
-// extent finite, every extent ≥ 0.
+// joints: bit counts in range, every range vector present with frame_joints entries, every min
+// and extent finite, every extent ≥ 0; rotation_fixed and rotation_value both absent, or both
+// with frame_joints entries and every fixed value finite.
 Result<CompactScheme> read_compact_scheme(const CompactLayout* layout, std::size_t frame_joints);
 
 // Decodes a bit stream (PoseFrame.compact) into out (scheme.joint_count() entries): a key frame

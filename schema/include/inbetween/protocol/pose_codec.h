@@ -105,8 +105,8 @@ void patch_frame_header(std::span<std::uint8_t> frame, const FrameHeaderOffsets&
                         std::uint32_t subscription_id, std::uint64_t sequence);
 
 // Locates and patches in one call; false (frame unchanged) when locate_frame_header() fails.
-[[nodiscard]] bool patch_frame_header(std::span<std::uint8_t> frame,
-                                      std::uint32_t subscription_id, std::uint64_t sequence);
+[[nodiscard]] bool patch_frame_header(std::span<std::uint8_t> frame, std::uint32_t subscription_id,
+                                      std::uint64_t sequence);
 
 // Everything a Subscribed message carries (see schema/inbetween.fbs), as plain views the caller
 // keeps alive during encode_subscribed().
