@@ -66,18 +66,12 @@ HWY_INLINE V InvSqrt(D d, V x) {
 }
 
 // out = ±q / |q| (norm2 = |q|², the sign bits from sign_bits). On x86 the hardware estimate of
-// 1/√x plus one Newton step r(3 − x r²)/2, arranged so that q · r runs beside the refinement:
-// four dependent steps after the estimate instead of six.
+// 1/√x plus one Newton step r(3 − x r²)/2. (Multiplying q by r beside the refinement shortens the
+// chain by one step but costs four more products; with many instances or joints a pose is bound by
+// instructions, not latency, and the shorter chain measured slower there.)
 HWY_INLINE void Normalize(D d, const V* q, V norm2, VU sign_bits, V* out) {
-#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128 && HWY_TARGET != HWY_SCALAR
-  const V r = hn::ApproximateReciprocalSqrt(norm2);
-  const V signed_r = hn::Xor(r, hn::BitCast(d, sign_bits));
-  const V refine = hn::NegMulAdd(hn::Mul(norm2, hn::Set(d, 0.5f)), hn::Mul(r, r), hn::Set(d, 1.5f));
-  for (int i = 0; i < 4; ++i) out[i] = hn::Mul(hn::Mul(q[i], signed_r), refine);
-#else
   const V scale = hn::Xor(InvSqrt(d, norm2), hn::BitCast(d, sign_bits));
   for (int i = 0; i < 4; ++i) out[i] = hn::Mul(q[i], scale);
-#endif
 }
 
 // 1 / x for key intervals x > 0. On x86 the hardware estimate (≤ 2⁻¹² or 2⁻¹⁴ relative) plus one
