@@ -12,7 +12,7 @@ add_executable(inbetween
 )
 target_link_libraries(inbetween PRIVATE CLI11::CLI11 inbetween::runtime nlohmann_json::nlohmann_json)
 # `sample` and `serve` load every animation format through inbetween::loader.
-target_link_libraries(inbetween PRIVATE inbetween::loader)
+target_link_libraries(inbetween PRIVATE inbetween::loader inbetween::blend_json)
 target_link_libraries(inbetween PRIVATE inbetween::gltf inbetween::demo inbetween::batch
                                         inbetween::server inbetween::client inbetween::load
                                         inbetween::characters inbetween::record)

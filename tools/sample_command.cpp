@@ -1,5 +1,5 @@
 // `inbetween sample FILE [--animation NAME|INDEX] [--times T1,T2,…] [--loop clamp|loop|pingpong]
-//                  [--bvh-scale S] [--allow-external-resources]`
+//                  [--bvh-scale S] [--allow-external-resources] [--composition FILE.json]`
 //
 // Samples one animation of a glTF (.gltf/.glb) or BVH (.bvh) file with the scalar reference
 // evaluator and prints one JSON object to stdout — the contract other tools rely on:
@@ -18,19 +18,29 @@
 //   by --loop (default clamp: every channel holds its first/last key outside its range). Without
 //   --times, 30 uniform times over the clip's time line, both ends included, rounded to float.
 // - Values are float results printed in the shortest form that reads back as the same float.
+// - --composition FILE.json samples a composition of the file's animations instead (layers with
+//   weights, masks, additive layers and fades; see inbetween/blend/composition_json.h), blended by
+//   the reference blend at each time, seconds on the composition's time line: one channel per
+//   (node, path) any layer animates, in the order the layers first animate them. animation is the
+//   composition file's stem, duration its first layer's clip duration; --loop is the loop mode
+//   of every layer that names none.
 // Errors go to stderr with exit code 1, and then nothing is printed to stdout.
 #include <CLI/CLI.hpp>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <span>
 #include <string_view>
 #include <vector>
 
 #include "command_registry.h"
+#include "inbetween/blend/composition_json.h"
+#include "inbetween/blend/reference_blend.h"
 #include "inbetween/loader/load_animation_file.h"
 #include "inbetween/reference_evaluator.h"
 
@@ -48,6 +58,7 @@ struct SampleArguments {
   std::string loop = "clamp";
   float bvh_scale = 1.0f;
   bool allow_external_resources = false;
+  std::string composition;  // a composition file, instead of --animation
 };
 
 [[noreturn]] void fail(const std::string& message) {
@@ -113,6 +124,109 @@ double shortest_float(float f) {
   return d;
 }
 
+// The default times: 30 uniform times over [start, end], rounded to float so that the printed
+// time (shortest float form) is exactly the time sampled and the last one is the end.
+std::vector<double> default_sample_times(double start, double end) {
+  std::vector<double> times;
+  for (int i = 0; i < kDefaultSampleCount; ++i) {
+    const double t = i == kDefaultSampleCount - 1
+                         ? end
+                         : start + (end - start) * i / (kDefaultSampleCount - 1);
+    times.push_back(static_cast<float>(t));
+  }
+  return times;
+}
+
+nlohmann::ordered_json json_numbers(std::span<const float> values) {
+  nlohmann::ordered_json numbers = nlohmann::ordered_json::array();
+  for (const float v : values) numbers.push_back(shortest_float(v));
+  return numbers;
+}
+
+nlohmann::ordered_json channel_json(const Skeleton& skeleton, const ChannelTarget& target,
+                                    nlohmann::ordered_json value) {
+  nlohmann::ordered_json entry;
+  entry["node"] = target.joint;
+  entry["name"] = skeleton.joint_names()[std::size_t(target.joint)];
+  entry["path"] = to_string(target.path);
+  entry["value"] = std::move(value);
+  return entry;
+}
+
+void print_samples(const std::string& animation, float duration,
+                   nlohmann::ordered_json samples) {
+  nlohmann::ordered_json out;
+  out["animation"] = animation;
+  out["duration"] = shortest_float(duration);
+  out["samples"] = std::move(samples);
+  // Names come from the file; replace invalid UTF-8 rather than fail after all the work.
+  std::cout << out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) << '\n';
+  std::cout.flush();
+}
+
+// `sample --composition`: the blended pose of the file's layers at each time.
+void sample_composition(const SampleArguments& args, const Asset& asset, LoopMode default_loop,
+                        std::vector<double> times) {
+  Result<std::vector<blend::LayerSpec>> specs =
+      blend::read_composition_file(args.composition, default_loop);
+  if (!specs) fail(specs.error().message);
+  Result<blend::Composition> composition = blend::resolve(*specs, asset);
+  if (!composition) fail(args.composition + ": " + composition.error().message);
+  const Clip& base = asset.clips[composition->layers.front().clip_index];
+  const bool default_times = times.empty();
+  if (default_times) times = default_sample_times(0.0, base.duration());
+
+  // Every (node, path) any layer animates, first seen first.
+  std::vector<ChannelTarget> targets;
+  for (const blend::Layer& layer : composition->layers) {
+    for (const Channel& channel : asset.clips[layer.clip_index].channels()) {
+      bool seen = false;
+      for (const ChannelTarget& t : targets) {
+        seen = seen || (t.joint == channel.target.joint && t.path == channel.target.path &&
+                        t.property == channel.target.property);
+      }
+      if (!seen) targets.push_back(channel.target);
+    }
+  }
+  nlohmann::ordered_json samples = nlohmann::ordered_json::array();
+  blend::ComposedPose pose;
+  for (const double time_s : times) {
+    blend::reference_sample_composition(*composition, asset, time_s, pose);
+    nlohmann::ordered_json channels = nlohmann::ordered_json::array();
+    for (const ChannelTarget& target : targets) {
+      const Transform& local = pose.local[std::size_t(target.joint)];
+      std::vector<float> value;
+      switch (target.path) {
+        case TargetPath::kTranslation:
+          value = {local.translation.x, local.translation.y, local.translation.z};
+          break;
+        case TargetPath::kRotation:
+          value = {local.rotation.x, local.rotation.y, local.rotation.z, local.rotation.w};
+          break;
+        case TargetPath::kScale:
+          value = {local.scale.x, local.scale.y, local.scale.z};
+          break;
+        case TargetPath::kWeights:
+        case TargetPath::kProperty:
+          for (const blend::FloatTarget& f : pose.floats) {
+            if (f.target.joint == target.joint && f.target.path == target.path &&
+                f.target.property == target.property) {
+              value = f.values;
+            }
+          }
+          break;
+      }
+      channels.push_back(channel_json(asset.skeleton, target, json_numbers(value)));
+    }
+    nlohmann::ordered_json sample;
+    sample["time"] = default_times ? shortest_float(static_cast<float>(time_s)) : time_s;
+    sample["channels"] = std::move(channels);
+    samples.push_back(std::move(sample));
+  }
+  print_samples(std::filesystem::path(args.composition).stem().string(), base.duration(),
+                std::move(samples));
+}
+
 void run_sample(const SampleArguments& args) {
   Result<LoopMode> loop = parse_loop_mode(args.loop);
   if (!loop) fail(loop.error().message);
@@ -130,6 +244,10 @@ void run_sample(const SampleArguments& args) {
   Result<Asset> asset = loader::load_animation_file(args.file, load_options);
   if (!asset) fail(asset.error().message);
   if (asset->clips.empty()) fail(args.file + " has no animations");
+  if (!args.composition.empty()) {
+    sample_composition(args, *asset, *loop, std::move(times));
+    return;
+  }
   std::size_t clip_index = 0;
   if (!args.animation.empty()) {
     Result<std::size_t> found = find_clip(*asset, args.animation);
@@ -139,49 +257,28 @@ void run_sample(const SampleArguments& args) {
   const Clip& clip = asset->clips[clip_index];
   const Skeleton& skeleton = asset->skeleton;
 
-  // Default times are on the clip's float time line: rounded to float, so that the printed time
-  // (shortest float form) is exactly the time sampled and the last one is the clip's end.
   const bool default_times = times.empty();
-  if (default_times) {
-    const double start = clip.start_time(), end = clip.end_time();
-    for (int i = 0; i < kDefaultSampleCount; ++i) {
-      const double t = i == kDefaultSampleCount - 1
-                           ? end
-                           : start + (end - start) * i / (kDefaultSampleCount - 1);
-      times.push_back(static_cast<float>(t));
-    }
-  }
+  if (default_times) times = default_sample_times(clip.start_time(), clip.end_time());
 
   nlohmann::ordered_json samples = nlohmann::ordered_json::array();
   std::vector<double> value;
+  std::vector<float> rounded;
   for (const double time_s : times) {
     const double clip_time = map_time(time_s, clip.start_time(), clip.duration(), *loop);
     nlohmann::ordered_json channels = nlohmann::ordered_json::array();
     for (const Channel& channel : clip.channels()) {
       value.resize(std::size_t(channel.track.components()));
       reference::sample_track(channel.track, clip_time, value);
-      nlohmann::ordered_json numbers = nlohmann::ordered_json::array();
-      for (const double v : value) numbers.push_back(shortest_float(static_cast<float>(v)));
-      nlohmann::ordered_json entry;
-      entry["node"] = channel.target.joint;
-      entry["name"] = skeleton.joint_names()[std::size_t(channel.target.joint)];
-      entry["path"] = to_string(channel.target.path);
-      entry["value"] = std::move(numbers);
-      channels.push_back(std::move(entry));
+      rounded.clear();
+      for (const double v : value) rounded.push_back(static_cast<float>(v));
+      channels.push_back(channel_json(skeleton, channel.target, json_numbers(rounded)));
     }
     nlohmann::ordered_json sample;
     sample["time"] = default_times ? shortest_float(static_cast<float>(time_s)) : time_s;
     sample["channels"] = std::move(channels);
     samples.push_back(std::move(sample));
   }
-
-  nlohmann::ordered_json out;
-  out["animation"] = clip.name();
-  out["duration"] = shortest_float(clip.duration());
-  out["samples"] = std::move(samples);
-  // Names come from the file; replace invalid UTF-8 rather than fail after all the work.
-  std::cout << out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) << '\n';
-  std::cout.flush();
+  print_samples(clip.name(), clip.duration(), std::move(samples));
 }
 
 const CommandRegistration kSampleRegistration([](CLI::App& app) {
@@ -203,6 +300,11 @@ const CommandRegistration kSampleRegistration([](CLI::App& app) {
   command->add_flag("--allow-external-resources", args->allow_external_resources,
                     "glTF files: let buffer URIs name files outside the file's folder (trusted "
                     "files only)");
+  command
+      ->add_option("--composition", args->composition,
+                   "Sample a composition of the file's animations, written as JSON (layers with "
+                   "weights, masks, additive layers, fades) instead of one animation")
+      ->excludes("--animation");
   command->callback([args, times] {
     args->times_given = times->count() > 0;
     run_sample(*args);

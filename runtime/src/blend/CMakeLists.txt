@@ -15,3 +15,11 @@ target_include_directories(inbetween_blend
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(inbetween_blend PUBLIC inbetween::runtime inbetween::batch PRIVATE hwy::hwy)
 inbetween_warnings(inbetween_blend)
+
+# Compositions written as JSON (`sample --composition`, `client watch --composition`): a target of
+# its own so that the blend core keeps to the standard library, GLM and Highway.
+add_library(inbetween_blend_json composition_json.cpp)
+add_library(inbetween::blend_json ALIAS inbetween_blend_json)
+target_link_libraries(inbetween_blend_json PUBLIC inbetween::blend
+                                           PRIVATE nlohmann_json::nlohmann_json)
+inbetween_warnings(inbetween_blend_json)
