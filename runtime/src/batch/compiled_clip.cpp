@@ -452,9 +452,18 @@ class LayoutBuilder {
 
   // Phase 6: one aligned, zeroed arena for every block's keys, and kLanes floats of slack at its
   // end for the kernel groups that load whole vectors from a narrower block's last row.
+  // Full-width grid blocks start on a cache line: each of their row loads then touches one line,
+  // not two (which made 8192-joint clips measurably slower). Narrower blocks are small, and
+  // rounding them up would make a clip of a few short tracks larger than its raw float keys.
   void allocate_arena() {
     std::size_t arena_floats = 0;
-    for (const PendingBlock& p : pending_) arena_floats += arena_floats_of(p);
+    for (const PendingBlock& p : pending_) {
+      if (p.block.time_source == TimeSource::kGrid && p.block.lane_stride == kLanes) {
+        arena_floats = (arena_floats + kLanes - 1) / kLanes * kLanes;
+      }
+      block_offsets_.push_back(arena_floats);
+      arena_floats += arena_floats_of(p);
+    }
     key_floats_ = arena_floats;
     if (arena_floats > 0) arena_floats += kLanes;
     layout_->arena_floats = arena_floats;
@@ -467,8 +476,9 @@ class LayoutBuilder {
 
   // Phase 7: every block's keys into the arena, and the context space of per-track-cursor blocks.
   void fill_keys() {
-    float* cursor = layout_->arena.get();
-    for (PendingBlock& p : pending_) {
+    for (std::size_t i = 0; i < pending_.size(); ++i) {
+      PendingBlock& p = pending_[i];
+      float* const cursor = layout_->arena.get() + block_offsets_[i];
       p.block.keys = cursor;
       if (p.block.quantized) {
         fill_quantized_block(p, cursor);
@@ -477,7 +487,6 @@ class LayoutBuilder {
       } else {
         fill_free_block(p, cursor);
       }
-      cursor += arena_floats_of(p);
     }
     layout_->lane_cursor_count = lane_cursors_;
     layout_->segment_floats = segment_floats_;
@@ -659,8 +668,9 @@ class LayoutBuilder {
   std::size_t joints_ = 0;
   // The rest pose as floats (Transform layout), with the values of constant tracks in place.
   std::vector<float> rest_floats_;
-  std::size_t constant_floats_ = 0;  // floats of constant tracks' values
-  std::size_t key_floats_ = 0;       // the arena without its slack
+  std::size_t constant_floats_ = 0;         // floats of constant tracks' values
+  std::size_t key_floats_ = 0;              // the arena without its slack
+  std::vector<std::size_t> block_offsets_;  // where each pending block's keys start in the arena
 
   std::map<std::vector<float>, int> time_ids_;  // key times → time id
   std::vector<LaneSource> lanes_;

@@ -131,12 +131,16 @@ HWY_INLINE void SlerpWeights(D d, V dot, V s, V one_minus_s, V& wa, V& wb) {
 // Grid blocks (and the segments cached for free blocks): every lane's row at one place, so a row
 // is one load. Unaligned loads: a narrow block's rows (Block::lane_stride 4 or 8) are 16 or 32
 // bytes apart. SignBits: the hemisphere flag of each lane's key k0 as a sign bit (layout.h).
+// kStride: the row stride when known at compile time (full blocks and cached segments: kLanes,
+// whose rows are then constant offsets), 0 to read it from `stride`.
+template <std::size_t kStride = 0>
 struct GridRows {
   const float* a;      // key k0, row 0, first lane of the group
   const float* b;      // key k1
   std::size_t stride;  // floats from one row to the next
-  HWY_INLINE V A(D d, int row) const { return hn::LoadU(d, a + std::size_t(row) * stride); }
-  HWY_INLINE V B(D d, int row) const { return hn::LoadU(d, b + std::size_t(row) * stride); }
+  HWY_INLINE std::size_t Stride() const { return kStride != 0 ? kStride : stride; }
+  HWY_INLINE V A(D d, int row) const { return hn::LoadU(d, a + std::size_t(row) * Stride()); }
+  HWY_INLINE V B(D d, int row) const { return hn::LoadU(d, b + std::size_t(row) * Stride()); }
   HWY_INLINE VU SignBits(D d) const { return hn::ShiftLeft<31>(hn::BitCast(DU(), A(d, 3))); }
   static constexpr float kRawScale = 1.0f;
   HWY_INLINE V RawA(D d, int row) const { return A(d, row); }
@@ -442,8 +446,13 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
     for (std::size_t h = 0; h < lanes; h += n) {
       const std::size_t valid = std::min(n, lanes - h);
       if constexpr (!T::kQuantized) {
-        const GridRows rows{b.keys + a_at + h, b.keys + b_at + h, stride};
-        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+        if (stride == kLanes) {
+          const GridRows<kLanes> rows{b.keys + a_at + h, b.keys + b_at + h, stride};
+          EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+        } else {
+          const GridRows<> rows{b.keys + a_at + h, b.keys + b_at + h, stride};
+          EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+        }
       } else if constexpr (T::kKind == LaneKind::kQuat) {
         const QuantizedQuatRows rows{b.qkeys + a_at + h, b.qkeys + b_at + h, stride};
         EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
@@ -582,7 +591,8 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     p.h10 = hn::Add(hn::Sub(p.h11, s2), p.s);  // s³ − 2s² + s
   }
   const std::size_t count = std::min(hn::Lanes(d), std::size_t(b.lane_count) - h);
-  EvaluateGroup<T>(d, b.out_index + h, count, GridRows{cached_a, cached_b, kLanes}, p, base);
+  EvaluateGroup<T>(d, b.out_index + h, count, GridRows<kLanes>{cached_a, cached_b, kLanes}, p,
+                   base);
 }
 
 template <class T>
