@@ -93,6 +93,34 @@ int compare_quantized(const Clip& clip, const Pose& reference, std::span<const T
   return failures;
 }
 
+// Compiles clip with float or quantized keys, samples it at each time with one context (cursors
+// carry over) and compares every pose with the reference: the usual tolerances for float keys,
+// CompileOptions::quantize's bounds for quantized ones. Stops at the first time that fails.
+int check_times(const Clip& clip, const Skeleton& skeleton, bool quantize,
+                std::span<const double> times, LoopMode mode, const std::string& where,
+                int min_grid_tracks = 4, double* worst_deg = nullptr) {
+  CompileOptions options;
+  options.quantize = quantize;
+  options.min_grid_tracks = min_grid_tracks;
+  auto compiled = CompiledClip::compile(clip, skeleton, options);
+  EXPECT_TRUE(compiled.ok()) << compiled.error().message;
+  if (!compiled) return 1;
+  SamplingContext context(**compiled);
+  std::vector<Transform> local((*compiled)->joint_count());
+  std::vector<float> floats((*compiled)->float_count());
+  Pose reference;
+  for (const double t : times) {
+    sample(**compiled, context, t, mode, local, floats);
+    reference::sample_clip(clip, skeleton, t, mode, reference);
+    const std::string at = where + (quantize ? " quantized" : " float") + " time " +
+                           std::to_string(t) + " mode " + to_string(mode);
+    const int failures = quantize ? compare_quantized(clip, reference, local, floats, at, worst_deg)
+                                  : compare_pose(reference, local, floats, at);
+    if (failures > 0) return failures;
+  }
+  return 0;
+}
+
 TEST_P(QuantizedKeysTest, RandomClipsStayWithinTheBounds) {
   Rng rng(1515);
   const int clips = 800 / kScale;
@@ -100,22 +128,9 @@ TEST_P(QuantizedKeysTest, RandomClipsStayWithinTheBounds) {
   int failures = 0;
   for (int c = 0; c < clips && failures == 0; ++c) {
     const testing::RandomAsset asset = testing::random_asset(rng);
-    CompileOptions options;
-    options.quantize = true;
-    options.min_grid_tracks = c % 2 == 0 ? 1 : 4;
-    auto compiled = CompiledClip::compile(asset.clip, asset.skeleton, options);
-    ASSERT_TRUE(compiled.ok()) << compiled.error().message;
-    SamplingContext context(**compiled);
-    std::vector<Transform> local((*compiled)->joint_count());
-    std::vector<float> floats((*compiled)->float_count());
-    Pose reference;
-    for (const double t : testing::probe_times(rng, asset.clip, 12)) {
-      const LoopMode mode = modes[c % 3];
-      sample(**compiled, context, t, mode, local, floats);
-      reference::sample_clip(asset.clip, asset.skeleton, t, mode, reference);
-      failures += compare_quantized(asset.clip, reference, local, floats,
-                                    "clip " + std::to_string(c) + " time " + std::to_string(t));
-    }
+    const std::vector<double> times = testing::probe_times(rng, asset.clip, 12);
+    failures += check_times(asset.clip, asset.skeleton, true, times, modes[c % 3],
+                            "clip " + std::to_string(c), c % 2 == 0 ? 1 : 4);
   }
 }
 
@@ -156,23 +171,11 @@ TEST_P(QuantizedKeysTest, ConstantTracksSampleAsTheReference) {
     Result<Clip> made = Clip::make("constant", std::move(channels), random.skeleton.joint_count());
     ASSERT_TRUE(made.ok()) << made.error().message;
     const Clip& clip = *made;
+    const std::vector<double> times = testing::probe_times(rng, clip, 8);
     for (const bool quantize : {false, true}) {
-      CompileOptions options;
-      options.quantize = quantize;
-      auto compiled = CompiledClip::compile(clip, random.skeleton, options);
-      ASSERT_TRUE(compiled.ok()) << compiled.error().message;
-      SamplingContext context(**compiled);
-      std::vector<Transform> local((*compiled)->joint_count());
-      std::vector<float> floats((*compiled)->float_count());
-      Pose reference;
-      for (const double t : testing::probe_times(rng, clip, 8)) {
-        sample(**compiled, context, t, LoopMode::kLoop, local, floats);
-        reference::sample_clip(clip, random.skeleton, t, LoopMode::kLoop, reference);
-        const std::string where = "clip " + std::to_string(c) + " time " + std::to_string(t);
-        const int failures = quantize ? compare_quantized(clip, reference, local, floats, where)
-                                      : compare_pose(reference, local, floats, where);
-        ASSERT_EQ(failures, 0);
-      }
+      ASSERT_EQ(check_times(clip, random.skeleton, quantize, times, LoopMode::kLoop,
+                            "clip " + std::to_string(c)),
+                0);
     }
   }
 }
@@ -220,30 +223,14 @@ TEST_P(QuantizedKeysTest, RealClipsFloatAndQuantizedMatchTheReference) {
     const Asset& asset = real.assets[where.first];
     const Clip& clip = asset.clips[where.second];
     double worst_deg = 0.0;
+    // Playback at 60 Hz over two loops, then random seeks.
+    std::vector<double> times;
+    for (int f = 0; f < int(2 * 60 * clip.duration()) + 2; ++f) times.push_back(f / 60.0);
+    for (const double t : testing::probe_times(rng, clip, 40)) times.push_back(t);
     for (const bool quantize : {false, true}) {
-      CompileOptions options;
-      options.quantize = quantize;
-      auto compiled = CompiledClip::compile(clip, asset.skeleton, options);
-      ASSERT_TRUE(compiled.ok()) << compiled.error().message;
-      SamplingContext context(**compiled);
-      std::vector<Transform> local((*compiled)->joint_count());
-      std::vector<float> floats((*compiled)->float_count());
-      Pose reference;
-      // Playback at 60 Hz over two loops, then random seeks.
-      std::vector<double> times;
-      for (int f = 0; f < int(2 * 60 * clip.duration()) + 2; ++f) times.push_back(f / 60.0);
-      for (const double t : testing::probe_times(rng, clip, 40)) times.push_back(t);
-      int failures = 0;
-      for (const double t : times) {
-        sample(**compiled, context, t, LoopMode::kLoop, local, floats);
-        reference::sample_clip(clip, asset.skeleton, t, LoopMode::kLoop, reference);
-        const std::string at =
-            name + (quantize ? " quantized" : " float") + " time " + std::to_string(t);
-        failures += quantize ? compare_quantized(clip, reference, local, floats, at, &worst_deg)
-                             : compare_pose(reference, local, floats, at);
-        if (failures > 0) break;
-      }
-      EXPECT_EQ(failures, 0) << name;
+      EXPECT_EQ(
+          check_times(clip, asset.skeleton, quantize, times, LoopMode::kLoop, name, 4, &worst_deg),
+          0);
     }
     RecordProperty(name + " quantized worst degrees", std::to_string(worst_deg));
   }
