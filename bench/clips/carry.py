@@ -7,7 +7,8 @@ machine with --benchmark_repetitions=N (the "min" aggregate is used; with severa
 minimum over them). For each of the issue's clips, access and target it prints ns per joint
 sample, old and new, their ratio, and the new figure on the issue's scale: the issue's Inbetween
 figure (the old code, AVX-512, joints as ozz counts them) × new / old-avx512 of this run, beside
-ozz-animation's figures from the issue's table and the ratio to "ozz opt".
+ozz-animation's figures from the issue's table and the ratio to "ozz opt". With --compact first,
+one row per clip instead: playback / random / 1,000 instances per target.
 """
 import json
 import sys
@@ -38,9 +39,34 @@ def load(paths):
     return best
 
 
+def compact(old, new):
+    """One row per clip: the issue's figures and the carried ones, playback / random / instances."""
+    targets = ("avx512", "avx2", "sse4", "avx512-q16", "avx2-q16")
+    print("| clip | issue: Inbetween (old) | ozz opt | " +
+          " | ".join(f"new {t}" for t in targets) + " |")
+    print("|---|---|---|" + "---|" * len(targets))
+    for clip, (ours, ozz) in ISSUE.items():
+        cells = []
+        for target in targets:
+            figures = []
+            for a, access in enumerate(ACCESS):
+                base = old.get(f"BM_Clip/{clip}/avx512/{access}")
+                n = new.get(f"BM_Clip/{clip}/{target}/{access}")
+                figures.append("—" if n is None or base is None else f"{ours[a] * n / base:.2f}")
+            cells.append(" / ".join(figures))
+        print(f"| {clip} | {' / '.join(map(str, ours))} | {' / '.join(map(str, ozz))} | " +
+              " | ".join(cells) + " |")
+
+
 def main():
     args = sys.argv[1:]
+    as_rows = bool(args) and args[0] == "--compact"
+    if as_rows:
+        args = args[1:]
     old, new = load(args[0::2]), load(args[1::2])
+    if as_rows:
+        compact(old, new)
+        return
     targets = sorted({n.split("/")[3] for n in new if n.count("/") >= 4} - {"reference"},
                      key=lambda t: (t.split("-")[0] != "avx512", t))
     print("| clip | access | target | old ns/joint | new ns/joint | new/old-avx512 | "
