@@ -412,14 +412,17 @@ void encode_compact_pose_frame(flatbuffers::FlatBufferBuilder& b, const FrameHea
 
 flatbuffers::Offset<CompactLayout> write_compact_layout(flatbuffers::FlatBufferBuilder& b,
                                                         const CompactScheme& scheme) {
-  const auto vectors = [&b](std::span<const AxisRange> ranges, bool extents) {
-    Vec3* out = nullptr;
-    const auto v = b.CreateUninitializedVectorOfStructs(ranges.size(), &out);
+  // CreateVectorOfStructs, not CreateUninitializedVectorOfStructs: FlatBuffers 2.0.8's
+  // uninitialised vector aligns to the struct's size (12 for Vec3), which is not a power of two,
+  // so the finished buffer could end 4 bytes off the 8-byte alignment its doubles need.
+  std::vector<Vec3> scratch(scheme.joint_count());
+  const auto vectors = [&](std::span<const AxisRange> ranges, bool extents) {
+    scratch.resize(ranges.size());
     for (std::size_t k = 0; k < ranges.size(); ++k) {
       const glm::vec3& x = extents ? ranges[k].extent : ranges[k].min;
-      out[k] = Vec3(x.x, x.y, x.z);
+      scratch[k] = Vec3(x.x, x.y, x.z);
     }
-    return v;
+    return b.CreateVectorOfStructs(scratch.data(), scratch.size());
   };
   const auto t_min = vectors(scheme.translation, false);
   const auto t_extent = vectors(scheme.translation, true);
@@ -431,12 +434,10 @@ flatbuffers::Offset<CompactLayout> write_compact_layout(flatbuffers::FlatBufferB
     assert(scheme.rotation_fixed.size() == scheme.joint_count() &&
            scheme.rotation_value.size() == scheme.joint_count());
     fixed = b.CreateVector(scheme.rotation_fixed);
-    Quat* out = nullptr;
-    values = b.CreateUninitializedVectorOfStructs(scheme.rotation_value.size(), &out);
-    for (std::size_t k = 0; k < scheme.rotation_value.size(); ++k) {
-      const glm::quat& q = scheme.rotation_value[k];
-      out[k] = Quat(q.x, q.y, q.z, q.w);
-    }
+    std::vector<Quat> quats;
+    quats.reserve(scheme.rotation_value.size());
+    for (const glm::quat& q : scheme.rotation_value) quats.emplace_back(q.x, q.y, q.z, q.w);
+    values = b.CreateVectorOfStructs(quats.data(), quats.size());
   }
   return CreateCompactLayout(b, std::uint8_t(scheme.rotation_bits),
                              std::uint8_t(scheme.translation_bits), std::uint8_t(scheme.scale_bits),
@@ -655,6 +656,42 @@ Status decode_compact_joints(const CompactScheme& scheme, std::span<const std::u
   if (used % 8 != 0 && (bits.back() >> (used % 8)) != 0) {
     return make_error("compact frame: the padding bits after the last joint are not zero");
   }
+  return {};
+}
+
+Status CompactHistory::decode(const CompactScheme& scheme, const PoseFrame& f,
+                              std::span<inbetween::Transform> out) {
+  if (f.compact() == nullptr) {
+    return make_error("frame ", f.sequence(), " of Compact subscription ", f.subscription_id(),
+                      " has no compact joints");
+  }
+  std::span<const QuantizedJoint> base;
+  if (const auto base_sequence = f.compact_base()) {
+    const auto it = std::find_if(kept_.begin(), kept_.end(),
+                                 [&](const Kept& k) { return k.sequence == *base_sequence; });
+    if (it == kept_.end()) {
+      return make_error("frame ", f.sequence(), " of subscription ", f.subscription_id(),
+                        " is a delta against frame ", *base_sequence,
+                        ", which this receiver does not keep (it keeps the latest ",
+                        kCompactBaseWindow, ")");
+    }
+    base = it->joints;
+  }
+  Kept decoded{f.sequence(), std::vector<QuantizedJoint>(scheme.joint_count())};
+  if (Status s = decode_compact_joints(
+          scheme, std::span<const std::uint8_t>(f.compact()->data(), f.compact()->size()), base,
+          decoded.joints);
+      !s) {
+    return make_error("frame ", f.sequence(), " of subscription ", f.subscription_id(), ": ",
+                      s.error().message);
+  }
+  if (out.size() != scheme.joint_count()) {
+    return make_error("frame ", f.sequence(), ": ", out.size(), " transforms to fill for ",
+                      scheme.joint_count(), " joints");
+  }
+  dequantize_pose(scheme, decoded.joints, out);
+  if (kept_.size() >= kCompactBaseWindow) kept_.pop_front();
+  kept_.push_back(std::move(decoded));
   return {};
 }
 

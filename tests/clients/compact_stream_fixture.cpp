@@ -101,8 +101,12 @@ int main(int argc, char** argv) {
   flatbuffers::FlatBufferBuilder sb;
   protocol::encode_subscribed(sb, 0, content);
   append(sb);
-  const auto* subscribed =
-      protocol::GetSizePrefixedEnvelope(sb.GetBufferPointer())->message_as_Subscribed();
+  // Verified as a client verifies it (alignment included).
+  const std::vector<std::uint8_t> subscribed_message(sb.GetBufferSpan().begin(),
+                                                     sb.GetBufferSpan().end());
+  const auto subscribed_envelope = protocol::verify_envelope(subscribed_message);
+  if (!subscribed_envelope) return fail("Subscribed: " + subscribed_envelope.error().message);
+  const auto* subscribed = (*subscribed_envelope)->message_as_Subscribed();
   auto info = client::read_subscription(*subscribed);
   if (!info) return fail(info.error().message);
   client::FrameDecoder decoder(*info);

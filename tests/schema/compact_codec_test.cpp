@@ -437,6 +437,41 @@ TEST(CompactLayoutMessage, RoundTripsThroughSubscribedAndRefusesBadLayouts) {
   }
 }
 
+TEST(CompactLayoutMessage, EverySubscribedVerifiesWithAlignmentChecks) {
+  // The verifier checks that every double and ulong is 8-byte aligned from the buffer's start:
+  // try every joint count a skeleton might have, with and without fixed rotations.
+  for (std::size_t n = 1; n <= 70; ++n) {
+    for (const bool with_fixed : {false, true}) {
+      CompactScheme scheme = scheme_for(n, kCharacterRange);
+      if (with_fixed) {
+        scheme.rotation_fixed.assign(n, 1);
+        scheme.rotation_value.assign(n, glm::quat(1.0f, 0.0f, 0.0f, 0.0f));
+      }
+      const std::vector<std::string> names(n, "j");
+      const std::vector<std::int32_t> parents(n, -1);
+      const std::vector<inbetween::Transform> rest(n);
+      std::vector<std::uint32_t> joints(n);
+      for (std::size_t k = 0; k < n; ++k) joints[k] = std::uint32_t(k);
+      SubscribedContent c;
+      c.clip = "x/y";
+      c.joint_names = names;
+      c.parents = parents;
+      c.rest_pose = rest;
+      c.joints = joints;
+      c.send_hz = 60.0;
+      c.tick = 12345;
+      c.encoding = Encoding::Compact;
+      c.compact = &scheme;
+      flatbuffers::FlatBufferBuilder b;
+      encode_subscribed(b, 1, c);
+      const auto span = b.GetBufferSpan();
+      const Bytes message(span.begin(), span.end());
+      const auto envelope = verify_envelope(message);
+      ASSERT_TRUE(envelope.ok()) << n << " joints: " << envelope.error().message;
+    }
+  }
+}
+
 // The demo rig's walk at 60 Hz: the measured frame sizes behind schema/README.md's figures, and
 // the bandwidth target (≤ 128 kbit/s at 60 Hz) with deltas against a frame two back (an
 // acknowledgement that arrives a frame late) and a key frame every kCompactKeyInterval frames.
@@ -502,6 +537,66 @@ TEST(CompactFrames, DemoWalkAt60HzFitsIn128KbitPerSecond) {
   EXPECT_LE(key_kbit_s, 128.0);
   // A float32 frame is 40 bytes a joint plus the header: what the 1.2 server sent.
   EXPECT_GT(float32_kbit_s, 1000.0);
+}
+
+}  // namespace
+}  // namespace inbetween::protocol
+
+namespace inbetween::protocol {
+namespace {
+
+// A Compact PoseFrame message for history tests.
+Bytes compact_frame(const CompactScheme& scheme, std::uint64_t sequence,
+                    std::span<const QuantizedJoint> q, const CompactBase& base = {}) {
+  flatbuffers::FlatBufferBuilder b;
+  encode_compact_pose_frame(b, {4, sequence, sequence, 0, 0.0}, scheme, q, {}, base);
+  const auto span = b.GetBufferSpan();
+  return Bytes(span.begin(), span.end());
+}
+
+const PoseFrame& frame_in(const Bytes& message) {
+  return *GetSizePrefixedEnvelope(message.data())->message_as_PoseFrame();
+}
+
+TEST(CompactHistory, DecodesDeltasAgainstKeptFramesOnlyAndForgetsOldOnes) {
+  const std::size_t n = 4;
+  const CompactScheme scheme = scheme_for(n, kCharacterRange);
+  std::vector<std::vector<QuantizedJoint>> q;
+  for (int i = 0; i < 40; ++i) {
+    q.emplace_back(n);
+    quantize_pose(scheme, moving_pose(n, i * 0.02), {}, q.back());
+  }
+  CompactHistory history;
+  std::vector<inbetween::Transform> out(n), expected(n);
+  // A delta before any key frame: its base is not kept.
+  const Status early =
+      history.decode(scheme, frame_in(compact_frame(scheme, 1, q[1], {0, q[0]})), out);
+  ASSERT_FALSE(early.ok());
+  EXPECT_NE(early.error().message.find("does not keep"), std::string::npos);
+  // Frames 0 … 39 as keys, then a delta against each kept one: the newest kCompactBaseWindow.
+  for (std::uint64_t i = 0; i < 40; ++i) {
+    ASSERT_TRUE(history.decode(scheme, frame_in(compact_frame(scheme, i, q[i])), out).ok());
+  }
+  // 40 frames kept through a window of 32: 8 … 39 are left.
+  static_assert(kCompactBaseWindow == 32);
+  EXPECT_FALSE(
+      history.decode(scheme, frame_in(compact_frame(scheme, 100, q[39], {7, q[7]})), out).ok());
+  EXPECT_TRUE(
+      history.decode(scheme, frame_in(compact_frame(scheme, 101, q[39], {8, q[8]})), out).ok());
+  CompactHistory fresh;
+  for (std::uint64_t i = 30; i < 35; ++i) {
+    ASSERT_TRUE(fresh.decode(scheme, frame_in(compact_frame(scheme, i, q[i])), out).ok());
+  }
+  ASSERT_TRUE(
+      fresh.decode(scheme, frame_in(compact_frame(scheme, 35, q[35], {31, q[31]})), out).ok());
+  dequantize_pose(scheme, q[35], expected);
+  for (std::size_t k = 0; k < n; ++k) {
+    EXPECT_EQ(out[k].rotation, expected[k].rotation);
+    EXPECT_EQ(out[k].translation, expected[k].translation);
+  }
+  fresh.clear();
+  EXPECT_FALSE(
+      fresh.decode(scheme, frame_in(compact_frame(scheme, 36, q[36], {35, q[35]})), out).ok());
 }
 
 }  // namespace

@@ -1,5 +1,4 @@
 // FrameDecoder (declared in client.h): one subscription's PoseFrames into Frames, every encoding.
-#include <algorithm>
 #include <utility>
 
 #include "inbetween/client/client.h"
@@ -43,36 +42,8 @@ Status FrameDecoder::decode(const protocol::PoseFrame& f, Frame& frame) {
 }
 
 Status FrameDecoder::decode_compact(const protocol::PoseFrame& f, Frame& frame) {
-  const SubscriptionInfo& sub = *subscription_;
-  const protocol::CompactScheme& scheme = *sub.compact;
-  if (!f.compact()) {
-    return make_error("frame ", f.sequence(), " of Compact subscription ", sub.id,
-                      " has no compact joints");
-  }
-  std::span<const protocol::QuantizedJoint> base;
-  if (const auto base_sequence = f.compact_base()) {
-    const auto it = std::find_if(kept_.begin(), kept_.end(),
-                                 [&](const Kept& k) { return k.sequence == *base_sequence; });
-    if (it == kept_.end()) {
-      return make_error("frame ", f.sequence(), " of subscription ", sub.id,
-                        " is a delta against frame ", *base_sequence,
-                        ", which this client does not keep (it keeps the latest ",
-                        protocol::kCompactBaseWindow, ")");
-    }
-    base = it->joints;
-  }
-  Kept decoded{f.sequence(), std::vector<protocol::QuantizedJoint>(scheme.joint_count())};
-  if (Status s = protocol::decode_compact_joints(
-          scheme, std::span<const std::uint8_t>(f.compact()->data(), f.compact()->size()), base,
-          decoded.joints);
-      !s) {
-    return make_error("frame ", f.sequence(), " of subscription ", sub.id, ": ", s.error().message);
-  }
-  frame.local.resize(scheme.joint_count());
-  protocol::dequantize_pose(scheme, decoded.joints, frame.local);
-  if (kept_.size() >= protocol::kCompactBaseWindow) kept_.pop_front();
-  kept_.push_back(std::move(decoded));
-  return {};
+  frame.local.resize(subscription_->compact->joint_count());
+  return history_.decode(*subscription_->compact, f, frame.local);
 }
 
 }  // namespace inbetween::client

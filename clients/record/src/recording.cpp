@@ -115,8 +115,7 @@ Result<std::optional<RecordedMessage>> RecordingReader::next() {
   std::memcpy(message.bytes.data(), head + 8, proto::kSizePrefixBytes);
   in_.read(reinterpret_cast<char*>(message.bytes.data() + proto::kSizePrefixBytes), size);
   if (in_.gcount() != std::streamsize(size)) {
-    return make_error(where(), " is truncated (", in_.gcount(), " of ", size,
-                      " message bytes)");
+    return make_error(where(), " is truncated (", in_.gcount(), " of ", size, " message bytes)");
   }
   Result<const proto::Envelope*> envelope = proto::verify_envelope(message.bytes);
   if (!envelope) return make_error(where(), ": ", envelope.error().message);
@@ -160,6 +159,14 @@ Result<std::optional<ReplayedFrame>> FrameReader::next() {
         joint_names_.push_back(s.joint_names()->Get(j)->str());
       }
       skeleton_joint_count_ = s.joint_names()->size();
+      compact_.reset();
+      history_.clear();
+      if (s.encoding() == proto::Encoding::Compact) {
+        Result<proto::CompactScheme> scheme =
+            proto::read_compact_scheme(s.compact(), joint_names_.size());
+        if (!scheme) return make_error(path_.string(), ": ", scheme.error().message);
+        compact_ = std::move(*scheme);
+      }
       float_names_.clear();
       if (s.float_names()) {
         for (const auto* name : *s.float_names()) float_names_.push_back(name->str());
@@ -170,7 +177,7 @@ Result<std::optional<ReplayedFrame>> FrameReader::next() {
     if (envelope.message_type() != proto::Message::PoseFrame) continue;  // errors, pongs
     const proto::PoseFrame& f = *envelope.message_as_PoseFrame();
     if (!subscribed_) return make_error(path_.string(), ": a frame before any Subscribed");
-    const std::size_t count = f.local() ? f.local()->size() : 0;
+    const std::size_t count = compact_ ? joint_names_.size() : f.local() ? f.local()->size() : 0;
     if (count != joint_names_.size()) {
       return make_error(path_.string(), ": frame ", f.sequence(), " carries ", count,
                         " local transforms for ", joint_names_.size(), " joints");
@@ -182,8 +189,15 @@ Result<std::optional<ReplayedFrame>> FrameReader::next() {
     }
     ReplayedFrame frame{clip_,        f.sequence(),          f.tick(), f.time_ns(),  f.clip_time(),
                         joint_names_, skeleton_joint_count_, {},       float_names_, {}};
-    frame.local.reserve(count);
-    for (const proto::Transform* t : *f.local()) frame.local.push_back(proto::from_wire(*t));
+    if (compact_) {
+      frame.local.resize(count);
+      if (Status decoded = history_.decode(*compact_, f, frame.local); !decoded) {
+        return make_error(path_.string(), ": ", decoded.error().message);
+      }
+    } else {
+      frame.local.reserve(count);
+      for (const proto::Transform* t : *f.local()) frame.local.push_back(proto::from_wire(*t));
+    }
     if (f.floats()) frame.floats.assign(f.floats()->begin(), f.floats()->end());
     ++frames_;
     return std::optional<ReplayedFrame>(std::move(frame));

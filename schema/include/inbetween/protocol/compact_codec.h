@@ -43,6 +43,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <deque>
 #include <glm/glm.hpp>
 #include <span>
 #include <vector>
@@ -181,5 +182,26 @@ Result<CompactScheme> read_compact_scheme(const CompactLayout* layout, std::size
 // and never reads outside bits or base. out is unspecified after an error.
 Status decode_compact_joints(const CompactScheme& scheme, std::span<const std::uint8_t> bits,
                              std::span<const QuantizedJoint> base, std::span<QuantizedJoint> out);
+
+// What a receiver keeps to decode one subscription's deltas: its latest kCompactBaseWindow
+// decoded frames (their integers). The C++ client and `client replay` each hold one per
+// subscription and clear() it when a new Subscribed replaces the layout. Not thread-safe.
+class CompactHistory {
+ public:
+  // Decodes a Compact PoseFrame (its compact bits, against the kept frame compact_base names)
+  // into out (scheme.joint_count() transforms) and keeps it as a possible base. An error naming
+  // the frame when it has no compact bits, names a base this history does not keep, or does not
+  // decode; out is then unspecified and nothing is kept.
+  Status decode(const CompactScheme& scheme, const PoseFrame& frame,
+                std::span<inbetween::Transform> out);
+  void clear() { kept_.clear(); }
+
+ private:
+  struct Kept {
+    std::uint64_t sequence = 0;
+    std::vector<QuantizedJoint> joints;
+  };
+  std::deque<Kept> kept_;  // oldest first
+};
 
 }  // namespace inbetween::protocol

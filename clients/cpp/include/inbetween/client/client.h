@@ -140,15 +140,10 @@ class FrameDecoder {
   const std::shared_ptr<const SubscriptionInfo>& subscription() const { return subscription_; }
 
  private:
-  struct Kept {
-    std::uint64_t sequence = 0;
-    std::vector<protocol::QuantizedJoint> joints;
-  };
   Status decode_compact(const protocol::PoseFrame& f, Frame& frame);
 
   std::shared_ptr<const SubscriptionInfo> subscription_;
-  // Oldest first; at most protocol::kCompactBaseWindow.
-  std::deque<Kept> kept_;
+  protocol::CompactHistory history_;
 };
 
 struct PlaybackChange {

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "inbetween/math.h"
+#include "inbetween/protocol/compact_codec.h"
 #include "inbetween/protocol/wire.h"
 #include "inbetween/result.h"
 
@@ -61,7 +62,7 @@ class RecordingWriter {
 
 struct RecordedMessage {
   std::int64_t time_ns = 0;
-  std::vector<std::uint8_t> bytes;  // the size-prefixed message, verified
+  std::vector<std::uint8_t> bytes;               // the size-prefixed message, verified
   const protocol::Envelope* envelope = nullptr;  // points into bytes
 };
 
@@ -92,11 +93,11 @@ struct ReplayedFrame {
   std::vector<float> floats;             // morph weights and float properties
 };
 
-// Reads a recording frame by frame (local space only), so a broken tail still yields every
-// frame before it. An error when the file is broken, when a frame comes before any Subscribed,
-// when a frame's joint or float count disagrees with it, and at the end of a recording that
-// holds no message or no frame (the error names the file), so that replaying an empty capture
-// is never mistaken for replaying a quiet one.
+// Reads a recording frame by frame (local space only, float32 or Compact frames), so a broken tail
+// still yields every frame before it. An error when the file is broken, when a frame comes before
+// any Subscribed, when a frame's joint or float count disagrees with it, and at the end of a
+// recording that holds no message or no frame (the error names the file), so that replaying an
+// empty capture is never mistaken for replaying a quiet one.
 class FrameReader {
  public:
   static Result<FrameReader> open(const std::filesystem::path& path);
@@ -112,6 +113,9 @@ class FrameReader {
   std::vector<std::string> joint_names_;  // in frame order
   std::size_t skeleton_joint_count_ = 0;
   std::vector<std::string> float_names_;
+  // Set when the latest Subscribed is Compact (protocol 1.3): its layout and delta bases.
+  std::optional<protocol::CompactScheme> compact_;
+  protocol::CompactHistory history_;
   bool subscribed_ = false;
   std::uint64_t messages_ = 0;
   std::uint64_t frames_ = 0;
