@@ -3,9 +3,10 @@
 //   (morph weights and float properties). A server with no clips prints nothing on stdout and
 //   says so on stderr.
 // `inbetween client watch CLIP --server HOST:PORT [--count N] [--json] [--space local|model]
-//                          [--joints A,B,…] [--reconnect]`
+//                          [--joints A,B,…] [--encoding float32|compact] [--reconnect]`
 //   Subscribes to CLIP (every joint in skeleton order, or the --joints named, in local or model
-//   space) and prints frames, as JSON lines with --json or a compact line each without: the
+//   space, float32 or, protocol 1.3, Compact-encoded: the printed transforms are the decoded
+//   ones) and prints frames, as JSON lines with --json or a compact line each without: the
 //   formats are frame_json.h's, which `client replay` prints with too. With --reconnect a lost
 //   server is reconnected (with back-off, within --timeout per frame) and the clip resumes at the
 //   time its last frame showed; each reconnect is said on stderr, and the new subscription's
@@ -78,6 +79,7 @@ struct WatchOptions {
   bool reconnect = false;
   std::string space = "local";
   std::vector<std::string> joints;
+  std::string encoding = "float32";
 };
 
 const client::Frame& frame_of(const client::Frame& frame) { return frame; }
@@ -154,6 +156,8 @@ void run_watch(const WatchOptions& options) {
   subscribe.rate = options.rate;
   subscribe.space = options.space == "model" ? client::Space::kModel : client::Space::kLocal;
   subscribe.joints = options.joints;
+  subscribe.encoding =
+      options.encoding == "compact" ? client::Encoding::kCompact : client::Encoding::kFloat32;
   if (options.reconnect) return run_watch_reconnecting(options, subscribe);
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
@@ -201,6 +205,12 @@ const CommandRegistration registration([](CLI::App& app) {
                    "Comma-separated joint names to stream (default: every joint); the text "
                    "line then shows each of them")
       ->delimiter(',');
+  watch_cmd
+      ->add_option("--encoding", watch->encoding,
+                   "float32, or compact (quantised, protocol 1.3, local space only): how the "
+                   "server sends the joints; what is printed is decoded either way")
+      ->check(CLI::IsMember({"float32", "compact"}))
+      ->capture_default_str();
   watch_cmd->callback([watch] { run_watch(*watch); });
 });
 

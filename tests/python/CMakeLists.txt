@@ -9,13 +9,14 @@ if(SYSTEM_PYTHON3)
     TIMEOUT 120
     ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;INBETWEEN_BIN=$<TARGET_FILE:inbetween>;PYTHONDONTWRITEBYTECODE=1")
   # The Compact cross-check: decodes the stream compact_stream_fixture (tests/clients) wrote and
-  # checked with the C++ decoder; needs no server.
+  # checked with the C++ decoder, then `watch --encoding compact` of both clients against the
+  # real server.
   add_test(NAME python_compact_cross_check
            COMMAND ${SYSTEM_PYTHON3} -m unittest -v test_compact
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(python_compact_cross_check PROPERTIES
     TIMEOUT 120 FIXTURES_REQUIRED compact_stream
-    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;INBETWEEN_COMPACT_STREAM_DIR=${INBETWEEN_COMPACT_STREAM_DIR};PYTHONDONTWRITEBYTECODE=1")
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;INBETWEEN_COMPACT_STREAM_DIR=${INBETWEEN_COMPACT_STREAM_DIR};INBETWEEN_BIN=$<TARGET_FILE:inbetween>;PYTHONDONTWRITEBYTECODE=1")
 else()
   message(WARNING "no /usr/bin/python3: the Python client tests are not run")
 endif()

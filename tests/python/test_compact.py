@@ -13,6 +13,8 @@ import math
 import os
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import unittest
 
@@ -196,6 +198,64 @@ class CompactCrossCheck(unittest.TestCase):
         with self.assertRaisesRegex(compact.CompactError, "bytes"):
             compact.decode_joints(sub.compact, key + b"\0")
 
+
+INBETWEEN = os.environ.get("INBETWEEN_BIN")
+
+
+@unittest.skipUnless(INBETWEEN, "INBETWEEN_BIN (the inbetween executable) is not set")
+class CompactAgainstTheServer(unittest.TestCase):
+    """`watch --encoding compact` of both clients against the real server (demo rig)."""
+
+    def setUp(self):
+        self.server = subprocess.Popen([INBETWEEN, "serve", "--listen", "127.0.0.1:0",
+                                        "--log-level", "warn"],
+                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.server.stdout.readline()
+        if "listening on" not in line:
+            self.server.kill()
+            self.fail(f"server did not start: {line!r}")
+        self.address = line.split("listening on ")[1].split()[0]
+
+    def tearDown(self):
+        self.server.terminate()
+        self.server.communicate(timeout=30)
+
+    def watch(self, client, encoding, count=30):
+        out = subprocess.run([*client, "watch", "DemoRig/walk", "--server", self.address,
+                              "--count", str(count), "--json", "--encoding", encoding],
+                             check=True, capture_output=True, text=True, timeout=60).stdout
+        return [json.loads(line) for line in out.splitlines()]
+
+    def test_both_clients_decode_the_same_floats_within_the_bounds_of_float32(self):
+        cpp = [INBETWEEN, "client"]
+        python = [sys.executable, "-m", "inbetween_client"]
+        compact_cpp = self.watch(cpp, "compact")
+        compact_python = self.watch(python, "compact")
+        float32 = self.watch(cpp, "float32")
+        self.assertEqual(len(compact_cpp), 30)
+        # Three subscriptions on different ticks, each of which may skip a frame on a busy
+        # machine: frames are matched by the clip time they sampled.
+        by_time = [{f["clip_time"]: f for f in frames}
+                   for frames in (compact_cpp, compact_python, float32)]
+        common = sorted(set(by_time[0]) & set(by_time[1]) & set(by_time[2]))
+        self.assertGreaterEqual(len(common), 10)
+        rotation_bound = 4.0 * math.asin(math.sqrt(3.0) / (math.sqrt(2.0) * (2 ** 13 - 1)))
+        for t in common:
+            c, p, f = (frames[t] for frames in by_time)
+            # The same clip time decodes to the same floats in both clients (the tick and the
+            # sequence are each subscription's own).
+            for key in ("tick", "time_ns", "sequence"):
+                del c[key], p[key]
+            self.assertEqual(c, p)
+            # The float32 frame is the server's own sample, the source the compact one was
+            # quantised from.
+            for cj, fj in zip(c["joints"], f["joints"]):
+                self.assertEqual(cj["name"], fj["name"])
+                self.assertLessEqual(angle_between(cj["rotation"], fj["rotation"]),
+                                     rotation_bound + 1e-6, cj["name"])
+                self.assertLessEqual(math.dist(cj["translation"], fj["translation"]), 1e-4,
+                                     cj["name"])
+                self.assertLessEqual(math.dist(cj["scale"], fj["scale"]), 1e-4, cj["name"])
 
 if __name__ == "__main__":
     unittest.main()

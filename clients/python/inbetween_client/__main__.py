@@ -139,7 +139,8 @@ def _print_frames(args, next_frame) -> None:
 
 def _watch(args) -> None:
     options = {"loop": args.loop, "rate": args.rate, "space": args.space,
-               "joints": [name for name in (args.joints or "").split(",") if name]}
+               "joints": [name for name in (args.joints or "").split(",") if name],
+               "encoding": args.encoding}
     if not args.reconnect:
         with Client(args.server, timeout_s=args.timeout,
                     client_name="inbetween-client-python") as client:
@@ -192,6 +193,10 @@ def main(argv=None) -> int:
     watch_parser.add_argument("--joints", default="",
                               help="comma-separated joint names to stream (default: every "
                                    "joint); the text line then shows each of them")
+    watch_parser.add_argument("--encoding", choices=["float32", "compact"], default="float32",
+                              help="float32, or compact (quantised, protocol 1.3, local space "
+                                   "only): how the server sends the joints; what is printed "
+                                   "is decoded either way")
     args = parser.parse_args(argv)
 
     try:
