@@ -279,6 +279,20 @@ CompactScheme CompactRangeBuilder::build() const {
   return scheme;
 }
 
+void widen_ranges(CompactScheme& scheme, float relative, float absolute) {
+  assert(relative >= 0.0f && absolute >= 0.0f);
+  for (std::vector<AxisRange>* ranges : {&scheme.translation, &scheme.scale}) {
+    for (AxisRange& r : *ranges) {
+      for (int a = 0; a < 3; ++a) {
+        if (r.extent[a] == 0.0f) continue;
+        const float margin = r.extent[a] * relative + absolute;
+        r.min[a] -= margin;
+        r.extent[a] += 2.0f * margin;
+      }
+    }
+  }
+}
+
 CompactScheme select_frame_joints(const CompactScheme& scheme,
                                   std::span<const std::uint32_t> joints) {
   CompactScheme out;

@@ -214,6 +214,16 @@ TEST(CompactRanges, CoverEveryPoseAddedAndZeroExtentAxesCostNothing) {
   EXPECT_EQ(back[0].rotation, b[0].rotation);  // a fixed rotation decodes exactly
   EXPECT_LE(angle_between(back[1].rotation, b[2].rotation),
             rotation_error_bound_rad(kCompactRotationBits) + 1e-6);
+  // Widening keeps zero extents and fixed rotations, and covers more than before on both sides.
+  CompactScheme wide = m;
+  widen_ranges(wide, 0.1f, 1e-3f);
+  EXPECT_EQ(wide.translation[0].extent.z, 0.0f);
+  EXPECT_EQ(wide.translation[0].min.z, m.translation[0].min.z);
+  EXPECT_FLOAT_EQ(wide.translation[0].min.x,
+                  m.translation[0].min.x - (0.1f * m.translation[0].extent.x + 1e-3f));
+  EXPECT_FLOAT_EQ(wide.translation[0].extent.x, 1.2f * m.translation[0].extent.x + 2e-3f);
+  EXPECT_FLOAT_EQ(wide.scale[1].extent.y, 1.2f * m.scale[1].extent.y + 2e-3f);
+  EXPECT_EQ(wide.rotation_fixed, m.rotation_fixed);
   // Selecting frame joints selects every per-joint vector.
   const std::vector<std::uint32_t> second{1};
   const CompactScheme only = select_frame_joints(m, second);

@@ -95,6 +95,12 @@ struct CompactScheme {
   bool is_fixed(std::size_t k) const { return !rotation_fixed.empty() && rotation_fixed[k] != 0; }
 };
 
+// Widens every non-zero extent of scheme's translation and scale ranges by relative × extent +
+// absolute on each side (values a clip produces between the poses its ranges were built from stay
+// inside, rather than clamping); zero extents stay zero (a constant axis costs nothing), and the
+// fixed rotations are kept. relative, absolute ≥ 0.
+void widen_ranges(CompactScheme& scheme, float relative, float absolute);
+
 // The scheme of a subscription that carries only some joints: frame joint k is scheme's joint
 // joints[k] (every index < scheme.joint_count()). Use it, not a copy of some of the vectors, so
 // that every per-joint vector is selected.
