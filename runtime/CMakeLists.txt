@@ -4,9 +4,11 @@ add_library(inbetween_runtime
   src/math.cpp
   src/track.cpp
   src/clip.cpp
+  src/clip_events.cpp
   src/skeleton.cpp
   src/pose.cpp
   src/reference_evaluator.cpp
+  src/root_motion.cpp
 )
 add_library(inbetween::runtime ALIAS inbetween_runtime)
 target_include_directories(inbetween_runtime PUBLIC

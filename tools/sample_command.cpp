@@ -1,5 +1,6 @@
 // `inbetween sample FILE [--animation NAME|INDEX] [--times T1,T2,…] [--loop clamp|loop|pingpong]
-//                  [--bvh-scale S] [--allow-external-resources] [--composition FILE.json]`
+//                  [--bvh-scale S] [--allow-external-resources] [--composition FILE.json]
+//                  [--root-motion [--root-joint NAME]]`
 //
 // Samples one animation of a glTF (.gltf/.glb) or BVH (.bvh) file with the scalar reference
 // evaluator and prints one JSON object to stdout — the contract other tools rely on:
@@ -24,6 +25,11 @@
 //   (node, path) any layer animates, in the order the layers first animate them. animation is the
 //   composition file's stem, duration its first layer's clip duration; --loop is the loop mode
 //   of every layer that names none.
+// - --root-motion [--root-joint NAME] takes the motion root's ground motion out (see
+//   inbetween/root_motion.h: X, Z and yaw about Y, in its parent's space): its channels print in
+//   place, and each sample gets "root_motion": {"joint": NAME, "translation": [x, 0, z], "yaw":
+//   RADIANS}, the motion since the previous time of the list in the facing at that time (zero for
+//   the first), continuous across loops.
 // Errors go to stderr with exit code 1, and then nothing is printed to stdout.
 #include <CLI/CLI.hpp>
 #include <charconv>
@@ -33,6 +39,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <span>
 #include <string_view>
@@ -43,6 +50,7 @@
 #include "inbetween/blend/reference_blend.h"
 #include "inbetween/loader/load_animation_file.h"
 #include "inbetween/reference_evaluator.h"
+#include "inbetween/root_motion.h"
 
 namespace inbetween::tools {
 
@@ -59,6 +67,8 @@ struct SampleArguments {
   float bvh_scale = 1.0f;
   bool allow_external_resources = false;
   std::string composition;  // a composition file, instead of --animation
+  bool root_motion = false;
+  std::string root_joint;  // empty: motion_root's choice
 };
 
 [[noreturn]] void fail(const std::string& message) {
@@ -260,22 +270,65 @@ void run_sample(const SampleArguments& args) {
   const bool default_times = times.empty();
   if (default_times) times = default_sample_times(clip.start_time(), clip.end_time());
 
+  // --root-motion: the root's channels in place, its ground motion as a delta per sample.
+  std::optional<RootMotion> root_motion;
+  std::int32_t root = -1;
+  if (args.root_motion) {
+    Result<std::int32_t> found = motion_root(clip, skeleton, args.root_joint);
+    if (!found) fail("--root-motion: " + found.error().message);
+    root = *found;
+    root_motion.emplace(clip, skeleton, root);
+  }
+
   nlohmann::ordered_json samples = nlohmann::ordered_json::array();
   std::vector<double> value;
   std::vector<float> rounded;
-  for (const double time_s : times) {
+  for (std::size_t i = 0; i < times.size(); ++i) {
+    const double time_s = times[i];
     const double clip_time = map_time(time_s, clip.start_time(), clip.duration(), *loop);
+    // The root's sampled transform, when its channels are printed in place.
+    Transform root_local = root >= 0 ? skeleton.rest_pose()[std::size_t(root)] : Transform{};
+    if (root_motion) {
+      for (const Channel& channel : clip.channels()) {
+        if (channel.target.joint != root) continue;
+        value.resize(std::size_t(channel.track.components()));
+        reference::sample_track(channel.track, clip_time, value);
+        if (channel.target.path == TargetPath::kTranslation) {
+          root_local.translation = {float(value[0]), float(value[1]), float(value[2])};
+        } else if (channel.target.path == TargetPath::kRotation) {
+          root_local.rotation =
+              glm::quat(float(value[3]), float(value[0]), float(value[1]), float(value[2]));
+        }
+      }
+      root_local = root_motion->in_place(root_local);
+    }
     nlohmann::ordered_json channels = nlohmann::ordered_json::array();
     for (const Channel& channel : clip.channels()) {
       value.resize(std::size_t(channel.track.components()));
       reference::sample_track(channel.track, clip_time, value);
       rounded.clear();
       for (const double v : value) rounded.push_back(static_cast<float>(v));
+      if (channel.target.joint == root && channel.target.path == TargetPath::kTranslation) {
+        rounded = {root_local.translation.x, root_local.translation.y, root_local.translation.z};
+      } else if (channel.target.joint == root && channel.target.path == TargetPath::kRotation) {
+        rounded = {root_local.rotation.x, root_local.rotation.y, root_local.rotation.z,
+                   root_local.rotation.w};
+      }
       channels.push_back(channel_json(skeleton, channel.target, json_numbers(rounded)));
     }
     nlohmann::ordered_json sample;
     sample["time"] = default_times ? shortest_float(static_cast<float>(time_s)) : time_s;
     sample["channels"] = std::move(channels);
+    if (root_motion) {
+      const GroundFrame d =
+          i == 0 ? GroundFrame{} : root_motion->delta(times[i - 1], time_s, *loop);
+      nlohmann::ordered_json motion;
+      motion["joint"] = skeleton.joint_names()[std::size_t(root)];
+      motion["translation"] = json_numbers(std::vector<float>{
+          float(d.position.x), float(d.position.y), float(d.position.z)});
+      motion["yaw"] = shortest_float(float(d.yaw_rad));
+      sample["root_motion"] = std::move(motion);
+    }
     samples.push_back(std::move(sample));
   }
   print_samples(clip.name(), clip.duration(), std::move(samples));
@@ -305,6 +358,13 @@ const CommandRegistration kSampleRegistration([](CLI::App& app) {
                    "Sample a composition of the file's animations, written as JSON (layers with "
                    "weights, masks, additive layers, fades) instead of one animation")
       ->excludes("--animation");
+  command->add_flag("--root-motion", args->root_motion,
+                    "Print the root's channels in place and its ground motion (X, Z, yaw) since "
+                    "the previous time as root_motion in each sample")
+      ->excludes("--composition");
+  command->add_option("--root-joint", args->root_joint,
+                      "The joint whose motion --root-motion takes out (default: the highest "
+                      "joint the animation translates)");
   command->callback([args, times] {
     args->times_given = times->count() > 0;
     run_sample(*args);

@@ -2,10 +2,12 @@
 // animate it. Clip channels index the skeleton's joints.
 #pragma once
 
+#include <span>
 #include <string>
 #include <vector>
 
 #include "inbetween/clip.h"
+#include "inbetween/clip_events.h"
 #include "inbetween/skeleton.h"
 
 namespace inbetween {
@@ -16,9 +18,18 @@ struct Asset {
   Skeleton skeleton;
   // In source order. A clip's name is the animation's name, or its index ("0") when unnamed.
   std::vector<Clip> clips;
+  // events[i]: clips[i]'s events, sorted by time (make_clip_events). Shorter than clips when the
+  // last clips have none; see events_of().
+  std::vector<std::vector<ClipEvent>> events;
   // Non-fatal problems found while loading (for example normalised rotation keys), for the
   // caller to log.
   std::vector<std::string> warnings;
 };
+
+// The events of asset.clips[clip] (empty when it has none).
+inline std::span<const ClipEvent> events_of(const Asset& asset, std::size_t clip) {
+  return clip < asset.events.size() ? std::span<const ClipEvent>(asset.events[clip])
+                                    : std::span<const ClipEvent>();
+}
 
 }  // namespace inbetween

@@ -37,6 +37,8 @@
 #include <utility>
 #include <vector>
 
+#include "events_json.h"
+
 namespace inbetween::gltf {
 
 namespace {
@@ -268,6 +270,7 @@ struct ChannelDesc {
 struct AnimationDesc {
   std::string label;  // "animation 2 'Run'" for messages
   std::string clip_name;
+  std::vector<ClipEvent> events;  // extras.events, as written
   std::vector<SamplerDesc> samplers;
   std::vector<ChannelDesc> channels;
 };
@@ -1010,6 +1013,15 @@ Status Importer::check_animations() {
       desc.label += quote(name);
     }
     desc.clip_name = name.empty() ? std::to_string(a) : name;
+    // Events are an extension by convention: {"extras": {"events": [{"time", "name"}, …]}}.
+    if (const auto extras = animation.find("extras");
+        extras != animation.end() && extras->is_object()) {
+      if (const auto events = extras->find("events"); events != extras->end()) {
+        Result<std::vector<ClipEvent>> parsed = detail::events_from_json(*events);
+        if (!parsed) return fail(desc.label, ": extras.events: ", parsed.error().message);
+        desc.events = std::move(*parsed);
+      }
+    }
 
     Result<const Json*> samplers =
         array_of_objects(animation, "samplers", "sampler", true, desc.label);
@@ -1462,6 +1474,9 @@ Result<Asset> Importer::run(std::span<const std::uint8_t> bytes, bool binary,
         break;
       }
     }
+    Result<std::vector<ClipEvent>> events = make_clip_events(animation.events, *clip);
+    if (!events) return fail(animation.label, ": extras.events: ", events.error().message);
+    asset.events.push_back(std::move(*events));
     asset.clips.push_back(std::move(*clip));
   }
   asset.warnings = std::move(warnings_);

@@ -1,6 +1,7 @@
 // Loading an animation file of any supported format into an Asset: .gltf and .glb through the
 // glTF importer, .bvh through the BVH importer. The one place that maps a file to its importer,
-// used by `inbetween sample` and the server's clip library alike.
+// used by `inbetween sample` and the server's clip library alike. An events sidecar beside the
+// file (FILE-STEM.events.json, see inbetween/gltf_events.h) adds events to its clips.
 #pragma once
 
 #include <filesystem>
