@@ -26,3 +26,9 @@ add_executable(bench_blend blend/bench_blend.cpp)
 target_link_libraries(bench_blend PRIVATE inbetween::blend benchmark::benchmark)
 set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 inbetween_warnings(bench_blend)
+
+# Frame codecs (issue 11): float32 and Compact frames built and decoded, beside a memcpy of a frame.
+add_executable(bench_schema schema/bench_schema.cpp)
+target_link_libraries(bench_schema PRIVATE inbetween::schema inbetween::demo benchmark::benchmark)
+set_target_properties(bench_schema PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+inbetween_warnings(bench_schema)

@@ -405,22 +405,11 @@ void encode_compact_pose_frame(flatbuffers::FlatBufferBuilder& b, const FrameHea
   flatbuffers::Offset<flatbuffers::Vector<float>> float_vector;
   if (!floats.empty()) float_vector = b.CreateVector(floats.data(), floats.size());
   PoseFrameBuilder frame(b);
-  frame.add_clip_time(h.clip_time_s);
-  frame.add_time_ns(h.time_ns);
-  frame.add_tick(h.tick);
+  add_frame_scalars(b, frame, h, fields);
   if (!base.pose.empty()) frame.add_compact_base(base.sequence);
-  if (fields == HeaderFields::kPatchable) {
-    b.AddElement<std::uint64_t>(PoseFrame::VT_SEQUENCE, h.sequence);
-  } else {
-    frame.add_sequence(h.sequence);
-  }
   frame.add_compact(stream);
   frame.add_floats(float_vector);
-  if (fields == HeaderFields::kPatchable) {
-    b.AddElement<std::uint32_t>(PoseFrame::VT_SUBSCRIPTION_ID, h.subscription_id);
-  } else {
-    frame.add_subscription_id(h.subscription_id);
-  }
+  add_frame_subscription_id(b, frame, h, fields);
   finish_envelope(b, 0, frame.Finish());
 }
 

@@ -18,6 +18,18 @@ flatbuffers::Offset<PoseFrame> finish_pose_frame(
     flatbuffers::Offset<flatbuffers::Vector<const Affine*>> model,
     flatbuffers::Offset<flatbuffers::Vector<float>> floats, HeaderFields fields) {
   PoseFrameBuilder frame(b);
+  add_frame_scalars(b, frame, h, fields);
+  frame.add_floats(floats);
+  frame.add_model(model);
+  frame.add_local(local);
+  add_frame_subscription_id(b, frame, h, fields);
+  return frame.Finish();
+}
+
+}  // namespace
+
+void add_frame_scalars(flatbuffers::FlatBufferBuilder& b, PoseFrameBuilder& frame,
+                       const FrameHeader& h, HeaderFields fields) {
   frame.add_clip_time(h.clip_time_s);
   frame.add_time_ns(h.time_ns);
   frame.add_tick(h.tick);
@@ -27,16 +39,18 @@ flatbuffers::Offset<PoseFrame> finish_pose_frame(
   } else {
     frame.add_sequence(h.sequence);
   }
-  frame.add_floats(floats);
-  frame.add_model(model);
-  frame.add_local(local);
+}
+
+void add_frame_subscription_id(flatbuffers::FlatBufferBuilder& b, PoseFrameBuilder& frame,
+                               const FrameHeader& h, HeaderFields fields) {
   if (fields == HeaderFields::kPatchable) {
     b.AddElement<std::uint32_t>(PoseFrame::VT_SUBSCRIPTION_ID, h.subscription_id);
   } else {
     frame.add_subscription_id(h.subscription_id);
   }
-  return frame.Finish();
 }
+
+namespace {
 
 flatbuffers::Offset<flatbuffers::Vector<float>> float_vector(flatbuffers::FlatBufferBuilder& b,
                                                              std::span<const float> floats) {

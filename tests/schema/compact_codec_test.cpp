@@ -248,10 +248,15 @@ std::vector<inbetween::Transform> moving_pose(std::size_t n, double t) {
   return pose;
 }
 
-struct Decoded {
-  const PoseFrame* frame;
-  std::vector<QuantizedJoint> joints;
-};
+// The PoseFrame.compact bytes of a frame encode_compact_pose_frame() builds (a delta when base
+// is not empty).
+Bytes compact_bits(const CompactScheme& scheme, std::span<const QuantizedJoint> q,
+                   std::span<const QuantizedJoint> base = {}) {
+  flatbuffers::FlatBufferBuilder fb;
+  encode_compact_pose_frame(fb, {}, scheme, q, {}, {0, base});
+  const auto* frame = GetSizePrefixedEnvelope(fb.GetBufferPointer())->message_as_PoseFrame();
+  return Bytes(frame->compact()->begin(), frame->compact()->end());
+}
 
 TEST(CompactFrames, KeyAndDeltaFramesDecodeToExactlyTheIntegersEncoded) {
   const std::size_t n = 12;
@@ -323,15 +328,8 @@ TEST(CompactDecoder, RefusesHostileStreamsWithoutReadingOutOfBounds) {
   for (const bool delta : {false, true}) {
     const std::span<const QuantizedJoint> b =
         delta ? std::span<const QuantizedJoint>(base) : std::span<const QuantizedJoint>();
-    Bytes stream(compact_stream_bytes(scheme, q, b));
-    {
-      flatbuffers::FlatBufferBuilder fb;
-      encode_compact_pose_frame(fb, {}, scheme, q, {}, {0, b});
-      const auto span = fb.GetBufferSpan();
-      const Bytes message(span.begin(), span.end());
-      const auto* frame = GetSizePrefixedEnvelope(message.data())->message_as_PoseFrame();
-      stream.assign(frame->compact()->begin(), frame->compact()->end());
-    }
+    const Bytes stream = compact_bits(scheme, q, b);
+    EXPECT_EQ(stream.size(), compact_stream_bytes(scheme, q, b));
     std::vector<QuantizedJoint> out(n);
     ASSERT_TRUE(decode_compact_joints(scheme, stream, b, out).ok());
     // Every shorter stream (copied, so that a read past its end is a read past an allocation
@@ -367,13 +365,7 @@ TEST(CompactDecoder, RefusesADeltaThatLeavesTheIntegerRange) {
   base[0].rotation[0] = 8191;  // the top of 13 bits
   q[0] = base[0];
   q[0].rotation[0] = 8190;
-  Bytes stream(compact_stream_bytes(scheme, q, base));
-  flatbuffers::FlatBufferBuilder fb;
-  encode_compact_pose_frame(fb, {}, scheme, q, {}, {0, base});
-  const auto span = fb.GetBufferSpan();
-  const Bytes message(span.begin(), span.end());
-  const auto* frame = GetSizePrefixedEnvelope(message.data())->message_as_PoseFrame();
-  stream.assign(frame->compact()->begin(), frame->compact()->end());
+  const Bytes stream = compact_bits(scheme, q, base);
   std::vector<QuantizedJoint> out(1);
   ASSERT_TRUE(decode_compact_joints(scheme, stream, base, out).ok());
   EXPECT_EQ(out[0].rotation[0], 8190);

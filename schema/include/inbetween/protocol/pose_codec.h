@@ -86,6 +86,14 @@ void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeade
                        std::span<const float> floats,
                        HeaderFields fields = HeaderFields::kPatchable);
 
+// Adds header's fields to a PoseFrame under construction, the 8-byte ones (clip time, time,
+// tick, sequence) or the subscription id, as fields asks: the part of a frame every encoding's
+// encoder shares. Called by encode_pose_frame() and encode_compact_pose_frame().
+void add_frame_scalars(flatbuffers::FlatBufferBuilder& builder, PoseFrameBuilder& frame,
+                       const FrameHeader& header, HeaderFields fields);
+void add_frame_subscription_id(flatbuffers::FlatBufferBuilder& builder, PoseFrameBuilder& frame,
+                               const FrameHeader& header, HeaderFields fields);
+
 // Where a frame's per-subscriber scalars are: byte offsets from the start of the size-prefixed
 // message (the first byte of its size prefix).
 struct FrameHeaderOffsets {
