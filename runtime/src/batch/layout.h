@@ -2,12 +2,16 @@
 //
 // A clip's tracks become lanes: a vec3 track (translation, scale) is one lane of 3 rows, a
 // rotation one lane of 4 rows, and every component of a float array (morph weights, properties)
-// one lane of 1 row. Lanes of one kind, interpolation and time source are grouped into blocks
-// of kLanes. A block's keys are stored key after key, row after row, lane after lane:
-//   keys[(key · rows + row) · kLanes + lane]
-// so one aligned load gives a row of up to 16 lanes at one key. Cubic blocks have 3 × components
-// rows per key: the value, then M0 = Δt_after · out-tangent (start tangent of the segment the key
-// begins), then M1 = Δt_before · in-tangent (end tangent of the segment the key ends).
+// one lane of 1 row. A vec3 or rotation track whose keys never change gets no lane: its value is
+// written with the rest pose (ClipLayout::rest_image). Lanes of one kind, interpolation and time
+// source are grouped into blocks of up to kLanes. A grid block's keys are stored key after key,
+// row after row, lane after lane:
+//   keys[(key · rows + row) · lane_stride + lane]
+// so one load gives a row of up to 16 lanes at one key; lane_stride is the block's lane count
+// rounded up to a power of two, so a block of three tracks is not padded to 16. Cubic blocks
+// have 3 × components rows per key: the value, then M0 = Δt_after · out-tangent (start tangent
+// of the segment the key begins), then M1 = Δt_before · in-tangent (end tangent of the segment
+// the key ends).
 //
 // Rotation keys of kLinear and kNlerp blocks are put on one hemisphere: key k is stored negated
 // when needed so that stored keys k and k + 1 have a non-negative dot product, decided in double

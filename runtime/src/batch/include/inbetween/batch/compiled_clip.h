@@ -2,13 +2,15 @@
 // immutable structure-of-arrays sampling layout, shared by every instance that plays the clip.
 //
 // Layout (details in runtime/src/batch/layout.h): tracks are grouped by kind (vec3, quaternion,
-// scalar float), interpolation and key times into blocks of 16 lanes, the widest SIMD width,
-// 64-byte aligned; a block's keys are stored key after key, component row after component row,
-// so 4, 8 or 16 tracks are interpolated by one instruction. Tracks that share one array of key
-// times (the usual case: exporters bake every channel at a fixed rate) share one time grid; when
-// a grid is uniformly spaced the key index is computed, not searched. Rotation keys of linear and
-// nlerp tracks are put on one hemisphere at build time (each key negated where needed so
-// consecutive keys have a non-negative dot product, decided in double precision as the reference
+// scalar float), interpolation and key times into blocks of up to 16 lanes, the widest SIMD
+// width (a smaller block is stored only as wide as its lanes); a block's keys are stored key
+// after key, component row after component row, so 4, 8 or 16 tracks are interpolated by one
+// instruction. Tracks whose keys never change are not sampled: their value is written with the
+// rest pose. Keys may be stored as 16-bit integers (CompileOptions::quantize). Tracks that share
+// one array of key times (the usual case: exporters bake every channel at a fixed rate) share one
+// time grid; when a grid is uniformly spaced the key index is computed, not searched. Rotation keys
+// of linear and nlerp tracks are put on one hemisphere at build time (each key negated where needed
+// so consecutive keys have a non-negative dot product, decided in double precision as the reference
 // decides it), and whether each key was negated is kept (in the lowest bit of its w, so at no
 // cost in bytes) so results equal the reference evaluator's component for component, not just as
 // rotations. Tracks with key times of their own are stored as per-track [time, value] records and
@@ -36,8 +38,8 @@ struct ClipLayout;
 // morph-weight track of 8 targets with 30 keys counts 30 keys).
 struct KeyStorage {
   std::size_t track_keys = 0;  // keys over all tracks of the source clip
-  // Bytes of sampling data: values, tangents, key times and lane padding (not the
-  // small fixed-size headers).
+  // Bytes of sampling data: values, tangents, key times, lane padding, quantized keys' decoding
+  // ranges and constant tracks' values (not the small fixed-size headers or the rest pose).
   std::size_t bytes = 0;
   // Bytes the same keys take as raw floats: per key one time plus its value floats (plus two
   // tangents per value float for cubic tracks).
