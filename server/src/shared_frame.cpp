@@ -22,8 +22,7 @@ Message SharedFrame::tail_view() {
   // The buffer pointer is only handed back to deallocate(), which ignores it; the data pointer
   // and size are the view.
   std::uint8_t* start = const_cast<std::uint8_t*>(bytes.data());
-  return Message(this, false, start, 0, start + patch.head_bytes,
-                 bytes.size() - patch.head_bytes);
+  return Message(this, false, start, 0, start + patch.head_bytes, bytes.size() - patch.head_bytes);
 }
 
 void SharedFrame::unref() {

@@ -20,6 +20,7 @@ SubscriptionRef SubscriptionTable::add(Subscription sub) {
   ++s.generation;  // even (free) to odd (live)
   s.sub.emplace(std::move(sub));
   ++live_;
+  ++version_;
   return {slot, s.generation};
 }
 
@@ -40,6 +41,7 @@ bool SubscriptionTable::remove(SubscriptionRef ref) {
   ++s.generation;  // odd to even: every ref to it is stale from now on
   free_.push_back(ref.slot);
   --live_;
+  ++version_;
   return true;
 }
 
@@ -63,8 +65,8 @@ std::uint64_t bits_of(double d) {
 // What makes two subscribers' frames equal but for id and sequence.
 bool same_frame(const TickPlan::Group& g, const Subscription& sub, double clip_time_s) {
   return g.clip == sub.clip.get() && bits_of(g.clip_time_s) == bits_of(clip_time_s) &&
-         g.space == sub.space && g.compact == sub.compact.get() && g.all_joints == sub.requested_joints.empty() &&
-         (g.all_joints || *g.joints == sub.joints);
+         g.space == sub.space && g.compact == sub.compact.get() &&
+         g.all_joints == sub.requested_joints.empty() && (g.all_joints || *g.joints == sub.joints);
 }
 
 }  // namespace
@@ -81,17 +83,29 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
   const std::size_t mask = group_index_.size() - 1;
   std::fill(group_index_.begin(), group_index_.end(), 0u);  // 0: empty; else group index + 1
 
-  bool sorted = true;
-  for (std::size_t slot = 0; slot < table_.slot_count(); ++slot) {
+  if (order_version_ != table_.version()) {
+    // Subscriptions came or went since the last tick: sort the live slots again (std::sort, no
+    // buffer; the order vector only grows).
+    order_.clear();
+    for (std::size_t slot = 0; slot < table_.slot_count(); ++slot) {
+      if (table_.at_slot(slot) != nullptr) order_.push_back(std::uint32_t(slot));
+    }
+    std::sort(order_.begin(), order_.end(), [this](std::uint32_t a, std::uint32_t b) {
+      const std::uint64_t ca = table_.at_slot(a)->connection;
+      const std::uint64_t cb = table_.at_slot(b)->connection;
+      return ca != cb ? ca < cb : a < b;
+    });
+    order_version_ = table_.version();
+  }
+  for (const std::uint32_t slot : order_) {
     Subscription* sub = table_.at_slot(slot);
-    if (sub == nullptr || !sub->schedule.due(tick)) continue;
+    if (!sub->schedule.due(tick)) continue;
     const double time_s = sub->playback.time_at(tick, tick_hz);
     const double clip_time_s = sampled_time(*sub->clip->prepared, time_s, sub->loop);
-    std::uint64_t h = mix(mix(mix(std::uint64_t(std::uintptr_t(sub->clip.get())),
-                                  bits_of(clip_time_s)),
-                              std::uint64_t(sub->space)),
-                          std::uint64_t(std::uintptr_t(sub->compact.get())) ^
-                              sub->requested_joints.size());
+    std::uint64_t h =
+        mix(mix(mix(std::uint64_t(std::uintptr_t(sub->clip.get())), bits_of(clip_time_s)),
+                std::uint64_t(sub->space)),
+            std::uint64_t(std::uintptr_t(sub->compact.get())) ^ sub->requested_joints.size());
     for (const std::uint32_t j : sub->joints) {
       if (sub->requested_joints.empty()) break;  // every joint: the clip says which
       h = mix(h, j);
@@ -105,8 +119,8 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
         group_index_[i] = group + 1;
         group_hash_[i] = h;
         plan.groups.push_back({sub->clip.get(), time_s, sub->loop, clip_time_s, sub->space,
-                               sub->compact.get(), table_.ref_at(slot), &sub->joints, sub->requested_joints.empty(),
-                               0});
+                               sub->compact.get(), table_.ref_at(slot), &sub->joints,
+                               sub->requested_joints.empty(), 0});
         break;
       }
       if (group_hash_[i] == h && same_frame(plan.groups[entry - 1], *sub, clip_time_s)) {
@@ -115,15 +129,7 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
       }
     }
     ++plan.groups[group].members;
-    if (!plan.due.empty() && plan.due.back().connection > sub->connection) sorted = false;
     plan.due.push_back({table_.ref_at(slot), sub->connection, group});
-  }
-  // Slots are mostly in subscription order, which is mostly connection order: sort only when not
-  // (std::sort, which needs no buffer; slot order breaks ties, so the order is deterministic).
-  if (!sorted) {
-    std::sort(plan.due.begin(), plan.due.end(), [](const TickPlan::Due& a, const TickPlan::Due& b) {
-      return a.connection != b.connection ? a.connection < b.connection : a.ref.slot < b.ref.slot;
-    });
   }
 }
 

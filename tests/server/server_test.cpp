@@ -12,15 +12,6 @@
 namespace inbetween::testing {
 namespace {
 
-server::ClipLibrary demo_and_rig() {
-  server::ClipLibrary library = server::ClipLibrary::demo();
-  auto file = server::build_library_file(make_test_asset("Rig"), {}, {});
-  EXPECT_TRUE(file.ok());
-  std::vector<std::string> problems;
-  (void)library.replace(std::move(*file), problems);
-  return library;
-}
-
 class ServerTest : public ::testing::Test {
  protected:
   ServerTest() : server_(demo_and_rig()), rig_(make_test_asset("Rig")) {}

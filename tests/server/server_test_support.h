@@ -361,6 +361,16 @@ inline const protocol::Envelope* envelope_of(const std::vector<std::uint8_t>& me
   return *envelope;
 }
 
+// The demo library and the hand-built test rig ("Rig/move", "Rig/still") in one library.
+inline server::ClipLibrary demo_and_rig() {
+  server::ClipLibrary library = server::ClipLibrary::demo();
+  auto file = server::build_library_file(make_test_asset("Rig"), {}, {});
+  EXPECT_TRUE(file.ok());
+  std::vector<std::string> problems;
+  (void)library.replace(std::move(*file), problems);
+  return library;
+}
+
 // Tolerances of the batch evaluator against the reference (runtime/include/inbetween/batch).
 inline constexpr float kPositionTolerance = 1e-5f;
 inline constexpr float kRotationTolerance = 5e-5f;

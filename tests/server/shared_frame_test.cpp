@@ -24,8 +24,7 @@ std::vector<std::uint8_t> concat(const Message& head, const Message& tail) {
 // The frame built directly for one subscriber, the way the server built every frame before.
 std::vector<std::uint8_t> reference_frame(std::uint32_t id, std::uint64_t sequence,
                                           const std::vector<Transform>& pose,
-                                          const std::vector<float>& floats,
-                                          const FrameFields& f) {
+                                          const std::vector<float>& floats, const FrameFields& f) {
   flatbuffers::FlatBufferBuilder b;
   protocol::Transform* wire = nullptr;
   const auto local = b.CreateUninitializedVectorOfStructs(pose.size(), &wire);

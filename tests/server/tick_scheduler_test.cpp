@@ -27,8 +27,7 @@ class TickSchedulerTest : public ::testing::Test {
   // Connection::on_subscribe makes one.
   SubscriptionRef add(std::uint64_t connection, std::uint32_t id,
                       const std::shared_ptr<const LibraryClip>& clip, std::uint64_t start,
-                      double time_s = 0.0, double send_hz = 0.0,
-                      LoopMode loop = LoopMode::kLoop) {
+                      double time_s = 0.0, double send_hz = 0.0, LoopMode loop = LoopMode::kLoop) {
     Subscription sub;
     sub.connection = connection;
     sub.id = id;
@@ -58,7 +57,7 @@ TEST_F(TickSchedulerTest, AStaleRefFindsNothingEvenWhenItsSlotIsReused) {
   EXPECT_EQ(table.find(a), nullptr);
   EXPECT_FALSE(table.remove(a));  // twice is harmless
   const SubscriptionRef b = add(2, 7, wave_, 0);
-  EXPECT_EQ(b.slot, a.slot);  // the slot is reused…
+  EXPECT_EQ(b.slot, a.slot);          // the slot is reused…
   EXPECT_EQ(table.find(a), nullptr);  // …but the old ref still names nothing
   ASSERT_NE(table.find(b), nullptr);
   EXPECT_EQ(table.find(b)->id, 7u);

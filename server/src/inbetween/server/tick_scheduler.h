@@ -78,6 +78,8 @@ class SubscriptionTable {
   // Removes it (its InstanceState and clip reference go with it); false for a stale ref.
   bool remove(SubscriptionRef ref);
   std::size_t size() const { return live_; }
+  // Changes with every add() and remove(): what the scheduler's cached order is checked against.
+  std::uint64_t version() const { return version_; }
 
   // Slots in index order, for the scheduler: a free slot holds nothing.
   std::size_t slot_count() const { return slots_.size(); }
@@ -96,6 +98,7 @@ class SubscriptionTable {
   std::vector<Slot> slots_;
   std::vector<std::uint32_t> free_;
   std::size_t live_ = 0;
+  std::uint64_t version_ = 0;
 };
 
 // The subscriptions due on one tick.
@@ -138,6 +141,10 @@ class TickScheduler {
   void plan(std::uint64_t tick, double tick_hz, TickPlan& plan);
 
  private:
+  // The live slots in (connection, slot) order, rebuilt only when the table has changed: a tick
+  // walks them in this order, so its due list comes out sorted by connection without a sort.
+  std::vector<std::uint32_t> order_;
+  std::uint64_t order_version_ = ~std::uint64_t(0);
   // Open addressing from a group key to its index in the plan (grow-only, cleared per tick).
   std::vector<std::uint32_t> group_index_;
   std::vector<std::uint64_t> group_hash_;
