@@ -7,13 +7,17 @@
 // read them. After verification no read may leave the buffer: ASan checks that.
 //
 // Connection::handle itself needs a live Server::Impl and socket; the server's tests cover it.
+// Compact frames (protocol 1.3) are decoded as the client decodes them: against the layout of the
+// latest Subscribed in the same input, as key frames or as deltas against the frame decoded last.
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
 
+#include "inbetween/protocol/compact_codec.h"
 #include "inbetween/protocol/wire.h"
 
 namespace {
@@ -26,6 +30,33 @@ constexpr std::uint32_t kMaxBodyBytes = 64 * 1024;
 
 // Everything read goes into this sum, so the compiler cannot drop the reads.
 std::uint64_t g_sink = 0;
+
+// The client's Compact state within one input (reset for each): the latest valid layout and the
+// integers of the latest decoded frame (a possible delta base).
+struct CompactState {
+  std::optional<CompactScheme> scheme;
+  std::vector<QuantizedJoint> last;
+};
+CompactState g_compact;
+
+void read_compact(const PoseFrame& m) {
+  if (m.compact() == nullptr || !g_compact.scheme) return;
+  const CompactScheme& scheme = *g_compact.scheme;
+  std::vector<QuantizedJoint> joints(scheme.joint_count());
+  std::span<const QuantizedJoint> base;
+  if (m.compact_base()) {
+    if (g_compact.last.size() != joints.size()) return;  // the client has no base: an error
+    base = g_compact.last;
+  }
+  const inbetween::Status s = decode_compact_joints(
+      scheme, std::span<const std::uint8_t>(m.compact()->data(), m.compact()->size()), base,
+      joints);
+  if (!s) return;
+  std::vector<inbetween::Transform> pose(joints.size());
+  dequantize_pose(scheme, joints, pose);
+  for (const inbetween::Transform& t : pose) g_sink += std::uint64_t(t.rotation.w * 1000.0f);
+  g_compact.last = std::move(joints);
+}
 
 void touch(const flatbuffers::String* s) {
   if (s == nullptr) return;
@@ -107,6 +138,12 @@ void read_message(const Envelope& envelope) {
       touch_scalars(m.joints());
       touch_structs(m.rest_pose());
       g_sink += m.subscription_id() + m.tick();
+      if (m.encoding() == Encoding::Compact) {
+        auto scheme = read_compact_scheme(m.compact(), m.joints() ? m.joints()->size() : 0);
+        g_compact.scheme.reset();
+        g_compact.last.clear();
+        if (scheme) g_compact.scheme = std::move(*scheme);
+      }
       break;
     }
     case Message::ChangePlayback: {
@@ -143,6 +180,7 @@ void read_message(const Envelope& envelope) {
       touch_structs(m.local());
       touch_structs(m.model());
       touch_floats(m.floats());
+      read_compact(m);
       break;
     }
     case Message::Error: {
@@ -159,11 +197,11 @@ void read_message(const Envelope& envelope) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  g_compact = {};
   std::span<const std::uint8_t> stream(data, size);
   while (stream.size() >= kSizePrefixBytes) {
-    const std::uint32_t body =
-        read_size_prefix(std::span<const std::uint8_t, kSizePrefixBytes>(stream.data(),
-                                                                          kSizePrefixBytes));
+    const std::uint32_t body = read_size_prefix(
+        std::span<const std::uint8_t, kSizePrefixBytes>(stream.data(), kSizePrefixBytes));
     // The server closes the connection on these; so does this loop.
     if (body > kMaxBodyBytes || body < kMinMessageBytes) break;
     if (stream.size() - kSizePrefixBytes < body) break;
