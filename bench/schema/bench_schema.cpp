@@ -4,7 +4,9 @@
 // does per frame) and BM_CopyAndPatchHeader (what a shared frame costs each extra subscriber).
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <cstring>
+#include <glm/gtc/quaternion.hpp>
 #include <vector>
 
 #include "inbetween/demo_rig.h"
@@ -163,6 +165,46 @@ void BM_DecodeFloat32Frame(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 
+// The worst case for the size target: 60 joints that all rotate (about axes that differ per
+// joint), the root also translating, 60 frames a second; key frames, and deltas against the frame
+// two back. Counters: bytes a frame and kbit/s at 60 Hz.
+void BM_SixtyRotatingJoints(benchmark::State& state) {
+  const bool delta = state.range(0) != 0;
+  constexpr std::size_t kJoints = 60;
+  std::vector<std::vector<Transform>> poses(60, std::vector<Transform>(kJoints));
+  protocol::CompactRangeBuilder ranges(kJoints);
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    for (std::size_t k = 0; k < kJoints; ++k) {
+      const float phase = float(i) / 60.0f * 6.2831853f * (0.5f + 0.02f * float(k));
+      const glm::vec3 axis = glm::normalize(glm::vec3(1.0f + float(k % 3), float(k % 5), 1.0f));
+      poses[i][k].rotation = glm::angleAxis(0.6f * std::sin(phase), axis);
+      poses[i][k].translation = {0.0f, 0.1f, 0.0f};
+    }
+    poses[i][0].translation = {0.3f * std::sin(float(i) * 0.1f), 0.95f, float(i) * 0.02f};
+    ranges.add(poses[i]);
+  }
+  const protocol::CompactScheme scheme = ranges.build();
+  std::vector<std::vector<protocol::QuantizedJoint>> q(
+      poses.size(), std::vector<protocol::QuantizedJoint>(kJoints));
+  for (std::size_t i = 0; i < poses.size(); ++i)
+    protocol::quantize_pose(scheme, poses[i], {}, q[i]);
+  flatbuffers::FlatBufferBuilder b(4096);
+  std::size_t bytes = 0, frames = 0;
+  std::uint64_t i = 2;
+  for (auto _ : state) {
+    b.Clear();
+    const protocol::CompactBase base =
+        delta ? protocol::CompactBase{i - 2, q[(i - 2) % 60]} : protocol::CompactBase{};
+    protocol::encode_compact_pose_frame(b, {1, i, i, 0, 0.0}, scheme, q[i % 60], {}, base);
+    bytes += b.GetSize();
+    ++frames;
+    ++i;
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["bytes"] = double(bytes) / double(frames);
+  state.counters["kbit_s"] = double(bytes) / double(frames) * 8.0 * 60.0 / 1000.0;
+}
+
 BENCHMARK(BM_CopyFloat32Frame);
 BENCHMARK(BM_CopyAndPatchHeader);
 BENCHMARK(BM_EncodeFloat32Frame);
@@ -170,6 +212,7 @@ BENCHMARK(BM_EncodeCompactKeyFrame);
 BENCHMARK(BM_EncodeCompactDelta);
 BENCHMARK(BM_DecodeFloat32Frame);
 BENCHMARK(BM_DecodeCompactKeyFrame);
+BENCHMARK(BM_SixtyRotatingJoints)->Arg(0)->Arg(1);
 
 }  // namespace
 
