@@ -76,7 +76,6 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::uint64_t id() const { return id_; }
   // The remote address without the port: the key of the per-peer limits.
   const std::string& peer_address() const { return peer_address_; }
-  std::size_t subscription_count() const { return subs_.size(); }
   // Unsent bytes: the outbox and the batch being written.
   std::size_t backlog_bytes() const { return outbox_.pending_bytes() + in_flight_.bytes; }
 
