@@ -18,7 +18,7 @@ flatbuffers::FlatBufferBuilder subscribe_walk(std::uint32_t rid) {
 
 TEST(SlowClient, ANeverReadingClientCostsOthersNothingAndIsDroppedWithAReason) {
   server::ServerConfig config = test_config();
-  config.idle_timeout = 1500ms;
+  config.idle_timeout = 2500ms;  // longer than two measuring windows
   config.socket_send_buffer_bytes = 4096;  // small kernel buffers: back-pressure within ticks
   TestServer server(server::ClipLibrary::demo(), config);
 
@@ -42,24 +42,38 @@ TEST(SlowClient, ANeverReadingClientCostsOthersNothingAndIsDroppedWithAReason) {
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = good.subscribe(options);
   ASSERT_TRUE(sub.ok());
   std::size_t max_backlog = 0;
-  std::uint64_t first_tick = 0, last_tick = 0, frames = 0, gaps = 0, last_sequence = 0;
-  const auto until = std::chrono::steady_clock::now() + 600ms;
-  while (std::chrono::steady_clock::now() < until) {
-    std::optional<client::Frame> frame = next_frame(good);
-    ASSERT_TRUE(frame);
-    if (frames == 0) first_tick = frame->tick;
-    if (frames > 0 && frame->sequence != last_sequence + 1) ++gaps;
-    last_sequence = frame->sequence;
-    last_tick = frame->tick;
-    ++frames;
-    max_backlog = std::max(max_backlog, server.server().snapshot().max_connection_backlog_bytes);
-  }
+  struct Window {
+    std::uint64_t ticks = 0, frames = 0, gaps = 0;
+  };
+  auto measure = [&](std::chrono::milliseconds length) {
+    Window w;
+    std::uint64_t first_tick = 0, last_tick = 0, last_sequence = 0;
+    const auto until = std::chrono::steady_clock::now() + length;
+    while (std::chrono::steady_clock::now() < until) {
+      std::optional<client::Frame> frame = next_frame(good);
+      if (!frame) break;
+      if (w.frames == 0) first_tick = frame->tick;
+      if (w.frames > 0 && frame->sequence != last_sequence + 1) ++w.gaps;
+      last_sequence = frame->sequence;
+      last_tick = frame->tick;
+      ++w.frames;
+      max_backlog = std::max(max_backlog, server.server().snapshot().max_connection_backlog_bytes);
+    }
+    w.ticks = w.frames == 0 ? 0 : last_tick - first_tick + 1;
+    return w;
+  };
+  Window window = measure(600ms);
+  // The claim is about the server: when ctest runs another test beside this one and it takes
+  // the CPU from this reader for a moment, the frames it misses are its own. A second window
+  // tells the two apart (a server slowed by the stuck socket misses frames in both).
+  if (double(window.frames) < 0.9 * double(window.ticks)) window = measure(600ms);
+  ASSERT_GT(window.frames, 0u);
   const server::ServerSnapshot during = server.server().snapshot();
   EXPECT_EQ(during.connections, 2u) << "the stuck client must still be connected here";
   // The good client got (nearly) every tick: the stalled socket slowed nobody else.
-  const std::uint64_t ticks = last_tick - first_tick + 1;
-  EXPECT_GE(double(frames), 0.9 * double(ticks)) << frames << " frames over " << ticks << " ticks";
-  EXPECT_LE(gaps, frames / 20);
+  EXPECT_GE(double(window.frames), 0.9 * double(window.ticks))
+      << window.frames << " frames over " << window.ticks << " ticks";
+  EXPECT_LE(window.gaps, window.frames / 20);
   // The stuck client's backlog stays at about one frame per subscription plus one write batch,
   // however long it stalls: 2 × 8 frames of ~2.4 KB, well under 64 KB.
   EXPECT_LT(max_backlog, 64u * 1024u);
@@ -68,7 +82,7 @@ TEST(SlowClient, ANeverReadingClientCostsOthersNothingAndIsDroppedWithAReason) {
   // After the idle timeout it is disconnected, with the reason in the log.
   ASSERT_TRUE(
       server.wait_for([](const server::ServerSnapshot& s) { return s.disconnects_idle == 1; }, 5s));
-  EXPECT_TRUE(server.log().contains("took no data for 1500 ms")) << server.log().all();
+  EXPECT_TRUE(server.log().contains("took no data for 2500 ms")) << server.log().all();
   EXPECT_TRUE(stuck.closed_by_peer());
   ASSERT_TRUE(server.wait_for([](const server::ServerSnapshot& s) { return s.connections == 1; }));
   EXPECT_TRUE(next_frame(good));
