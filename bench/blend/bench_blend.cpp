@@ -63,11 +63,15 @@ Inputs make_inputs(std::size_t joints, std::size_t layer_count, std::size_t addi
   return in;
 }
 
-void BM_Blend(benchmark::State& state) {
+// BlendJob on (layers − additive) override layers and `additive` additive ones.
+void run_blend(benchmark::State& state, std::size_t additive) {
   const auto joints = std::size_t(state.range(0)), layers = std::size_t(state.range(1));
-  Inputs in = make_inputs(joints, layers, 0);
+  Inputs in = make_inputs(joints, layers, additive);
   const BlendJob job{in.layers, in.rest, in.out};
-  if (!job.validate()) state.SkipWithError(job.validate().error().message.c_str());
+  if (const Status valid = job.validate(); !valid) {
+    state.SkipWithError(valid.error().message.c_str());
+    return;
+  }
   for (auto _ : state) {
     job.run();
     benchmark::DoNotOptimize(in.out.data());
@@ -77,17 +81,9 @@ void BM_Blend(benchmark::State& state) {
   state.SetLabel(batch::to_string(batch::active_simd_target()));
 }
 
+void BM_Blend(benchmark::State& state) { run_blend(state, 0); }
 void BM_BlendAdditive(benchmark::State& state) {
-  const auto joints = std::size_t(state.range(0)), layers = std::size_t(state.range(1));
-  Inputs in = make_inputs(joints, layers, layers - 1);
-  const BlendJob job{in.layers, in.rest, in.out};
-  for (auto _ : state) {
-    job.run();
-    benchmark::DoNotOptimize(in.out.data());
-    benchmark::ClobberMemory();
-  }
-  state.SetItemsProcessed(state.iterations() * std::int64_t(joints * layers));
-  state.SetLabel(batch::to_string(batch::active_simd_target()));
+  run_blend(state, std::size_t(state.range(1)) - 1);
 }
 
 void BM_ReferenceBlend(benchmark::State& state) {

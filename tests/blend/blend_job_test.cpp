@@ -85,11 +85,14 @@ void expect_close(const Transform& got, const Transform& want, float tolerance,
   }
 }
 
-TEST_P(EveryTarget, OverrideLayersEqualTheReference) {
-  std::mt19937 rng(7);
-  for (const std::size_t joints : {1u, 2u, 3u, 4u, 5u, 7u, 8u, 15u, 16u, 17u, 64u, 67u}) {
-    for (const std::size_t count : {1u, 2u, 3u, 5u}) {
-      RandomLayers r = make_layers(rng, joints, count, false);
+// BlendJob against the reference over every joint count and layer count given, with random
+// poses, weights and masks (and additive layers when asked).
+void expect_blend_equals_reference(std::mt19937& rng, std::initializer_list<std::size_t> joint_counts,
+                                   std::initializer_list<std::size_t> layer_counts,
+                                   bool with_additive, float tolerance) {
+  for (const std::size_t joints : joint_counts) {
+    for (const std::size_t count : layer_counts) {
+      RandomLayers r = make_layers(rng, joints, count, with_additive);
       std::vector<Transform> rest, out(joints), want(joints);
       for (std::size_t j = 0; j < joints; ++j) rest.push_back(random_transform(rng));
       const BlendJob job{r.layers, rest, out};
@@ -97,7 +100,7 @@ TEST_P(EveryTarget, OverrideLayersEqualTheReference) {
       job.run();
       reference_blend(r.reference_layers, rest, want);
       for (std::size_t j = 0; j < joints; ++j) {
-        expect_close(out[j], want[j], kTolerance,
+        expect_close(out[j], want[j], tolerance,
                      std::to_string(joints) + " joints, " + std::to_string(count) +
                          " layers, joint " + std::to_string(j));
       }
@@ -105,24 +108,16 @@ TEST_P(EveryTarget, OverrideLayersEqualTheReference) {
   }
 }
 
+TEST_P(EveryTarget, OverrideLayersEqualTheReference) {
+  std::mt19937 rng(7);
+  expect_blend_equals_reference(rng, {1, 2, 3, 4, 5, 7, 8, 15, 16, 17, 64, 67}, {1, 2, 3, 5},
+                                false, kTolerance);
+}
+
+// Scales multiply through each additive layer, rotations through a partial slerp: 1e-5.
 TEST_P(EveryTarget, AdditiveLayersEqualTheReference) {
   std::mt19937 rng(11);
-  for (const std::size_t joints : {1u, 5u, 16u, 33u}) {
-    for (const std::size_t count : {2u, 3u, 4u}) {
-      RandomLayers r = make_layers(rng, joints, count, true);
-      std::vector<Transform> rest, out(joints), want(joints);
-      for (std::size_t j = 0; j < joints; ++j) rest.push_back(random_transform(rng));
-      const BlendJob job{r.layers, rest, out};
-      ASSERT_TRUE(job.validate().ok());
-      job.run();
-      reference_blend(r.reference_layers, rest, want);
-      for (std::size_t j = 0; j < joints; ++j) {
-        // Scales multiply through each additive layer, rotations through a partial slerp.
-        expect_close(out[j], want[j], 1e-5f, std::to_string(joints) + " joints, joint " +
-                                                 std::to_string(j));
-      }
-    }
-  }
+  expect_blend_equals_reference(rng, {1, 5, 16, 33}, {2, 3, 4}, true, 1e-5f);
 }
 
 // Opposite quaternions of one rotation blend to that rotation, not to a zero sum.
