@@ -67,9 +67,7 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::p
     entry->timeline = {clip.start_time(), clip.end_time(), clip.float_count()};
     entry->prepared = std::move(*prepared);
     entry->float_names = float_names_of(clip, *rig);
-    CompactRanges ranges = compact_ranges_of(*entry->prepared, *rig);
-    entry->compact.translation = std::move(ranges.translation);
-    entry->compact.scale = std::move(ranges.scale);
+    entry->compact = compact_scheme_of(*entry->prepared, *rig);
     file->clips.push_back(std::move(entry));
   }
   return std::shared_ptr<const LibraryFile>(std::move(file));

@@ -48,14 +48,9 @@ std::shared_ptr<const protocol::CompactScheme> compact_scheme_for(
     const std::shared_ptr<const LibraryClip>& clip, const std::vector<std::uint32_t>& joints,
     bool all_joints) {
   if (all_joints) return std::shared_ptr<const protocol::CompactScheme>(clip, &clip->compact);
-  auto scheme = std::make_shared<protocol::CompactScheme>(clip->compact);
-  scheme->translation.clear();
-  scheme->scale.clear();
-  for (const std::uint32_t j : joints) {
-    scheme->translation.push_back(clip->compact.translation[j]);
-    scheme->scale.push_back(clip->compact.scale[j]);
-  }
-  return scheme;
+  // select_frame_joints selects every per-joint vector, the fixed rotations too.
+  return std::make_shared<const protocol::CompactScheme>(
+      protocol::select_frame_joints(clip->compact, joints));
 }
 
 }  // namespace

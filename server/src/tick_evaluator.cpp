@@ -30,7 +30,7 @@ double sampled_time(const PreparedClip& clip, double time_s, LoopMode loop) {
   return batch::sampled_time(*clip.compiled, time_s, loop);
 }
 
-CompactRanges compact_ranges_of(const PreparedClip& clip, const Skeleton& skeleton) {
+protocol::CompactScheme compact_scheme_of(const PreparedClip& clip, const Skeleton& skeleton) {
   const batch::CompiledClip& compiled = *clip.compiled;
   const std::size_t joints = skeleton.joint_count();
   const double start = compiled.start_time();
@@ -48,20 +48,10 @@ CompactRanges compact_ranges_of(const PreparedClip& clip, const Skeleton& skelet
     batch::sample(compiled, context, t, LoopMode::kClamp, pose, floats);
     builder.add(pose);
   }
-  const protocol::CompactScheme scheme = builder.build();
-  auto pad = [](std::vector<protocol::AxisRange> ranges) {
-    for (protocol::AxisRange& r : ranges) {
-      for (int axis = 0; axis < 3; ++axis) {
-        // A constant axis stays constant: extent 0 is not sent at all.
-        if (r.extent[axis] == 0.0f) continue;
-        const float margin = r.extent[axis] * kRangePadding + 1e-5f;
-        r.min[axis] -= margin;
-        r.extent[axis] += 2.0f * margin;
-      }
-    }
-    return ranges;
-  };
-  return {pad(scheme.translation), pad(scheme.scale)};
+  protocol::CompactScheme scheme = builder.build();
+  // A constant axis stays constant (extent 0 is not sent at all); fixed rotations are kept.
+  protocol::widen_ranges(scheme, kRangePadding, 1e-5f);
+  return scheme;
 }
 
 void InstanceState::prepare(const PreparedClip& clip) { impl_->context.prepare(*clip.compiled); }

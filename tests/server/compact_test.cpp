@@ -144,6 +144,48 @@ TEST_F(CompactTest, SubscribersOfOneFrameEachGetItWithTheirOwnIdAndSequence) {
   EXPECT_EQ(next_sequence.size(), 5u);
 }
 
+// The demo walk's joints that never turn (fingers, eyes) are fixed rotations, sent once and no
+// bits in frames; a subscription of some joints gets the clip's scheme of those joints, fixed
+// rotations included, and its frames decode to the reference pose of those joints.
+TEST_F(CompactTest, AJointSelectionGetsTheSchemeOfItsJointsFixedRotationsIncluded) {
+  const Asset demo = demo::make_demo_asset();
+  client::Client c = server_.connect();
+  Result<std::shared_ptr<const client::SubscriptionInfo>> full = c.subscribe(compact("DemoRig/walk"));
+  ASSERT_TRUE(full.ok()) << full.error().message;
+  const protocol::CompactScheme& all = *(*full)->compact;
+  std::size_t fixed = 0;
+  for (std::size_t k = 0; k < all.joint_count(); ++k) fixed += all.is_fixed(k) ? 1 : 0;
+  EXPECT_GT(fixed, 10u);
+  ASSERT_TRUE(c.unsubscribe((*full)->id).ok());
+
+  client::SubscribeOptions some = compact("DemoRig/walk");
+  some.joints = {"LeftHandIndex2", "Hips", "Head"};
+  Result<std::shared_ptr<const client::SubscriptionInfo>> sub = c.subscribe(some);
+  ASSERT_TRUE(sub.ok()) << sub.error().message;
+  const protocol::CompactScheme& scheme = *(*sub)->compact;
+  ASSERT_EQ(scheme.joint_count(), 3u);
+  for (std::size_t k = 0; k < 3; ++k) {
+    const std::uint32_t j = (*sub)->joints[k];
+    EXPECT_EQ(scheme.is_fixed(k), all.is_fixed(j)) << some.joints[k];
+    EXPECT_EQ(scheme.translation[k].min, all.translation[j].min) << some.joints[k];
+    EXPECT_EQ(scheme.translation[k].extent, all.translation[j].extent) << some.joints[k];
+  }
+  EXPECT_TRUE(scheme.is_fixed(0)) << "a finger joint of the walk never turns";
+  for (int n = 0; n < 30; ++n) {
+    std::optional<client::Frame> frame = next_frame(c);
+    ASSERT_TRUE(frame);
+    if (frame->subscription->id != (*sub)->id) continue;
+    const Pose pose = reference_pose(demo.clips[0], demo.skeleton, frame->clip_time_s);
+    ASSERT_EQ(frame->local.size(), 3u);
+    for (std::size_t k = 0; k < 3; ++k) {
+      EXPECT_LE(angle_between_rad(frame->local[k].rotation,
+                                  pose.local[(*sub)->joints[k]].rotation),
+                protocol::rotation_error_bound_rad(protocol::kCompactRotationBits) + 1e-4)
+          << some.joints[k];
+    }
+  }
+}
+
 TEST_F(CompactTest, CompactNeedsLocalSpace) {
   client::Client c = server_.connect();
   client::SubscribeOptions options = compact("Rig/move");

@@ -38,15 +38,13 @@ double sampled_time(const PreparedClip& clip, double time_s, LoopMode loop);
 // kRangePadding of its extent (plus 1e-5) on each side, which covers what a cubic segment can
 // still overshoot between two samples. An axis that is constant over every sample keeps extent 0
 // (the encoding then sends nothing for it). Values outside a range are clamped by the encoder.
-struct CompactRanges {
-  std::vector<protocol::AxisRange> translation;
-  std::vector<protocol::AxisRange> scale;
-};
 inline constexpr double kRangeSamplesPerSecond = 480.0;
 inline constexpr std::size_t kMinRangeSamples = 256;
 inline constexpr std::size_t kMaxRangeSamples = 100000;
 inline constexpr float kRangePadding = 0.01f;
-CompactRanges compact_ranges_of(const PreparedClip& clip, const Skeleton& skeleton);
+// The whole scheme: ranges widened as above, and the joints whose rotation never changes kept as
+// fixed rotations (sent once in Subscribed, no bits in frames).
+protocol::CompactScheme compact_scheme_of(const PreparedClip& clip, const Skeleton& skeleton);
 
 // Per-subscription sampling state (key cursors that make forward playback cheap).
 class InstanceState {
