@@ -2,6 +2,7 @@
 # alone; importers and the batch evaluator are modules of their own on top of it.
 add_library(inbetween_runtime
   src/math.cpp
+  src/asset.cpp
   src/track.cpp
   src/clip.cpp
   src/clip_events.cpp

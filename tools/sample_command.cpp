@@ -104,25 +104,6 @@ Result<std::vector<double>> parse_times(std::string_view text) {
   return times;
 }
 
-// A clip by name first, then by index ("0", "1", …).
-Result<std::size_t> find_clip(const Asset& asset, const std::string& selector) {
-  for (std::size_t i = 0; i < asset.clips.size(); ++i) {
-    if (asset.clips[i].name() == selector) return i;
-  }
-  std::size_t index = 0;
-  const auto result = std::from_chars(selector.data(), selector.data() + selector.size(), index);
-  if (result.ec == std::errc() && result.ptr == selector.data() + selector.size() &&
-      index < asset.clips.size()) {
-    return index;
-  }
-  std::string names;
-  for (std::size_t i = 0; i < asset.clips.size(); ++i) {
-    names += (i ? ", '" : "'") + asset.clips[i].name() + "'";
-  }
-  return make_error("no animation '", selector, "' in ", asset.name, " (it has ",
-                    asset.clips.size(), ": ", names.empty() ? std::string("none") : names, ")");
-}
-
 // The double whose shortest decimal form is the shortest decimal form of f, so that the JSON
 // (printed by nlohmann-json with the shortest round-trip form of a double) shows "0.1" for 0.1f
 // and still reads back as f.

@@ -4,10 +4,12 @@
 
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "inbetween/clip.h"
 #include "inbetween/clip_events.h"
+#include "inbetween/result.h"
 #include "inbetween/skeleton.h"
 
 namespace inbetween {
@@ -25,6 +27,10 @@ struct Asset {
   // caller to log.
   std::vector<std::string> warnings;
 };
+
+// The clip a selector names: a clip name first, then an index ("0", "1", …). The error names the
+// asset and lists its clips.
+Result<std::size_t> find_clip(const Asset& asset, std::string_view selector);
 
 // The events of asset.clips[clip] (empty when it has none).
 inline std::span<const ClipEvent> events_of(const Asset& asset, std::size_t clip) {

@@ -1,7 +1,6 @@
 #include "inbetween/blend/composition.h"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 
 namespace inbetween::blend {
@@ -81,23 +80,6 @@ double Layer::reference_time(const Clip& clip) const {
 }
 
 namespace {
-
-Result<std::size_t> find_clip(const Asset& asset, const std::string& name) {
-  for (std::size_t i = 0; i < asset.clips.size(); ++i) {
-    if (asset.clips[i].name() == name) return i;
-  }
-  std::size_t index = 0;
-  const auto [end, ec] = std::from_chars(name.data(), name.data() + name.size(), index);
-  if (ec == std::errc() && end == name.data() + name.size() && index < asset.clips.size()) {
-    return index;
-  }
-  std::string names;
-  for (std::size_t i = 0; i < asset.clips.size(); ++i) {
-    names += (i ? ", '" : "'") + asset.clips[i].name() + "'";
-  }
-  return make_error("no animation '", name, "' in ", asset.name, " (it has ",
-                    names.empty() ? std::string("none") : names, ")");
-}
 
 Status check_fade(const Fade& fade) {
   if (!std::isfinite(fade.start_s)) return make_error("fade start is not finite");
