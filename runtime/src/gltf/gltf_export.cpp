@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <span>
 #include <sstream>
@@ -25,6 +26,18 @@ static_assert(std::endian::native == std::endian::little,
               "glTF export assumes a little-endian host");
 
 constexpr int kArrayBuffer = TINYGLTF_TARGET_ARRAY_BUFFER;
+constexpr int kElementArrayBuffer = TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER;
+
+// The mesh's vectors are copied into the buffer as they sit in memory, as tightly packed floats.
+static_assert(sizeof(glm::vec3) == 3 * sizeof(float) && sizeof(glm::vec4) == 4 * sizeof(float) &&
+                  sizeof(glm::mat4) == 16 * sizeof(float),
+              "glm vectors and matrices must be tightly packed floats");
+
+// The material of a SkinnedMesh: a plain matte dielectric in its base colour.
+constexpr double kMeshMetallic = 0.0;
+constexpr double kMeshRoughness = 0.8;
+// How far from unit length a normal may be (glTF's validator allows about 0.0067).
+constexpr float kNormalUnitTolerance = 1e-3f;
 
 std::string joint_label(const Skeleton& skeleton, std::int32_t joint) {
   std::string label = "joint " + std::to_string(joint);
@@ -38,12 +51,19 @@ std::string joint_label(const Skeleton& skeleton, std::int32_t joint) {
 // accessor (all data is float32, so every offset is 4-byte aligned without padding).
 class ModelBuilder {
  public:
-  explicit ModelBuilder(const Asset& asset) : asset_(asset) {}
+  // mesh may be null (no geometry); otherwise it must outlive the builder.
+  ModelBuilder(const Asset& asset, const SkinnedMesh* mesh) : asset_(asset), mesh_(mesh) {}
 
   Result<tinygltf::Model> build() && {
     if (Status s = check_asset(); !s) return s.error();
+    if (mesh_ != nullptr) {
+      if (Status s = check_mesh(*mesh_); !s) return s.error();
+    }
     add_nodes();
     for (std::size_t c = 0; c < asset_.clips.size(); ++c) add_animation(asset_.clips[c]);
+    // The mesh's data comes after the animations', so an export without a mesh is byte for byte
+    // what it was before meshes existed.
+    if (mesh_ != nullptr) add_skinned_mesh(*mesh_);
     if (!data_.empty()) {
       tinygltf::Buffer buffer;
       buffer.data = std::move(data_);
@@ -108,24 +128,40 @@ class ModelBuilder {
     return {};
   }
 
-  int add_accessor(std::span<const float> floats, int type, int components, bool with_min_max,
-                   int buffer_target) {
+  // Appends bytes to the buffer as a view of their own. Views start on 4-byte boundaries, which
+  // every accessor's component type and every vertex attribute needs (glTF), so the bytes after
+  // 16-bit indices are padded with zeros; float data alone never needs padding.
+  int add_view(const void* bytes, std::size_t size, int buffer_target) {
+    data_.resize((data_.size() + 3) / 4 * 4, 0);
     tinygltf::BufferView view;
     view.buffer = 0;
     view.byteOffset = data_.size();
-    view.byteLength = floats.size_bytes();
+    view.byteLength = size;
     view.target = buffer_target;
     const std::size_t offset = data_.size();
-    data_.resize(offset + floats.size_bytes());
-    std::memcpy(data_.data() + offset, floats.data(), floats.size_bytes());
+    data_.resize(offset + size);
+    std::memcpy(data_.data() + offset, bytes, size);
     model_.bufferViews.push_back(view);
+    return int(model_.bufferViews.size() - 1);
+  }
 
+  int add_accessor(int view, int component_type, int type, std::size_t count) {
     tinygltf::Accessor accessor;
-    accessor.bufferView = int(model_.bufferViews.size() - 1);
+    accessor.bufferView = view;
     accessor.byteOffset = 0;
-    accessor.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    accessor.componentType = component_type;
     accessor.type = type;
-    accessor.count = floats.size() / std::size_t(components);
+    accessor.count = count;
+    model_.accessors.push_back(std::move(accessor));
+    return int(model_.accessors.size() - 1);
+  }
+
+  int add_accessor(std::span<const float> floats, int type, int components, bool with_min_max,
+                   int buffer_target) {
+    const int view = add_view(floats.data(), floats.size_bytes(), buffer_target);
+    const int index = add_accessor(view, TINYGLTF_COMPONENT_TYPE_FLOAT, type,
+                                   floats.size() / std::size_t(components));
+    tinygltf::Accessor& accessor = model_.accessors[std::size_t(index)];
     if (with_min_max && !floats.empty()) {
       // float → double is exact, so min/max are the stored floats themselves.
       accessor.minValues.assign(std::size_t(components), 0.0);
@@ -139,8 +175,7 @@ class ModelBuilder {
         accessor.maxValues[c] = std::max<double>(accessor.maxValues[c], floats[i]);
       }
     }
-    model_.accessors.push_back(std::move(accessor));
-    return int(model_.accessors.size() - 1);
+    return index;
   }
 
   void add_nodes() {
@@ -285,7 +320,198 @@ class ModelBuilder {
     model_.animations.push_back(std::move(animation));
   }
 
+  // Every rule of SkinnedMesh (skinned_mesh.h), checked before anything is written.
+  Status check_mesh(const SkinnedMesh& mesh) const {
+    const std::string where = "glTF export of '" + asset_.name + "': mesh '" + mesh.name + "'";
+    const std::size_t vertices = mesh.positions.size();
+    const std::size_t joints = asset_.skeleton.joint_count();
+    if (vertices == 0) return make_error(where, " has no vertices");
+    if (joints == 0) return make_error(where, " is skinned, but the skeleton has no joints");
+    if (vertices > std::numeric_limits<std::uint32_t>::max()) {
+      return make_error(where, " has ", vertices, " vertices, more than 32-bit indices can reach");
+    }
+    if (!mesh.normals.empty() && mesh.normals.size() != vertices) {
+      return make_error(where, " has ", mesh.normals.size(), " normals for ", vertices,
+                        " positions");
+    }
+    if (mesh.joints.size() != vertices || mesh.weights.size() != vertices) {
+      return make_error(where, " has ", mesh.joints.size(), " joint and ", mesh.weights.size(),
+                        " weight entries for ", vertices, " positions");
+    }
+    for (std::size_t v = 0; v < vertices; ++v) {
+      const std::string vertex = where + " vertex " + std::to_string(v);
+      if (!all_finite(mesh.positions[v])) return make_error(vertex, ": position is not finite");
+      if (!mesh.normals.empty()) {
+        const float length = glm::length(mesh.normals[v]);
+        if (!(std::abs(length - 1.0f) <= kNormalUnitTolerance)) {
+          return make_error(vertex, ": normal is not of unit length (length ", length, ")");
+        }
+      }
+      // The sum is accumulated in float, as glTF's validator does, over the non-zero weights.
+      float sum = 0.0f;
+      int used = 0;
+      for (int k = 0; k < 4; ++k) {
+        const float weight = mesh.weights[v][k];
+        const std::uint16_t joint = mesh.joints[v][std::size_t(k)];
+        if (!std::isfinite(weight) || weight < 0.0f) {
+          return make_error(vertex, ": weight ", k, " is ", weight, " (weights must be >= 0)");
+        }
+        if (weight == 0.0f) continue;
+        if (joint >= joints) {
+          return make_error(vertex, ": influence ", k, " names joint ", joint,
+                            ", but the skeleton has ", joints, " joints");
+        }
+        for (int other = 0; other < k; ++other) {
+          if (mesh.weights[v][other] != 0.0f && mesh.joints[v][std::size_t(other)] == joint) {
+            return make_error(vertex, ": ", joint_label(asset_.skeleton, joint),
+                              " has two non-zero weights (influences ", other, " and ", k, ")");
+          }
+        }
+        sum += weight;
+        ++used;
+      }
+      if (used == 0) return make_error(vertex, ": every weight is 0");
+      if (!(std::abs(sum - 1.0f) <= 2e-7f * float(used))) {
+        return make_error(vertex, ": weights sum to ", sum, ", not 1");
+      }
+    }
+    if (mesh.indices.empty() || mesh.indices.size() % 3 != 0) {
+      return make_error(where, " has ", mesh.indices.size(),
+                        " indices, which is not a positive multiple of 3 (triangles)");
+    }
+    for (std::size_t i = 0; i < mesh.indices.size(); ++i) {
+      if (mesh.indices[i] >= vertices) {
+        return make_error(where, " index ", i, " is ", mesh.indices[i], ", but there are only ",
+                          vertices, " vertices");
+      }
+    }
+    if (mesh.inverse_bind_matrices.size() != joints) {
+      return make_error(where, " has ", mesh.inverse_bind_matrices.size(),
+                        " inverse bind matrices, but the skeleton has ", joints, " joints");
+    }
+    for (std::size_t j = 0; j < joints; ++j) {
+      const glm::mat4& m = mesh.inverse_bind_matrices[j];
+      bool finite = true;
+      for (int c = 0; c < 4; ++c) finite = finite && all_finite(m[c]);
+      // glm is column-major: m[c][3] is the last row.
+      if (!finite || m[0][3] != 0.0f || m[1][3] != 0.0f || m[2][3] != 0.0f || m[3][3] != 1.0f) {
+        return make_error(where, ": the inverse bind matrix of ",
+                          joint_label(asset_.skeleton, std::int32_t(j)),
+                          " is not a finite affine matrix (last row 0, 0, 0, 1)");
+      }
+    }
+    for (int c = 0; c < 4; ++c) {
+      if (!(mesh.base_color[c] >= 0.0f && mesh.base_color[c] <= 1.0f)) {
+        return make_error(where, ": base colour component ", c, " is ", mesh.base_color[c],
+                          ", outside [0, 1]");
+      }
+    }
+    return {};
+  }
+
+  template <class Vector>
+  static bool all_finite(const Vector& v) {
+    for (int i = 0; i < Vector::length(); ++i) {
+      if (!std::isfinite(v[i])) return false;
+    }
+    return true;
+  }
+
+  // The floats of glm vectors or matrices, in memory order (a matrix column by column, as glTF
+  // stores matrices).
+  template <class Value>
+  static std::span<const float> floats_of(const std::vector<Value>& values) {
+    return {reinterpret_cast<const float*>(values.data()),
+            values.size() * (sizeof(Value) / sizeof(float))};
+  }
+
+  // JOINTS_0 as unsigned bytes or shorts, whichever holds every joint index; a slot of weight 0
+  // is written as joint 0, as glTF asks of unused influences.
+  template <class Component>
+  int add_joints_accessor(const SkinnedMesh& mesh, int component_type) {
+    std::vector<Component> joints(mesh.joints.size() * 4);
+    for (std::size_t v = 0; v < mesh.joints.size(); ++v) {
+      for (std::size_t k = 0; k < 4; ++k) {
+        joints[v * 4 + k] =
+            mesh.weights[v][int(k)] == 0.0f ? Component{0} : Component(mesh.joints[v][k]);
+      }
+    }
+    const int view = add_view(joints.data(), joints.size() * sizeof(Component), kArrayBuffer);
+    return add_accessor(view, component_type, TINYGLTF_TYPE_VEC4, mesh.joints.size());
+  }
+
+  template <class Index>
+  int add_indices_accessor(const SkinnedMesh& mesh, int component_type) {
+    const std::vector<Index> indices(mesh.indices.begin(), mesh.indices.end());
+    const int view =
+        add_view(indices.data(), indices.size() * sizeof(Index), kElementArrayBuffer);
+    return add_accessor(view, component_type, TINYGLTF_TYPE_SCALAR, indices.size());
+  }
+
+  // The mesh, its material and its skin (whose joints are every node of the skeleton, in joint
+  // order, so JOINTS_0 holds joint indices), drawn by a node of its own at the end of the node
+  // list. That node is a scene root without a transform: glTF ignores a skinned mesh node's
+  // transform and its parents', and its validator warns when either is there.
+  void add_skinned_mesh(const SkinnedMesh& mesh) {
+    tinygltf::Primitive primitive;
+    primitive.mode = TINYGLTF_MODE_TRIANGLES;
+    primitive.attributes["POSITION"] =
+        add_accessor(floats_of(mesh.positions), TINYGLTF_TYPE_VEC3, 3, true, kArrayBuffer);
+    if (!mesh.normals.empty()) {
+      primitive.attributes["NORMAL"] =
+          add_accessor(floats_of(mesh.normals), TINYGLTF_TYPE_VEC3, 3, false, kArrayBuffer);
+    }
+    const std::size_t joint_count = asset_.skeleton.joint_count();
+    primitive.attributes["JOINTS_0"] =
+        joint_count <= 256
+            ? add_joints_accessor<std::uint8_t>(mesh, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE)
+            : add_joints_accessor<std::uint16_t>(mesh, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT);
+    primitive.attributes["WEIGHTS_0"] =
+        add_accessor(floats_of(mesh.weights), TINYGLTF_TYPE_VEC4, 4, false, kArrayBuffer);
+    // 65535 is the primitive restart value of 16-bit indices, so it must not be an index.
+    primitive.indices =
+        mesh.positions.size() < 65535
+            ? add_indices_accessor<std::uint16_t>(mesh, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT)
+            : add_indices_accessor<std::uint32_t>(mesh, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT);
+
+    tinygltf::Material material;
+    material.name = mesh.name;
+    material.emissiveFactor = {0.0, 0.0, 0.0};  // tinygltf writes an empty list as []
+    material.pbrMetallicRoughness.baseColorFactor.assign(&mesh.base_color[0],
+                                                         &mesh.base_color[0] + 4);
+    material.pbrMetallicRoughness.metallicFactor = kMeshMetallic;
+    material.pbrMetallicRoughness.roughnessFactor = kMeshRoughness;
+    model_.materials.push_back(std::move(material));
+    primitive.material = int(model_.materials.size() - 1);
+
+    tinygltf::Mesh gltf_mesh;
+    gltf_mesh.name = mesh.name;
+    gltf_mesh.primitives.push_back(std::move(primitive));
+    model_.meshes.push_back(std::move(gltf_mesh));
+
+    tinygltf::Skin skin;
+    skin.name = mesh.name;
+    skin.inverseBindMatrices = add_accessor(floats_of(mesh.inverse_bind_matrices),
+                                            TINYGLTF_TYPE_MAT4, 16, false, 0);
+    std::vector<int> roots;
+    for (std::size_t j = 0; j < joint_count; ++j) {
+      skin.joints.push_back(int(j));
+      if (asset_.skeleton.parents()[j] == kNoParent) roots.push_back(int(j));
+    }
+    // glTF's skeleton is the joints' common root, which only a single-rooted skeleton has.
+    if (roots.size() == 1) skin.skeleton = roots[0];
+    model_.skins.push_back(std::move(skin));
+
+    tinygltf::Node node;
+    node.name = mesh.name;
+    node.mesh = int(model_.meshes.size() - 1);
+    node.skin = int(model_.skins.size() - 1);
+    model_.nodes.push_back(std::move(node));
+    model_.scenes.at(0).nodes.push_back(int(model_.nodes.size() - 1));
+  }
+
   const Asset& asset_;
+  const SkinnedMesh* mesh_;
   tinygltf::Model model_;
   std::vector<unsigned char> data_;
   std::map<std::int32_t, int> morph_targets_;  // joint → morph target count
@@ -310,8 +536,9 @@ Result<FileFormat> format_from_path(const std::filesystem::path& path) {
                     path.extension().string(), "' (expected .glb or .gltf)");
 }
 
-Result<std::string> write_to_string(const Asset& asset, FileFormat format) {
-  Result<tinygltf::Model> model = ModelBuilder(asset).build();
+Result<std::string> write_to_string(const Asset& asset, FileFormat format,
+                                    const SkinnedMesh* mesh) {
+  Result<tinygltf::Model> model = ModelBuilder(asset, mesh).build();
   if (!model) return model.error();
   tinygltf::TinyGLTF writer;
   std::ostringstream stream(std::ios::out | std::ios::binary);
@@ -322,10 +549,10 @@ Result<std::string> write_to_string(const Asset& asset, FileFormat format) {
   return std::move(stream).str();
 }
 
-Status save_file(const std::filesystem::path& path, const Asset& asset) {
+Status save_file(const std::filesystem::path& path, const Asset& asset, const SkinnedMesh* mesh) {
   Result<FileFormat> format = format_from_path(path);
   if (!format) return format.error();
-  Result<std::string> bytes = write_to_string(asset, *format);
+  Result<std::string> bytes = write_to_string(asset, *format, mesh);
   if (!bytes) return bytes.error();
 
   std::filesystem::path partial = path;

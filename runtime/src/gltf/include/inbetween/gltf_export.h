@@ -1,10 +1,22 @@
-// glTF 2.0 export of an Asset (a skeleton and its clips) with tinygltf's writer.
+// glTF 2.0 export of an Asset (a skeleton and its clips), and optionally of a SkinnedMesh bound to
+// its skeleton, with tinygltf's writer.
 //
 // What is written:
 // - One node per joint, in joint order (node i is joint i), with its name, its children and its
 //   rest transform as translation / rotation / scale; one scene whose root nodes are the
-//   skeleton's roots. No skin and no skinned mesh: the asset has no geometry, and the importer
-//   takes the node list itself as the skeleton.
+//   skeleton's roots. Without a mesh there is no skin: the importer takes the node list itself as
+//   the skeleton.
+// - With a SkinnedMesh (skinned_mesh.h): after the joints' nodes, one more node, named after the
+//   mesh, a scene root with no transform (glTF ignores a skinned mesh node's transform and its
+//   parents'), holding the mesh and the skin. The mesh has one triangle primitive: POSITION (with
+//   min and max), NORMAL when the mesh has normals, JOINTS_0 (unsigned bytes for skeletons of up
+//   to 256 joints, else unsigned shorts; a slot of weight 0 is written as joint 0), WEIGHTS_0
+//   (float), 16-bit indices (32-bit from 65,535 vertices on), and one material: the mesh's base
+//   colour, metallic 0, roughness 0.8. The skin's joints are every joint node in joint order (so
+//   JOINTS_0 values are joint indices), its skeleton the root joint when there is exactly one, and
+//   its inverse bind matrices the mesh's. glTF's importer (gltf_import.h) takes every node as a
+//   joint, so that file imports as the same joints and clips followed by the mesh node as one
+//   more, unanimated, joint.
 // - One animation per clip, named after the clip, one sampler per channel. Key times and values
 //   are written as float32 exactly as the tracks store them, so import gives back the same
 //   floats bit for bit. Interpolation maps as follows:
@@ -27,7 +39,8 @@
 // KHR_animation_pointer extension, which this exporter does not write); a clip with no channels
 // (a glTF animation needs at least one); key times before 0 (glTF times start at 0 or later, and
 // shifting them would move the clip on its time line); joints whose morph weight channels
-// disagree on the number of targets; rest rotations that are not unit quaternions.
+// disagree on the number of targets; rest rotations that are not unit quaternions; and a mesh that
+// breaks a rule of SkinnedMesh (the error names the mesh, the vertex, index or joint, and the rule).
 #pragma once
 
 #include <filesystem>
@@ -35,6 +48,7 @@
 
 #include "inbetween/asset.h"
 #include "inbetween/result.h"
+#include "inbetween/skinned_mesh.h"
 
 namespace inbetween::gltf {
 
@@ -47,12 +61,15 @@ enum class FileFormat {
 // any other extension is an error.
 Result<FileFormat> format_from_path(const std::filesystem::path& path);
 
-// The asset as the bytes of a .glb or .gltf file (see the top of this file for what is written).
-Result<std::string> write_to_string(const Asset& asset, FileFormat format);
+// The asset, and mesh when not null, as the bytes of a .glb or .gltf file (see the top of this
+// file for what is written). mesh is read during the call only.
+Result<std::string> write_to_string(const Asset& asset, FileFormat format,
+                                    const SkinnedMesh* mesh = nullptr);
 
-// Writes the asset to path, in the format its extension names. The parent directory must exist.
-// The file is written next to its destination under a temporary name and renamed into place, so
-// a reader never sees half a file; on failure no file is left behind.
-Status save_file(const std::filesystem::path& path, const Asset& asset);
+// Writes the asset, and mesh when not null, to path, in the format its extension names. The parent
+// directory must exist. The file is written next to its destination under a temporary name and
+// renamed into place, so a reader never sees half a file; on failure no file is left behind.
+Status save_file(const std::filesystem::path& path, const Asset& asset,
+                 const SkinnedMesh* mesh = nullptr);
 
 }  // namespace inbetween::gltf
