@@ -1,0 +1,146 @@
+// `node clients/web/cli.mjs list|watch` (the JavaScript client over the server's WebSocket)
+// against `inbetween client list|watch` (the C++ client over TCP) on one real `inbetween serve`
+// with the demo library: the same bytes for list, the same lines for frames of the same clip
+// time (sequence, tick and time_ns are each subscription's own), in float32, compact and model
+// space; and the client library's ChangePlayback, Ping and errors.
+import assert from "node:assert/strict";
+import path from "node:path";
+import { after, before, test } from "node:test";
+
+import { INBETWEEN, SOURCE_DIR, loadClient, run, startServer } from "./support.mjs";
+
+const CLI = path.join(SOURCE_DIR, "clients", "web", "cli.mjs");
+const web = await loadClient();
+let server;
+
+before(async () => {
+  server = await startServer();
+});
+after(async () => {
+  await server?.stop();
+});
+
+// Runs the node CLI without the WebSocket flag: it must add it for itself.
+const node = (...args) => run(process.execPath, [CLI, ...args]);
+const cpp = (...args) => run(INBETWEEN, ["client", ...args]);
+
+function byClipTime(stdout) {
+  const frames = new Map();
+  for (const line of stdout.trimEnd().split("\n")) {
+    const clipTime = JSON.parse(line).clip_time;
+    // The line without the subscription's own counters: the rest must match byte for byte.
+    frames.set(clipTime, line.replace(/"sequence":\d+,/, "").replace(/,"tick":\d+,"time_ns":-?\d+/, ""));
+  }
+  return frames;
+}
+
+async function compareWatch(args, count = 40) {
+  const [mine, theirs] = await Promise.all([
+    node("watch", ...args, "--url", server.url, "--count", String(count), "--json"),
+    cpp("watch", ...args, "--server", server.address, "--count", String(count), "--json"),
+  ]);
+  assert.equal(mine.code, 0, mine.stderr);
+  assert.equal(theirs.code, 0, theirs.stderr);
+  const a = byClipTime(mine.stdout), b = byClipTime(theirs.stdout);
+  assert.equal(mine.stdout.trimEnd().split("\n").length, count);
+  const common = [...a.keys()].filter((t) => b.has(t));
+  // Both start at clip time 0 and play at the tick rate; a busy machine may drop a frame or two.
+  assert.ok(common.length >= count / 2, `only ${common.length} common clip times`);
+  for (const t of common) assert.equal(a.get(t), b.get(t), `clip_time ${t}`);
+  return common.length;
+}
+
+test("list prints exactly what the C++ client prints", async () => {
+  const [mine, theirs] = await Promise.all([node("list", "--url", server.url),
+                                            cpp("list", "--server", server.address)]);
+  assert.equal(mine.code, 0, mine.stderr);
+  assert.equal(mine.stdout, theirs.stdout);
+  assert.deepEqual(mine.stdout.trimEnd().split("\n").map((l) => l.split("\t")[0]),
+                   ["DemoRig/idle", "DemoRig/walk", "DemoRig/wave"]);
+  // --server names the HTTP listener, the same server.
+  const byServer = await node("list", "--server", server.http);
+  assert.equal(byServer.stdout, theirs.stdout);
+});
+
+test("watch --json, float32: the C++ client's lines", async () => {
+  await compareWatch(["DemoRig/walk"]);
+});
+
+test("watch --json --encoding compact: the C++ client's decoded floats, deltas included", async () => {
+  await compareWatch(["DemoRig/walk", "--encoding", "compact"], 90);
+});
+
+test("watch --json --space model and --joints", async () => {
+  await compareWatch(["DemoRig/wave", "--space", "model"]);
+  await compareWatch(["DemoRig/wave", "--joints", "Hips,Spine,LeftArm", "--encoding", "compact"]);
+});
+
+test("watch's text lines with --joints equal the C++ client's", async () => {
+  const args = ["watch", "DemoRig/walk", "--joints", "Hips,LeftUpLeg", "--count", "30"];
+  const [mine, theirs] = await Promise.all([node(...args, "--url", server.url),
+                                            cpp(...args, "--server", server.address)]);
+  assert.equal(mine.code, 0, mine.stderr);
+  const strip = (out) => new Map(out.trimEnd().split("\n").map((l) => {
+    const rest = l.replace(/ {2}seq \d+ {2}tick \d+/, "");
+    return [rest.match(/clip (\S+) s/)[1], rest];
+  }));
+  const a = strip(mine.stdout), b = strip(theirs.stdout);
+  const common = [...a.keys()].filter((t) => b.has(t));
+  assert.ok(common.length >= 15);
+  for (const t of common) assert.equal(a.get(t), b.get(t));
+});
+
+test("errors are one line naming what was wrong, exit status 1", async () => {
+  const unknown = await node("watch", "DemoRig/nope", "--url", server.url, "--count", "1");
+  assert.equal(unknown.code, 1);
+  assert.match(unknown.stderr, /^inbetween client: .*DemoRig\/nope/);
+  const badServer = await node("list", "--server", "127.0.0.1");
+  assert.equal(badServer.code, 1);
+  assert.match(badServer.stderr, /--server: '127.0.0.1' is not HOST:PORT/);
+  const badOption = await node("watch", "DemoRig/walk", "--encoding", "zip");
+  assert.equal(badOption.code, 1);
+  assert.match(badOption.stderr, /--encoding: zip not in/);
+  // Nothing listens on port 1.
+  const refused = await node("list", "--url", "ws://127.0.0.1:1/ws", "--timeout", "2");
+  assert.equal(refused.code, 1);
+  assert.match(refused.stderr, /cannot connect to ws:\/\/127.0.0.1:1\/ws/);
+});
+
+test("the client library: paused start, seek, rate, ping and latency, unsubscribe", async () => {
+  const client = await web.Client.connect(server.url, { timeoutMs: 5000 });
+  try {
+    assert.equal(client.welcome.protocolMajor, 1);
+    assert.ok(client.welcome.tickHz > 0);
+    const sub = await client.subscribe({ clip: "DemoRig/walk", startTime: 0.25, paused: true,
+                                         encoding: "compact" });
+    assert.equal(sub.paused, true);
+    assert.equal((await client.nextFrame()).clipTime, 0.25);
+    const seek = await client.changePlayback(sub.id, { seekTime: 0 });
+    assert.equal(seek.time, 0);
+    assert.equal(seek.paused, true);
+    // Frames evaluated from the answer's tick on show the new time.
+    let frame;
+    do frame = await client.nextFrame(); while (frame.tick < seek.tick);
+    assert.equal(frame.clipTime, 0);
+    const resumed = await client.changePlayback(sub.id, { paused: false, rate: 2 });
+    assert.equal(resumed.paused, false);
+    assert.equal(resumed.rate, 2);
+    do frame = await client.nextFrame(); while (frame.tick < resumed.tick + 6n);
+    // Rate 2 from the resume tick: clip seconds = 2 × ticks / tick_hz.
+    const expected = (2 * Number(frame.tick - resumed.tick)) / client.welcome.tickHz;
+    assert.ok(Math.abs(frame.clipTime - expected) < 1e-9, `${frame.clipTime} vs ${expected}`);
+    for (let i = 0; i < 5; ++i) await client.ping();
+    assert.ok(client.clock.roundTripMs >= 0 && client.clock.roundTripMs < 1000);
+    const latest = await client.nextFrame();
+    const latency = client.latencyMs(latest);
+    // Tick to arrival on one machine: more than nothing (less a round trip's uncertainty),
+    // less than a second.
+    assert.ok(latency > -client.clock.roundTripMs && latency < 1000, `latency ${latency} ms`);
+    await client.unsubscribe(sub.id);
+    await assert.rejects(client.nextFrame(300), /no frame/);
+    await assert.rejects(client.changePlayback(sub.id, { paused: true }),
+                         (e) => e instanceof web.ServerError && e.info.code === 12);
+  } finally {
+    client.close();
+  }
+});
