@@ -1,8 +1,9 @@
 // `inbetween demo --out DIR [--format glb|gltf]`
 //
 // Writes the built-in demo library (inbetween::demo::make_demo_asset(): the 58-joint humanoid
-// with its "walk", "wave" and "idle" clips) as DIR/DemoRig.glb (default) or DIR/DemoRig.gltf
-// (JSON with the buffer embedded as base64), creating DIR and its parents when missing, and prints
+// with its "walk", "wave" and "idle" clips, and its skinned body, demo::make_demo_mesh()) as
+// DIR/DemoRig.glb (default; the bytes of demo::demo_glb()) or DIR/DemoRig.gltf (JSON with the
+// buffer embedded as base64), creating DIR and its parents when missing, and prints
 // the written file's path to stdout on one line. An existing file of that name is replaced
 // atomically. Errors go to stderr with exit code 1, and then nothing is printed to stdout.
 #include <CLI/CLI.hpp>
@@ -14,6 +15,7 @@
 #include <system_error>
 
 #include "command_registry.h"
+#include "inbetween/demo_mesh.h"
 #include "inbetween/demo_rig.h"
 #include "inbetween/gltf_export.h"
 
@@ -39,8 +41,10 @@ void run_demo(const DemoArguments& args) {
   if (!std::filesystem::is_directory(dir)) fail("'" + dir.string() + "' is not a directory");
 
   const Asset asset = demo::make_demo_asset();
+  Result<SkinnedMesh> mesh = demo::make_demo_mesh(asset.skeleton);
+  if (!mesh) fail(mesh.error().message);
   const std::filesystem::path path = dir / (asset.name + "." + args.format);
-  if (Status saved = gltf::save_file(path, asset); !saved) fail(saved.error().message);
+  if (Status saved = gltf::save_file(path, asset, &*mesh); !saved) fail(saved.error().message);
   std::cout << path.string() << '\n';
   std::cout.flush();
 }
@@ -48,7 +52,9 @@ void run_demo(const DemoArguments& args) {
 const CommandRegistration kDemoRegistration([](CLI::App& app) {
   auto args = std::make_shared<DemoArguments>();
   CLI::App* command = app.add_subcommand(
-      "demo", "Write the built-in demo rig and clips (walk, wave, idle) as DIR/DemoRig.glb");
+      "demo",
+      "Write the built-in demo rig, its clips (walk, wave, idle) and its skinned body as "
+      "DIR/DemoRig.glb");
   command->add_option("--out", args->out_dir, "Output directory (created when missing)")
       ->required();
   command->add_option("--format", args->format, "glb (binary, default) or gltf (JSON, embedded)")

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "demo/test_assets.h"
+#include "inbetween/demo_mesh.h"
 #include "inbetween/demo_rig.h"
 #include "inbetween/reference_evaluator.h"
 #include "support/run_command.h"
@@ -39,6 +40,9 @@ TEST(DemoCommand, WritesDemoRigGlbIntoANewDirectoryAndPrintsItsPath) {
   const std::string bytes = read_file(out / "DemoRig.glb");
   ASSERT_GE(bytes.size(), 12u);
   EXPECT_EQ(bytes.substr(0, 4), "glTF");
+  // The library with its body, exactly as the server serves it.
+  const std::vector<std::uint8_t>& served = demo::demo_glb();
+  EXPECT_EQ(bytes, std::string(served.begin(), served.end()));
   // Running it again replaces the file with the same bytes (the demo is deterministic).
   ASSERT_EQ(run("demo --out '" + out.string() + "'").exit_code, 0);
   EXPECT_EQ(read_file(out / "DemoRig.glb"), bytes);
@@ -51,7 +55,13 @@ TEST(DemoCommand, WritesEmbeddedGltfOnRequest) {
   EXPECT_EQ(r.out, (dir.path() / "DemoRig.gltf").string() + "\n");
   const auto json = nlohmann::json::parse(read_file(dir.path() / "DemoRig.gltf"));
   EXPECT_EQ(json["asset"]["version"], "2.0");
-  EXPECT_EQ(json["nodes"].size(), demo::make_demo_asset().skeleton.joint_count());
+  // A node per joint, then the skinned body's node, which draws the one mesh with the one skin.
+  const std::size_t joints = demo::make_demo_asset().skeleton.joint_count();
+  ASSERT_EQ(json["nodes"].size(), joints + 1);
+  EXPECT_EQ(json["nodes"][joints]["name"], "DemoRigBody");
+  EXPECT_EQ(json["nodes"][joints]["mesh"], 0);
+  EXPECT_EQ(json["nodes"][joints]["skin"], 0);
+  EXPECT_EQ(json["skins"][0]["joints"].size(), joints);
   EXPECT_EQ(json["buffers"][0]["uri"].get<std::string>().rfind("data:", 0), 0u);
 }
 
