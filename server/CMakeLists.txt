@@ -1,8 +1,11 @@
 # inbetween::server — the pose server library (the `inbetween serve` command is in tools/).
+add_subdirectory(websocket)
 add_library(inbetween_server
   src/buffer_pool.cpp
   src/clip_library.cpp
   src/connection.cpp
+  src/http_session.cpp
+  src/websocket_connection.cpp
   src/frame_encoder.cpp
   src/outbox.cpp
   src/server.cpp
@@ -18,7 +21,7 @@ target_include_directories(inbetween_server PUBLIC include PRIVATE src)
 # spdlog is public: ServerConfig takes the logger to write to; inbetween::loader too: ClipLibrary
 # takes its LoadOptions.
 target_link_libraries(inbetween_server
-  PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog inbetween::loader
+  PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog inbetween::loader inbetween::websocket
   PRIVATE inbetween::asio inbetween::batch inbetween::demo inbetween::gltf)
 target_compile_definitions(inbetween_server PRIVATE
   INBETWEEN_SERVER_VERSION="${PROJECT_VERSION}")

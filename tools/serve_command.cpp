@@ -26,6 +26,10 @@ namespace {
 struct ServeOptions {
   std::vector<std::string> library;
   std::string listen = "127.0.0.1:7450";
+  // Empty: the default, 127.0.0.1:7451 (port 0 when --listen asks for port 0), and a port in use
+  // is a warning rather than an error.
+  std::string http_listen;
+  std::string web_root;
   double tick_hz = 60.0;
   std::size_t threads = 1;
   std::string log_level = "info";
@@ -51,6 +55,14 @@ std::string self_command() {
   std::error_code ec;
   const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
   return ec ? std::string("inbetween") : self.string();
+}
+
+// The built viewer beside this binary: build/X/tools/inbetween serves build/X/clients/web/dist.
+std::filesystem::path default_web_root() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return {};
+  return self.parent_path().parent_path() / "clients" / "web" / "dist";
 }
 
 void run_serve(const ServeOptions& options) {
@@ -107,6 +119,20 @@ void run_serve(const ServeOptions& options) {
   config.max_bytes_per_second_per_peer = options.limits.max_bytes_per_second_per_peer;
   config.stats_interval =
       std::chrono::milliseconds(std::int64_t(options.stats_interval_s * 1000.0));
+  if (options.http_listen != "off") {
+    const bool explicit_http = !options.http_listen.empty();
+    const std::string wanted =
+        explicit_http ? options.http_listen
+                      : std::string("127.0.0.1:") + (listen->port == 0 ? "0" : "7451");
+    Result<protocol::HostPort> http = protocol::parse_host_port(wanted, protocol::PortZero::kAllow);
+    if (!http) fail("--http-listen wants HOST:PORT or off: " + http.error().message);
+    config.http = true;
+    config.http_required = explicit_http;
+    config.http_host = http->host;
+    config.http_port = http->port;
+    config.web_root =
+        options.web_root.empty() ? default_web_root() : std::filesystem::path(options.web_root);
+  }
   config.handle_signals = true;
   config.logger = logger;
   const std::size_t clip_count = library.size();
@@ -127,6 +153,12 @@ void run_serve(const ServeOptions& options) {
   std::printf("connect with:  %s client list --server %s\n", self.c_str(), where.c_str());
   std::printf("               %s client watch %s --server %s --count 3\n", self.c_str(),
               first_clip.c_str(), where.c_str());
+  if ((*server)->http_port() != 0) {
+    const std::string viewer =
+        protocol::host_port_text((*server)->http_host(), (*server)->http_port());
+    std::printf("viewer:        http://%s/  (WebSocket: ws://%s/ws)\n", viewer.c_str(),
+                viewer.c_str());
+  }
   std::printf("stop with Ctrl-C; the protocol is described in schema/README.md\n");
   std::fflush(stdout);
   (*server)->run();
@@ -139,6 +171,12 @@ const CommandRegistration registration([](CLI::App& app) {
                   "glTF (.gltf/.glb) and BVH (.bvh) files and directories of them; default: "
                   "the demo library")
       ->expected(1, -1);
+  cmd->add_option("--http-listen", options->http_listen,
+                  "HOST:PORT of the viewer's HTTP port: the viewer page, /library/FILE-STEM and "
+                  "the protocol over WebSocket at /ws; off disables it (default: 127.0.0.1:7451, "
+                  "or a free port when --listen's port is 0)");
+  cmd->add_option("--web-root", options->web_root,
+                  "Folder of the viewer's files (default: the build's clients/web/dist)");
   cmd->add_option("--listen", options->listen, "HOST:PORT to listen on (port 0: any free port)")
       ->capture_default_str();
   cmd->add_option("--tick-hz", options->tick_hz, "Ticks per second")

@@ -197,6 +197,13 @@ std::shared_ptr<const LibraryClip> ClipLibrary::find(std::string_view name) cons
   return it == clips_.end() ? nullptr : it->second;
 }
 
+std::shared_ptr<const LibraryFile> ClipLibrary::file_by_stem(std::string_view stem) const {
+  for (const auto& [path, file] : files_) {
+    if (path.stem() == stem) return file;
+  }
+  return nullptr;
+}
+
 std::vector<std::shared_ptr<const LibraryClip>> ClipLibrary::clips() const {
   std::vector<std::shared_ptr<const LibraryClip>> all;
   all.reserve(clips_.size());

@@ -32,6 +32,20 @@ std::string printable(std::string_view text, std::size_t limit) {
   return out;
 }
 
+// The WebSocket Close code that goes with a fatal protocol error.
+websocket::CloseCode close_code_for(ErrorCode code) {
+  switch (code) {
+    case ErrorCode::MessageTooLarge:
+      return websocket::CloseCode::kMessageTooBig;
+    case ErrorCode::ShuttingDown:
+      return websocket::CloseCode::kGoingAway;
+    case ErrorCode::MalformedMessage:
+      return websocket::CloseCode::kInvalidPayload;
+    default:
+      return websocket::CloseCode::kPolicyViolation;
+  }
+}
+
 std::string describe(const std::error_code& ec) {
   if (ec == asio::error::eof) return "client closed the connection";
   if (ec == asio::error::connection_reset) return "connection reset by the client";
@@ -55,10 +69,13 @@ std::shared_ptr<const protocol::CompactScheme> compact_scheme_for(
 
 }  // namespace
 
-Connection::Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id)
+Connection::Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id,
+                       Transport transport, std::vector<std::uint8_t> already_read)
     : server_(server),
       socket_(std::move(socket)),
       id_(id),
+      transport_(transport),
+      already_read_(std::move(already_read)),
       writer_wake_(server.io),
       reader_wake_(server.io) {
   std::error_code ec;
@@ -118,6 +135,10 @@ void Connection::fail(ErrorCode code, const std::string& message, std::uint32_t 
   protocol::finish_envelope(b, request_id, error);
   outbox_.push_control(copy_of(b));
   failing_ = true;
+  if (!close_code_set_) {
+    close_code_ = close_code_for(code);
+    close_code_set_ = true;
+  }
   linger_deadline_ = Clock::now() + server_.config.linger_timeout;
   clear_subscriptions();
   wake_writer();
@@ -182,6 +203,10 @@ void Connection::check_timeouts(Clock::time_point now) {
 
 asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
   (void)self;  // keeps the connection alive while the coroutine runs
+  if (transport_ == Transport::kWebSocket) {
+    co_await read_websocket();
+    co_return;
+  }
   std::error_code ec;
   const std::uint32_t max_bytes = server_.config.max_message_bytes;
   while (active()) {
@@ -290,7 +315,13 @@ asio::awaitable<void> Connection::write_loop(std::shared_ptr<Connection> self) {
   std::error_code ec;
   while (!closed_) {
     if (batch_done()) {
-      if (outbox_.empty()) {
+      if (nothing_to_write()) {
+        if (failing_ && transport_ == Transport::kWebSocket && !close_frame_queued_) {
+          // A WebSocket ends with a Close frame after the last message (the error, if any).
+          close_frame_queued_ = true;
+          push_websocket_control(websocket::close_frame(close_code_, ""));
+          continue;
+        }
         if (failing_) {
           // The fatal error is out: half-close, and let the reader wait for the client's close.
           socket_.shutdown(tcp::socket::shutdown_send, ec);
@@ -325,7 +356,7 @@ void Connection::flush() {
   std::error_code ec;
   for (;;) {
     if (batch_done()) {
-      if (outbox_.empty()) return;
+      if (nothing_to_write()) return;
       begin_batch();
     }
     // The socket is non-blocking (start()): this takes what fits in the send buffer, at once.
@@ -345,8 +376,39 @@ void Connection::begin_batch() {
   outbox_.take(in_flight_, server_.config.max_write_batch_bytes);
   if (outbox_.control_count() < server_.config.max_queued_replies) reader_wake_.cancel();
   in_flight_buffers_.clear();
-  for (const Message& message : in_flight_.messages) {
-    in_flight_buffers_.push_back(asio::buffer(message.data(), message.size()));
+  if (transport_ == Transport::kTcp) {
+    for (const Message& message : in_flight_.messages) {
+      in_flight_buffers_.push_back(asio::buffer(message.data(), message.size()));
+    }
+  } else {
+    // Control frames first (they may go between messages, never inside one); then each message
+    // with its size prefix replaced by a binary frame's header. A shared frame is two Messages,
+    // a head carrying the prefix and a tail: the prefix says how many bytes the frame spans.
+    in_flight_control_ = std::move(websocket_control_);
+    websocket_control_.clear();
+    for (const Message& frame : in_flight_control_) {
+      in_flight_buffers_.push_back(asio::buffer(frame.data(), frame.size()));
+    }
+    websocket_headers_.resize(in_flight_.messages.size());
+    std::size_t headers = 0;
+    std::size_t rest_of_message = 0;
+    for (const Message& message : in_flight_.messages) {
+      if (rest_of_message > 0) {
+        in_flight_buffers_.push_back(asio::buffer(message.data(), message.size()));
+        rest_of_message -= std::min(rest_of_message, message.size());
+        continue;
+      }
+      const std::uint32_t size =
+          protocol::read_size_prefix(std::span<const std::uint8_t, protocol::kSizePrefixBytes>(
+              message.data(), protocol::kSizePrefixBytes));
+      std::array<std::uint8_t, 14>& header = websocket_headers_[headers++];
+      const std::size_t header_size = websocket::encode_header(websocket::Opcode::kBinary, size, header);
+      in_flight_buffers_.push_back(asio::buffer(header.data(), header_size));
+      const std::size_t body = message.size() - protocol::kSizePrefixBytes;
+      in_flight_buffers_.push_back(
+          asio::buffer(message.data() + protocol::kSizePrefixBytes, body));
+      rest_of_message = size - std::min<std::size_t>(size, body);
+    }
   }
   in_flight_first_ = 0;
   last_write_progress_ = Clock::now();
@@ -369,6 +431,7 @@ void Connection::advance(std::size_t written) {
   frames_sent_ += in_flight_.frames;
   server_.frames_sent += in_flight_.frames;
   outbox_.recycle(in_flight_);
+  in_flight_control_.clear();
   in_flight_buffers_.clear();
   in_flight_first_ = 0;
 }

@@ -75,25 +75,24 @@ std::uint64_t Server::Impl::tick_at(Clock::time_point t) const {
   return n;
 }
 
-Result<std::unique_ptr<Server>> Server::create(ServerConfig config, ClipLibrary library) {
-  if (Status status = check_config(config); !status) return status.error();
-  auto impl = std::make_unique<Impl>(std::move(config), std::move(library));
+// Opens, binds and listens: host is an address or a name that resolves (to its first address).
+static Status listen_on(asio::io_context& io, tcp::acceptor& acceptor, const std::string& host,
+                 std::uint16_t port) {
   std::error_code ec;
-  asio::ip::address address = asio::ip::make_address(impl->config.host, ec);
+  asio::ip::address address = asio::ip::make_address(host, ec);
   if (ec) {
     // A host name ("localhost"): listen on the first address it resolves to, as clients connect.
-    tcp::resolver resolver(impl->io);
-    const auto resolved = resolver.resolve(impl->config.host, "", ec);
+    tcp::resolver resolver(io);
+    const auto resolved = resolver.resolve(host, "", ec);
     if (ec || resolved.empty()) {
-      return make_error("cannot listen on '", impl->config.host,
+      return make_error("cannot listen on '", host,
                         "': not an IPv4 or IPv6 address, and not a host name that resolves (",
                         ec ? ec.message() : "no address", ")");
     }
     address = resolved.begin()->endpoint().address();
   }
-  const tcp::endpoint endpoint(address, impl->config.port);
-  tcp::acceptor& acceptor = impl->acceptor;
-  const std::string where = impl->config.host + ":" + std::to_string(impl->config.port);
+  const tcp::endpoint endpoint(address, port);
+  const std::string where = host + ":" + std::to_string(port);
   if (acceptor.open(endpoint.protocol(), ec); ec) {
     return make_error("cannot open a socket for ", where, ": ", ec.message());
   }
@@ -102,9 +101,37 @@ Result<std::unique_ptr<Server>> Server::create(ServerConfig config, ClipLibrary 
   if (acceptor.listen(asio::socket_base::max_listen_connections, ec); ec) {
     return make_error("cannot listen on ", where, ": ", ec.message());
   }
+  return {};
+}
+
+Result<std::unique_ptr<Server>> Server::create(ServerConfig config, ClipLibrary library) {
+  if (Status status = check_config(config); !status) return status.error();
+  auto impl = std::make_unique<Impl>(std::move(config), std::move(library));
+  tcp::acceptor& acceptor = impl->acceptor;
+  if (Status status = listen_on(impl->io, acceptor, impl->config.host, impl->config.port); !status) {
+    return status.error();
+  }
+  std::error_code ec;
   const tcp::endpoint bound = acceptor.local_endpoint(ec);
   impl->bound_host = bound.address().to_string();
   impl->bound_port = bound.port();
+  if (impl->config.http) {
+    Status http = listen_on(impl->io, impl->http_acceptor, impl->config.http_host,
+                            impl->config.http_port);
+    if (http) {
+      const tcp::endpoint bound_http = impl->http_acceptor.local_endpoint(ec);
+      impl->http_bound_host = bound_http.address().to_string();
+      impl->http_bound_port = bound_http.port();
+      impl->load_web_root();
+    } else if (impl->config.http_required) {
+      return make_error("HTTP port: ", http.error().message);
+    } else {
+      impl->log->warn("no viewer: {} (pass --http-listen HOST:PORT to choose another port)",
+                      http.error().message);
+      impl->config.http = false;
+      impl->http_acceptor.close(ec);
+    }
+  }
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
 
@@ -122,6 +149,8 @@ bool Server::loopback_only() const {
   return !ec && address.is_loopback();
 }
 std::uint16_t Server::port() const { return impl_->bound_port; }
+std::uint16_t Server::http_port() const { return impl_->http_bound_port; }
+const std::string& Server::http_host() const { return impl_->http_bound_host; }
 
 void Server::run() {
   Impl& m = *impl_;
@@ -148,6 +177,7 @@ void Server::run() {
     };
   };
   asio::co_spawn(m.io, m.accept_loop(), log_failure("accept loop"));
+  if (m.config.http) asio::co_spawn(m.io, m.http_accept_loop(), log_failure("HTTP accept loop"));
   asio::co_spawn(m.io, m.tick_loop(), log_failure("tick loop"));
   asio::co_spawn(m.io, m.housekeeping_loop(), log_failure("housekeeping"));
   m.io.run();
@@ -202,16 +232,22 @@ asio::awaitable<void> Server::Impl::accept_loop() {
     if (config.socket_send_buffer_bytes > 0) {
       socket.set_option(asio::socket_base::send_buffer_size(config.socket_send_buffer_bytes), ec);
     }
-    reap_closed();
-    const std::uint64_t id = next_connection_id++;
-    auto connection = std::make_shared<Connection>(*this, std::move(socket), id);
-    const std::string refusal = connection_refusal(connection->peer_address());
-    connections.emplace(id, connection);
-    connection->start();
-    if (!refusal.empty()) {
-      ++refused_connections;
-      connection->fail(protocol::ErrorCode::TooManyConnections, refusal, 0);
-    }
+    adopt_connection(std::move(socket), Transport::kTcp);
+  }
+}
+
+void Server::Impl::adopt_connection(tcp::socket socket, Transport transport,
+                                    std::vector<std::uint8_t> already_read) {
+  reap_closed();
+  const std::uint64_t id = next_connection_id++;
+  auto connection =
+      std::make_shared<Connection>(*this, std::move(socket), id, transport, std::move(already_read));
+  const std::string refusal = connection_refusal(connection->peer_address());
+  connections.emplace(id, connection);
+  connection->start();
+  if (!refusal.empty()) {
+    ++refused_connections;
+    connection->fail(protocol::ErrorCode::TooManyConnections, refusal, 0);
   }
 }
 
@@ -443,6 +479,10 @@ void Server::Impl::begin_shutdown() {
   shutdown_deadline = Clock::now() + config.linger_timeout + kHousekeepingPeriod * 5;
   std::error_code ec;
   acceptor.close(ec);
+  http_acceptor.close(ec);
+  for (auto& [id, weak] : http_sockets) {
+    if (auto socket = weak.lock()) socket->close(ec);
+  }
   signals.cancel(ec);
   tick_timer.cancel();
   for (auto& [id, connection] : connections) {

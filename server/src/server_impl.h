@@ -5,6 +5,7 @@
 #include <flatbuffers/flatbuffers.h>
 #include <spdlog/spdlog.h>
 
+#include <array>
 #include <asio.hpp>
 #include <chrono>
 #include <cstdint>
@@ -16,6 +17,7 @@
 #include <vector>
 
 #include "inbetween/protocol/wire.h"
+#include "inbetween/websocket/frame.h"
 #include "inbetween/server/buffer_pool.h"
 #include "inbetween/server/clip_library.h"
 #include "inbetween/server/outbox.h"
@@ -41,9 +43,16 @@ struct PeerUsage {
   bool empty() const { return connections == 0 && subscriptions == 0; }
 };
 
+// How a connection's messages are framed: TCP's 4-byte size prefix, or one binary WebSocket
+// message each (after an HTTP upgrade on the viewer port, http_session.cpp). Everything above the
+// framing (verification, limits, the outbox, errors) is the same for both.
+enum class Transport { kTcp, kWebSocket };
+
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
-  Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id);
+  // already_read: bytes the peer sent after its WebSocket upgrade request, read with it.
+  Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id,
+             Transport transport = Transport::kTcp, std::vector<std::uint8_t> already_read = {});
 
   // Starts the reader and writer coroutines.
   void start();
@@ -81,6 +90,14 @@ class Connection : public std::enable_shared_from_this<Connection> {
 
  private:
   asio::awaitable<void> read_loop(std::shared_ptr<Connection> self);
+  asio::awaitable<void> read_websocket();
+  // A complete WebSocket message, with room for the size prefix in front: verified and handled
+  // as a TCP message is.
+  void on_websocket_message(std::span<std::uint8_t> message_with_prefix_room);
+  // Queues a WebSocket control frame (a Pong) to go out before the next batch's messages.
+  void push_websocket_control(std::vector<std::uint8_t> frame);
+  // Nothing queued to write: the outbox and the WebSocket control frames are empty.
+  bool nothing_to_write() const { return outbox_.empty() && websocket_control_.empty(); }
   asio::awaitable<void> write_loop(std::shared_ptr<Connection> self);
   // The batch being written: taken from the outbox, then advanced by each write's progress.
   void begin_batch();
@@ -119,6 +136,17 @@ class Connection : public std::enable_shared_from_this<Connection> {
   Server::Impl& server_;
   tcp::socket socket_;
   const std::uint64_t id_;
+  const Transport transport_;
+  // WebSocket only: bytes read with the upgrade request; control frames to send; the frame
+  // headers of the batch being written (each message's size prefix is replaced by one); the code
+  // the Close frame that ends the connection will carry, and whether it has been queued.
+  std::vector<std::uint8_t> already_read_;
+  std::vector<Message> websocket_control_;
+  std::vector<Message> in_flight_control_;
+  std::vector<std::array<std::uint8_t, 14>> websocket_headers_;
+  websocket::CloseCode close_code_ = websocket::CloseCode::kNormal;
+  bool close_code_set_ = false;
+  bool close_frame_queued_ = false;
   std::string peer_;
   std::string peer_address_;
   std::string client_name_;
@@ -161,6 +189,21 @@ struct Server::Impl {
   }
 
   asio::awaitable<void> accept_loop();
+  // Makes an accepted socket a connection (refused with an error when over a limit).
+  void adopt_connection(tcp::socket socket, Transport transport,
+                        std::vector<std::uint8_t> already_read = {});
+  // The viewer's port (http_session.cpp): accepts, and answers each request of a session.
+  asio::awaitable<void> http_accept_loop();
+  asio::awaitable<void> http_session(std::shared_ptr<tcp::socket> socket, std::string peer);
+  // Reads the viewer's files from config.web_root (at start-up).
+  void load_web_root();
+  struct HttpReply {
+    int status = 200;
+    std::string content_type = "text/plain; charset=utf-8";
+    std::string body;
+    std::vector<std::string> headers;
+  };
+  HttpReply reply_for_library_file(std::string_view stem);
   asio::awaitable<void> tick_loop();
   asio::awaitable<void> housekeeping_loop();
   void wait_for_signal();
@@ -212,6 +255,20 @@ struct Server::Impl {
   asio::thread_pool loader{1};
   std::string bound_host;
   std::uint16_t bound_port = 0;
+  tcp::acceptor http_acceptor{io};
+  std::string http_bound_host;
+  std::uint16_t http_bound_port = 0;
+  // The viewer's files by name ("index.html"), read once; the demo's GLB once asked for.
+  struct WebFile {
+    std::string content_type;
+    std::string bytes;
+  };
+  std::map<std::string, WebFile, std::less<>> web_files;
+  std::string demo_glb;
+  // The HTTP sessions open now (closed at shutdown), and how many each remote address holds.
+  std::map<std::uint64_t, std::weak_ptr<tcp::socket>> http_sockets;
+  std::uint64_t next_http_session = 1;
+  std::map<std::string, std::size_t, std::less<>> http_sessions_per_peer;
 
   std::map<std::uint64_t, std::shared_ptr<Connection>> connections;
   std::uint64_t next_connection_id = 1;

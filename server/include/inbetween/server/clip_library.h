@@ -114,6 +114,9 @@ class ClipLibrary {
   std::shared_ptr<const LibraryClip> find(std::string_view name) const;
   // Every clip, sorted by name.
   std::vector<std::shared_ptr<const LibraryClip>> clips() const;
+  // The file of that stem (its name without folder and extension: "Fox" for clips/Fox.glb,
+  // "DemoRig" for the built-in demo), or null. With two files of one stem, the first in path order.
+  std::shared_ptr<const LibraryFile> file_by_stem(std::string_view stem) const;
   std::size_t size() const { return clips_.size(); }
 
   // Whether a file whose last load failed, and that has not changed since, is tried again.

@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -28,6 +29,20 @@ struct ServerConfig {
   // Where to listen. Port 0 picks a free port (see Server::port()).
   std::string host = "127.0.0.1";
   std::uint16_t port = 7450;
+  // The viewer's HTTP port (http_session.cpp), off unless http is set: GET / serves the files of
+  // web_root (the built viewer, clients/web), GET /library/FILE-STEM a library file's glTF, and
+  // /ws the protocol over WebSocket, one Envelope per binary message. Port 0 picks a free port.
+  bool http = false;
+  // When false, a port that cannot be bound (in use) is a warning and the server runs without it.
+  bool http_required = true;
+  std::string http_host = "127.0.0.1";
+  std::uint16_t http_port = 7451;
+  std::filesystem::path web_root;  // empty or missing: GET / says how to build the viewer
+  // HTTP requests being read or answered at once, in all and per remote address (a WebSocket
+  // counts as a connection once upgraded, against the connection limits).
+  std::size_t max_http_sessions = 64;
+  std::size_t max_http_sessions_per_peer = 16;
+
   // Ticks per second, in (0, 10000]. Tick N is evaluated for the instant start + N / tick_hz.
   double tick_hz = 60.0;
   // Threads a tick's batch pass runs on, the I/O thread included (≥ 1).
@@ -122,6 +137,9 @@ class Server {
   // The bound address and port ("127.0.0.1", 7450).
   const std::string& host() const;
   std::uint16_t port() const;
+  // The viewer's HTTP port as bound (0 when config.http is off).
+  std::uint16_t http_port() const;
+  const std::string& http_host() const;
   // True when the bound address is a loopback one (127.0.0.0/8, ::1): no other machine can
   // connect. The server has no authentication, so anything else deserves a warning.
   bool loopback_only() const;

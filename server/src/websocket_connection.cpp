@@ -1,0 +1,103 @@
+// The WebSocket side of a connection: after the HTTP upgrade (http_session.cpp) the reader takes
+// RFC 6455 frames instead of size-prefixed messages; each binary message is one Envelope, given
+// the size prefix in place and then verified and handled exactly as a TCP message. The writer's
+// side is in Connection::begin_batch(), which frames what the outbox holds.
+#include "inbetween/log_escape.h"
+#include "server_impl.h"
+
+namespace inbetween::server {
+
+void Connection::push_websocket_control(std::vector<std::uint8_t> frame) {
+  if (closed_) return;
+  websocket_control_.push_back(message_copy(frame));
+  wake_writer();
+}
+
+void Connection::on_websocket_message(std::span<std::uint8_t> message) {
+  ++messages_received_;
+  last_request_ = Clock::now();
+  const std::size_t body = message.size() - protocol::kSizePrefixBytes;
+  if (body < protocol::kMinMessageBytes) {
+    fail(protocol::ErrorCode::MalformedMessage,
+         "message of " + std::to_string(body) + " bytes cannot hold an envelope", 0);
+    return;
+  }
+  // The prefix TCP would have carried, so that the one verifier (and FlatBuffers' alignment,
+  // relative to the whole buffer) serves both transports.
+  flatbuffers::WriteScalar<flatbuffers::uoffset_t>(message.data(),
+                                                    flatbuffers::uoffset_t(body));
+  Result<const protocol::Envelope*> envelope =
+      protocol::verify_envelope(std::span<const std::uint8_t>(message.data(), message.size()));
+  if (!envelope) {
+    fail(protocol::ErrorCode::MalformedMessage, envelope.error().message, 0);
+    return;
+  }
+  handle(**envelope);
+}
+
+asio::awaitable<void> Connection::read_websocket() {
+  websocket::ReaderLimits limits;
+  limits.max_message_bytes = server_.config.max_message_bytes;
+  limits.headroom = protocol::kSizePrefixBytes;
+  websocket::FrameReader reader(limits);
+  read_buffer_.resize(16 * 1024);
+  std::span<const std::uint8_t> input = already_read_;
+  std::error_code ec;
+  while (active()) {
+    if (input.empty()) {
+      const std::size_t n = co_await socket_.async_read_some(
+          asio::buffer(read_buffer_), asio::redirect_error(asio::use_awaitable, ec));
+      if (ec) co_return on_read_error(ec);
+      input = std::span<const std::uint8_t>(read_buffer_.data(), n);
+    }
+    websocket::Event event;
+    input = input.subspan(reader.read(input, event));
+    // A message begun and not finished within request_timeout is a trickle (check_timeouts).
+    if (!reader.between_messages() && !reading_body_) body_started_ = Clock::now();
+    reading_body_ = !reader.between_messages();
+    using Kind = websocket::Event::Kind;
+    switch (event.kind) {
+      case Kind::kNone:
+      case Kind::kPong:
+        break;
+      case Kind::kMessage:
+        on_websocket_message(reader.message_with_headroom());
+        // Back-pressure on requests, as on TCP: stop reading while replies pile up unread.
+        while (active() && outbox_.control_count() >= server_.config.max_queued_replies) {
+          reader_wake_.expires_at(Clock::time_point::max());
+          co_await reader_wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
+        }
+        break;
+      case Kind::kPing:
+        // A client library's keep-alive: it counts as a request, as a protocol Ping does.
+        last_request_ = Clock::now();
+        push_websocket_control(websocket::control_frame(websocket::Opcode::kPong, event.payload));
+        break;
+      case Kind::kClose: {
+        // The client closes: answer with its code, and end once the answer is out.
+        const bool has_code = event.code != websocket::CloseCode::kNoStatus;
+        close_code_ = has_code ? event.code : websocket::CloseCode::kNormal;
+        close_code_set_ = true;
+        server_.log->debug("connection {} ({}): the client closed the WebSocket ({})", id_, peer_,
+                           has_code ? std::to_string(unsigned(event.code)) : "no code");
+        failing_ = true;
+        linger_deadline_ = Clock::now() + server_.config.linger_timeout;
+        clear_subscriptions();
+        wake_writer();
+        break;
+      }
+      case Kind::kText:  // not accepted (limits.accept_text is false): an error instead
+      case Kind::kError:
+        close_code_ = event.code;
+        close_code_set_ = true;
+        fail(event.code == websocket::CloseCode::kMessageTooBig
+                 ? protocol::ErrorCode::MessageTooLarge
+                 : protocol::ErrorCode::MalformedMessage,
+             "WebSocket: " + event.reason, 0);
+        break;
+    }
+  }
+  if (failing_ && !closed_) co_await discard_until_closed();
+}
+
+}  // namespace inbetween::server
