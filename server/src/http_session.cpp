@@ -6,8 +6,8 @@
 #include <fstream>
 #include <iterator>
 
+#include "inbetween/demo_mesh.h"
 #include "inbetween/demo_rig.h"
-#include "inbetween/gltf_export.h"
 #include "inbetween/log_escape.h"
 #include "inbetween/websocket/http.h"
 #include "server_impl.h"
@@ -114,12 +114,9 @@ Server::Impl::HttpReply Server::Impl::reply_for_library_file(std::string_view st
   const std::string path = file->path.string();
   if (path.starts_with("<builtin>/")) {
     if (stem != demo::kDemoAssetName) return {404, "text/plain", "a built-in asset has no file\n", {}};
-    if (demo_glb.empty()) {
-      Result<std::string> glb = gltf::write_to_string(demo::make_demo_asset(), gltf::FileFormat::kGlb);
-      if (!glb) return {500, "text/plain", glb.error().message + "\n", {}};
-      demo_glb = std::move(*glb);
-    }
-    return {200, "model/gltf-binary", demo_glb, {}};
+    // The demo rig with its skinned body (demo_mesh.h), built once.
+    const std::vector<std::uint8_t>& glb = demo::demo_glb();
+    return {200, "model/gltf-binary", std::string(glb.begin(), glb.end()), {}};
   }
   const std::string ext = file->path.extension().string();
   if (ext != ".glb" && ext != ".gltf") {

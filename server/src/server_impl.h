@@ -258,13 +258,12 @@ struct Server::Impl {
   tcp::acceptor http_acceptor{io};
   std::string http_bound_host;
   std::uint16_t http_bound_port = 0;
-  // The viewer's files by name ("index.html"), read once; the demo's GLB once asked for.
+  // The viewer's files by name ("index.html"), read once.
   struct WebFile {
     std::string content_type;
     std::string bytes;
   };
   std::map<std::string, WebFile, std::less<>> web_files;
-  std::string demo_glb;
   // The HTTP sessions open now (closed at shutdown), and how many each remote address holds.
   std::map<std::uint64_t, std::weak_ptr<tcp::socket>> http_sockets;
   std::uint64_t next_http_session = 1;
