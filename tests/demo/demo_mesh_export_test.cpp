@@ -154,9 +154,9 @@ TEST(DemoGlb, HasTheBodyAsAMeshSkinnedToAll58Joints) {
     EXPECT_EQ(position_accessor.minValues[std::size_t(c)], double(lo));
     EXPECT_EQ(position_accessor.maxValues[std::size_t(c)], double(hi));
   }
-  EXPECT_EQ(read_accessor<float>(model, primitive.attributes.at("NORMAL"),
-                                 TINYGLTF_COMPONENT_TYPE_FLOAT),
-            flat(demo.mesh.normals));
+  EXPECT_EQ(
+      read_accessor<float>(model, primitive.attributes.at("NORMAL"), TINYGLTF_COMPONENT_TYPE_FLOAT),
+      flat(demo.mesh.normals));
   EXPECT_EQ(read_accessor<float>(model, primitive.attributes.at("WEIGHTS_0"),
                                  TINYGLTF_COMPONENT_TYPE_FLOAT),
             flat(demo.mesh.weights));
@@ -170,8 +170,8 @@ TEST(DemoGlb, HasTheBodyAsAMeshSkinnedToAll58Joints) {
       ASSERT_EQ(written[v * 4 + k], used ? demo.mesh.joints[v][k] : 0u) << v << " " << k;
     }
   }
-  const std::vector<std::uint16_t> indices =
-      read_accessor<std::uint16_t>(model, primitive.indices, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT);
+  const std::vector<std::uint16_t> indices = read_accessor<std::uint16_t>(
+      model, primitive.indices, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT);
   EXPECT_EQ(std::vector<std::uint32_t>(indices.begin(), indices.end()), demo.mesh.indices);
 
   ASSERT_EQ(model.materials.size(), 1u);
@@ -304,9 +304,9 @@ TEST(GltfExportMesh, ManyJointsTakeShortJointIndicesAndManyVerticesIntIndices) {
       model, primitive.attributes.at("JOINTS_0"), TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT);
   ASSERT_EQ(joints.size(), kVertices * 4);
   EXPECT_EQ(joints[299 * 4], 299);
-  EXPECT_EQ(read_accessor<std::uint32_t>(model, primitive.indices,
-                                         TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT),
-            mesh.indices);
+  EXPECT_EQ(
+      read_accessor<std::uint32_t>(model, primitive.indices, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT),
+      mesh.indices);
 }
 
 struct BrokenMesh {
@@ -318,25 +318,44 @@ struct BrokenMesh {
 TEST(GltfExportMesh, EachBrokenRuleIsAnErrorNamingTheMeshAndWhere) {
   const Asset asset = make_mode_asset();
   const BrokenMesh cases[] = {
-      {"no vertices", [](SkinnedMesh& m) { m = SkinnedMesh{}; m.name = "Tri"; },
+      {"no vertices",
+       [](SkinnedMesh& m) {
+         m = SkinnedMesh{};
+         m.name = "Tri";
+       },
        "has no vertices"},
       {"a position is NaN",
        [](SkinnedMesh& m) { m.positions[1].y = std::numeric_limits<float>::quiet_NaN(); },
        "vertex 1: position is not finite"},
       {"fewer normals", [](SkinnedMesh& m) { m.normals.pop_back(); }, "has 2 normals for 3"},
-      {"a normal too long", [](SkinnedMesh& m) { m.normals[2] = {0, 0, 2}; },
+      {"a normal too long",
+       [](SkinnedMesh& m) {
+         m.normals[2] = {0, 0, 2};
+       },
        "vertex 2: normal is not of unit length (length 2)"},
       {"fewer weights", [](SkinnedMesh& m) { m.weights.pop_back(); },
        "has 3 joint and 2 weight entries for 3 positions"},
       {"a joint past the skeleton", [](SkinnedMesh& m) { m.joints[2][1] = 2; },
        "vertex 2: influence 1 names joint 2, but the skeleton has 2 joints"},
-      {"a negative weight", [](SkinnedMesh& m) { m.weights[2] = {1.25f, -0.25f, 0, 0}; },
+      {"a negative weight",
+       [](SkinnedMesh& m) {
+         m.weights[2] = {1.25f, -0.25f, 0, 0};
+       },
        "vertex 2: weight 1 is -0.25"},
-      {"weights summing to 0.9", [](SkinnedMesh& m) { m.weights[0] = {0.9f, 0, 0, 0}; },
+      {"weights summing to 0.9",
+       [](SkinnedMesh& m) {
+         m.weights[0] = {0.9f, 0, 0, 0};
+       },
        "vertex 0: weights sum to 0.9, not 1"},
-      {"no weight at all", [](SkinnedMesh& m) { m.weights[1] = {0, 0, 0, 0}; },
+      {"no weight at all",
+       [](SkinnedMesh& m) {
+         m.weights[1] = {0, 0, 0, 0};
+       },
        "vertex 1: every weight is 0"},
-      {"one joint twice", [](SkinnedMesh& m) { m.joints[2] = {1, 1, 0, 0}; },
+      {"one joint twice",
+       [](SkinnedMesh& m) {
+         m.joints[2] = {1, 1, 0, 0};
+       },
        "vertex 2: joint 1 'Child' has two non-zero weights (influences 0 and 1)"},
       {"two indices", [](SkinnedMesh& m) { m.indices.pop_back(); },
        "has 2 indices, which is not a positive multiple of 3"},

@@ -97,10 +97,10 @@ TEST(DemoMesh, EveryJointIndexIsInTheSkeletonAndOncePerVertex) {
   }
   // What the clips move shows: the spine, head, jaw, eyes, arms, hands, thumbs, legs, feet, toes.
   const Skeleton& skeleton = demo_asset().skeleton;
-  for (const char* name : {"Hips", "Spine", "Chest", "UpperChest", "Neck", "Head", "Jaw",
-                           "LeftEye", "RightEye", "LeftShoulder", "RightUpperArm", "LeftLowerArm",
-                           "RightHand", "LeftHandThumb1", "RightUpperLeg", "LeftLowerLeg",
-                           "RightFoot", "LeftToes"}) {
+  for (const char* name :
+       {"Hips", "Spine", "Chest", "UpperChest", "Neck", "Head", "Jaw", "LeftEye", "RightEye",
+        "LeftShoulder", "RightUpperArm", "LeftLowerArm", "RightHand", "LeftHandThumb1",
+        "RightUpperLeg", "LeftLowerLeg", "RightFoot", "LeftToes"}) {
     EXPECT_TRUE(used.count(std::uint16_t(skeleton.find_joint(name)))) << name;
   }
 }

@@ -25,8 +25,7 @@ int main(int argc, char** argv) {
     std::ofstream file(dir / "DemoRig.glb", std::ios::binary | std::ios::trunc);
     file.write(reinterpret_cast<const char*>(glb.data()), std::streamsize(glb.size()));
     if (!file) {
-      std::fprintf(stderr, "write_demo_library: cannot write %s\n",
-                   (dir / "DemoRig.glb").c_str());
+      std::fprintf(stderr, "write_demo_library: cannot write %s\n", (dir / "DemoRig.glb").c_str());
       return 1;
     }
   }

@@ -64,7 +64,9 @@ class BodyBuilder {
   }
 
   // The joint's rest position in model space.
-  glm::vec3 at(std::string_view name) { return glm::vec3(rest_world_[std::size_t(joint(name))][3]); }
+  glm::vec3 at(std::string_view name) {
+    return glm::vec3(rest_world_[std::size_t(joint(name))][3]);
+  }
 
   void add(const Capsule& capsule) {
     const glm::vec3 span = capsule.to - capsule.from;
@@ -156,13 +158,12 @@ class BodyBuilder {
   // from 0 at kBlendReach away to 1/2 at the shared joint, where the neighbour's blend gives the
   // same half, so the surface does not tear across the joint.
   void push_influences(const Capsule& capsule, float t) {
-    const float from_weight =
-        capsule.blend_from == kNoParent ? 0.0f
-                                        : 0.5f * std::max(0.0f, (kBlendReach - t) / kBlendReach);
-    const float to_weight =
-        capsule.blend_to == kNoParent
-            ? 0.0f
-            : 0.5f * std::max(0.0f, (t - (1.0f - kBlendReach)) / kBlendReach);
+    const float from_weight = capsule.blend_from == kNoParent
+                                  ? 0.0f
+                                  : 0.5f * std::max(0.0f, (kBlendReach - t) / kBlendReach);
+    const float to_weight = capsule.blend_to == kNoParent
+                                ? 0.0f
+                                : 0.5f * std::max(0.0f, (t - (1.0f - kBlendReach)) / kBlendReach);
     std::array<std::uint16_t, 4> joints{std::uint16_t(capsule.joint), 0, 0, 0};
     glm::vec4 weights(1.0f - from_weight - to_weight, 0.0f, 0.0f, 0.0f);
     int slot = 1;
@@ -206,8 +207,8 @@ void add_torso_and_head(BodyBuilder& body) {
   const std::int32_t chest = body.joint("Chest"), upper_chest = body.joint("UpperChest");
   const glm::vec3 up{0.0f, 1.0f, 0.0f};
   // Pelvis, abdomen, chest and upper chest: each blends into the next across their joint.
-  Capsule pelvis = capsule(hips, body.at("Hips") - up * 0.09f, body.at("Spine"), kX, 0.15f,
-                           0.105f, 0.07f);
+  Capsule pelvis =
+      capsule(hips, body.at("Hips") - up * 0.09f, body.at("Spine"), kX, 0.15f, 0.105f, 0.07f);
   pelvis.blend_to = spine;
   body.add(pelvis);
   Capsule abdomen = capsule(spine, body.at("Spine"), body.at("Chest"), kX, 0.13f, 0.095f, 0.05f);
@@ -223,8 +224,8 @@ void add_torso_and_head(BodyBuilder& body) {
   shoulders.blend_from = chest;
   body.add(shoulders);
 
-  Capsule neck = capsule(body.joint("Neck"), body.at("Neck"), body.at("Head"), kX, 0.05f, 0.05f,
-                         0.04f);
+  Capsule neck =
+      capsule(body.joint("Neck"), body.at("Neck"), body.at("Head"), kX, 0.05f, 0.05f, 0.04f);
   neck.blend_to = body.joint("Head");
   body.add(neck);
   // The skull's crown is the HeadTop joint.
@@ -235,8 +236,8 @@ void add_torso_and_head(BodyBuilder& body) {
                    glm::vec3(crown.x, crown.y - kSkullRadius, crown.z) + forward, kX, kSkullRadius,
                    0.09f, kSkullRadius));
   const glm::vec3 chin = body.at("Jaw") + glm::vec3(0.0f, 0.03f, 0.01f);
-  body.add(capsule(body.joint("Jaw"), chin - kX * 0.03f, chin + kX * 0.03f, kY, 0.03f, 0.03f,
-                   0.03f));
+  body.add(
+      capsule(body.joint("Jaw"), chin - kX * 0.03f, chin + kX * 0.03f, kY, 0.03f, 0.03f, 0.03f));
   // The eyes are their own joints, so the idle clip's saccades and blink move them.
   for (const char* eye : {"LeftEye", "RightEye"}) {
     const glm::vec3 centre = body.at(eye) + glm::vec3(0.0f, 0.0f, 0.006f);
@@ -254,25 +255,25 @@ void add_limbs(BodyBuilder& body, const std::string& side, float x_sign) {
   const glm::vec3 outward{x_sign, 0.0f, 0.0f};
 
   body.add(capsule(joint("Shoulder"), at("Shoulder"), at("UpperArm"), kY, 0.045f, 0.045f, 0.045f));
-  Capsule upper_arm = capsule(joint("UpperArm"), at("UpperArm"), at("LowerArm"), kY, 0.05f,
-                              0.055f, 0.05f);
+  Capsule upper_arm =
+      capsule(joint("UpperArm"), at("UpperArm"), at("LowerArm"), kY, 0.05f, 0.055f, 0.05f);
   upper_arm.blend_to = joint("LowerArm");
   body.add(upper_arm);
-  Capsule forearm = capsule(joint("LowerArm"), at("LowerArm"), at("Hand"), kY, 0.04f, 0.045f,
-                            0.04f);
+  Capsule forearm =
+      capsule(joint("LowerArm"), at("LowerArm"), at("Hand"), kY, 0.04f, 0.045f, 0.04f);
   forearm.blend_from = joint("UpperArm");
   forearm.blend_to = joint("Hand");
   body.add(forearm);
   // A mitten from the wrist to the fingertips, flat across the palm; the thumb apart.
   body.add(capsule(joint("Hand"), at("Hand") + outward * 0.035f, at("Hand") + outward * 0.14f, kY,
                    0.022f, 0.045f, 0.035f));
-  Capsule thumb = capsule(joint("HandThumb1"), at("HandThumb1"), at("HandThumb3"), kY, 0.016f,
-                          0.016f, 0.016f);
+  Capsule thumb =
+      capsule(joint("HandThumb1"), at("HandThumb1"), at("HandThumb3"), kY, 0.016f, 0.016f, 0.016f);
   thumb.sectors = 8;
   body.add(thumb);
 
-  Capsule thigh = capsule(joint("UpperLeg"), at("UpperLeg"), at("LowerLeg"), kX, 0.075f, 0.08f,
-                          0.07f);
+  Capsule thigh =
+      capsule(joint("UpperLeg"), at("UpperLeg"), at("LowerLeg"), kX, 0.075f, 0.08f, 0.07f);
   thigh.blend_from = body.joint("Hips");
   thigh.blend_to = joint("LowerLeg");
   body.add(thigh);

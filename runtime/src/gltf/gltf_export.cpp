@@ -443,8 +443,7 @@ class ModelBuilder {
   template <class Index>
   int add_indices_accessor(const SkinnedMesh& mesh, int component_type) {
     const std::vector<Index> indices(mesh.indices.begin(), mesh.indices.end());
-    const int view =
-        add_view(indices.data(), indices.size() * sizeof(Index), kElementArrayBuffer);
+    const int view = add_view(indices.data(), indices.size() * sizeof(Index), kElementArrayBuffer);
     return add_accessor(view, component_type, TINYGLTF_TYPE_SCALAR, indices.size());
   }
 
@@ -491,8 +490,8 @@ class ModelBuilder {
 
     tinygltf::Skin skin;
     skin.name = mesh.name;
-    skin.inverseBindMatrices = add_accessor(floats_of(mesh.inverse_bind_matrices),
-                                            TINYGLTF_TYPE_MAT4, 16, false, 0);
+    skin.inverseBindMatrices =
+        add_accessor(floats_of(mesh.inverse_bind_matrices), TINYGLTF_TYPE_MAT4, 16, false, 0);
     std::vector<int> roots;
     for (std::size_t j = 0; j < joint_count; ++j) {
       skin.joints.push_back(int(j));

@@ -40,7 +40,8 @@
 // (a glTF animation needs at least one); key times before 0 (glTF times start at 0 or later, and
 // shifting them would move the clip on its time line); joints whose morph weight channels
 // disagree on the number of targets; rest rotations that are not unit quaternions; and a mesh that
-// breaks a rule of SkinnedMesh (the error names the mesh, the vertex, index or joint, and the rule).
+// breaks a rule of SkinnedMesh (the error names the mesh, the vertex, index or joint, and the
+// rule).
 #pragma once
 
 #include <filesystem>
