@@ -25,8 +25,15 @@ struct LoadArgs {
 };
 
 // "HOST:PORT" into options (the parser every command shares); false with a message on stderr.
+// A ws://HOST:PORT/PATH server is the viewer port's WebSocket (serve --http-listen).
 bool parse_server(const std::string& text, load::LoadOptions& options) {
-  Result<protocol::HostPort> address = protocol::parse_host_port(text);
+  std::string host_port = text;
+  if (text.starts_with("ws://")) {
+    const std::size_t slash = text.find('/', 5);
+    host_port = text.substr(5, slash == std::string::npos ? std::string::npos : slash - 5);
+    options.websocket_path = slash == std::string::npos ? "/ws" : text.substr(slash);
+  }
+  Result<protocol::HostPort> address = protocol::parse_host_port(host_port);
   if (!address) {
     std::fprintf(stderr, "inbetween load: --server: %s\n", address.error().message.c_str());
     return false;
@@ -102,7 +109,8 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "load", "Load-test a server: many connections and subscriptions, then frame rate, drops, "
               "latency and bandwidth");
-  cmd->add_option("--server", args->server, "HOST:PORT of the server")->capture_default_str();
+  cmd->add_option("--server", args->server,
+                  "HOST:PORT of the server, or ws://HOST:PORT/ws for its WebSocket")->capture_default_str();
   cmd->add_option("--connections", args->options.connections, "TCP connections to open")
       ->check(in_range(1, 100000))
       ->capture_default_str();

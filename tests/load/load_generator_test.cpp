@@ -209,6 +209,48 @@ TEST(LoadGenerator, CountsEveryFrameOfEverySubscription) {
             report->server.ticks_skipped_during_run);
 }
 
+// The same fleet over the viewer port's WebSocket: every frame arrives, none dropped, and each
+// costs its WebSocket header (4 bytes for a 58-joint frame, as the TCP prefix).
+TEST(LoadGenerator, CountsEveryFrameOverWebSocket) {
+  server::ServerConfig config = short_stats_window();
+  config.http = true;
+  config.http_port = 0;
+  RunningServer server(config);
+  ASSERT_NE(server.http_port(), 0);
+  LoadOptions options;
+  options.port = server.http_port();
+  options.websocket_path = "/ws";
+  options.connections = 3;
+  options.subscriptions_per_connection = 4;
+  options.clips = {"DemoRig/walk", "DemoRig/wave"};
+  options.seconds = 1.0;
+  options.warmup_s = 0.3;
+  Result<LoadReport> report = run_load(options);
+  ASSERT_TRUE(report.ok()) << report.error().message;
+  EXPECT_EQ(report->subscriptions, 12);
+  const double skipped = double(report->server.ticks_skipped_during_run);
+  EXPECT_NEAR(double(report->frames_received) + 12.0 * skipped, 720.0, 12.0 * 2);
+  EXPECT_EQ(report->frames_expected, report->frames_received + report->dropped);
+  EXPECT_EQ(report->dropped, 0u);
+  EXPECT_GT(report->bytes_per_second, double(report->frames_received) * 2320.0 / report->seconds);
+}
+
+TEST(LoadGenerator, AWebSocketPathWithoutAWebSocketIsAClearError) {
+  server::ServerConfig config = RunningServer::on_port();
+  config.http = true;
+  config.http_port = 0;
+  RunningServer server(config);
+  LoadOptions options;
+  options.port = server.http_port();
+  options.websocket_path = "/not-ws";
+  options.seconds = 0.2;
+  Result<LoadReport> report = run_load(options);
+  ASSERT_FALSE(report.ok());
+  EXPECT_NE(report.error().message.find("no WebSocket at 127.0.0.1:"), std::string::npos)
+      << report.error().message;
+  EXPECT_NE(report.error().message.find("404"), std::string::npos) << report.error().message;
+}
+
 TEST(LoadGenerator, SkippedTicksShowAsMissingFramesAndThisRunsSkips) {
   SkippingServer server;
   LoadOptions options;

@@ -43,6 +43,8 @@ class RunningServer {
   RunningServer& operator=(const RunningServer&) = delete;
 
   std::uint16_t port() const { return server_ ? server_->port() : 0; }
+  // The viewer's HTTP/WebSocket port (0 unless the config turned http on).
+  std::uint16_t http_port() const { return server_ ? server_->http_port() : 0; }
   std::string address() const { return "127.0.0.1:" + std::to_string(port()); }
 
  private:

@@ -13,7 +13,9 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
+#include "inbetween/protocol/host_port.h"
 #include "inbetween/protocol/wire.h"
+#include "inbetween/websocket/frame.h"
 
 namespace inbetween::load {
 
@@ -62,8 +64,8 @@ struct Measurement {
 
 class Connection {
  public:
-  Connection(asio::io_context& io, Measurement& m, std::uint32_t max_bytes)
-      : socket_(io), m_(m), max_bytes_(max_bytes) {}
+  Connection(asio::io_context& io, Measurement& m, std::uint32_t max_bytes, std::uint32_t seed)
+      : socket_(io), m_(m), max_bytes_(max_bytes), mask_state_(seed | 1u) {}
 
   tcp::socket& socket() { return socket_; }
   std::size_t subscribed() const { return subs_.size(); }
@@ -78,8 +80,30 @@ class Connection {
   bool listed() const { return list_done_; }
 
   asio::awaitable<void> send(std::vector<std::uint8_t> bytes) {
+    if (websocket_) bytes = websocket_frame(bytes);
     auto [ec, n] = co_await asio::async_write(socket_, asio::buffer(bytes), use_tuple);
     if (ec) m_.fail("write failed: " + ec.message());
+  }
+
+  // The WebSocket opening handshake on the connected socket; false (with m_ failed) when the
+  // server does not switch protocols.
+  asio::awaitable<bool> open_websocket(const std::string& host_port, const std::string& path) {
+    websocket_ = true;
+    const std::string request = "GET " + path + " HTTP/1.1\r\nHost: " + host_port +
+                                "\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                                "Sec-WebSocket-Key: aW5iZXR3ZWVuLWxvYWQtMQ==\r\n"
+                                "Sec-WebSocket-Version: 13\r\n\r\n";
+    auto [wec, wn] = co_await asio::async_write(socket_, asio::buffer(request), use_tuple);
+    std::string head;
+    auto [ec, n] = co_await asio::async_read_until(socket_, asio::dynamic_buffer(head, 16 * 1024),
+                                                   "\r\n\r\n", use_tuple);
+    if (wec || ec || !head.starts_with("HTTP/1.1 101")) {
+      m_.fail("no WebSocket at " + host_port + path + ": " +
+              (wec || ec ? (wec ? wec : ec).message() : head.substr(0, head.find('\r'))));
+      co_return false;
+    }
+    already_read_.assign(head.begin() + std::ptrdiff_t(n), head.end());
+    co_return true;
   }
 
   // Reads and dispatches messages until the socket closes or the run stops. One read takes
@@ -87,6 +111,10 @@ class Connection {
   // spends a system call per burst rather than two per message, and measures the server rather
   // than itself. Every message of a read shares that read's receive time.
   asio::awaitable<void> read_loop() {
+    if (websocket_) {
+      co_await read_websocket();
+      co_return;
+    }
     constexpr std::size_t kPrefix = proto::kSizePrefixBytes;
     std::vector<std::uint8_t> buffer(256 * 1024);
     std::vector<std::uint8_t> aligned;  // for a message that does not start 8-byte aligned
@@ -134,6 +162,75 @@ class Connection {
   }
 
  private:
+  // The size-prefixed message as one masked binary frame, as a client must send it.
+  std::vector<std::uint8_t> websocket_frame(const std::vector<std::uint8_t>& prefixed) {
+    const std::span<const std::uint8_t> body =
+        std::span(prefixed).subspan(proto::kSizePrefixBytes);
+    // xorshift32: the key only has to vary (RFC 6455 wants it unpredictable to a browser's page,
+    // which a load generator has no use for).
+    mask_state_ ^= mask_state_ << 13;
+    mask_state_ ^= mask_state_ >> 17;
+    mask_state_ ^= mask_state_ << 5;
+    const std::array<std::uint8_t, 4> key{std::uint8_t(mask_state_), std::uint8_t(mask_state_ >> 8),
+                                          std::uint8_t(mask_state_ >> 16),
+                                          std::uint8_t(mask_state_ >> 24)};
+    std::array<std::uint8_t, 14> header;
+    const std::size_t header_size =
+        websocket::encode_header(websocket::Opcode::kBinary, body.size(), header, &key);
+    std::vector<std::uint8_t> frame(header.begin(), header.begin() + std::ptrdiff_t(header_size));
+    frame.insert(frame.end(), body.begin(), body.end());
+    websocket::apply_mask(std::span(frame).subspan(header_size), key);
+    return frame;
+  }
+
+  // read_loop for a WebSocket: each binary message gets its size prefix back in the reader's
+  // headroom, so it is verified and dispatched as a TCP message. Counted bytes include the frame
+  // header, as the TCP figures include the prefix.
+  asio::awaitable<void> read_websocket() {
+    websocket::ReaderLimits limits;
+    limits.max_message_bytes = max_bytes_;
+    limits.require_masked = false;
+    limits.headroom = proto::kSizePrefixBytes;
+    websocket::FrameReader reader(limits);
+    std::vector<std::uint8_t> buffer(256 * 1024);
+    std::span<const std::uint8_t> input = already_read_;
+    std::int64_t received_ns = now_ns();
+    for (;;) {
+      if (input.empty()) {
+        auto [ec, n] = co_await socket_.async_read_some(asio::buffer(buffer), use_tuple);
+        if (ec) {
+          if (!m_.stopping) m_.fail("the server closed a connection: " + ec.message());
+          co_return;
+        }
+        received_ns = now_ns();
+        input = std::span<const std::uint8_t>(buffer.data(), n);
+      }
+      websocket::Event event;
+      input = input.subspan(reader.read(input, event));
+      using Kind = websocket::Event::Kind;
+      if (event.kind == Kind::kClose || event.kind == Kind::kError || event.kind == Kind::kText) {
+        if (!m_.stopping) {
+          m_.fail("the WebSocket ended: " + (event.kind == Kind::kClose
+                                                 ? "Close " + std::to_string(unsigned(event.code))
+                                                 : event.reason));
+        }
+        co_return;
+      }
+      if (event.kind != Kind::kMessage) continue;
+      std::span<std::uint8_t> message = reader.message_with_headroom();
+      const std::size_t body = message.size() - proto::kSizePrefixBytes;
+      flatbuffers::WriteScalar<flatbuffers::uoffset_t>(message.data(), flatbuffers::uoffset_t(body));
+      Result<const proto::Envelope*> envelope =
+          proto::verify_envelope(std::span<const std::uint8_t>(message.data(), message.size()));
+      if (!envelope) {
+        m_.fail("a message from the server is malformed: " + envelope.error().message);
+        co_return;
+      }
+      const std::size_t header = body < 126 ? 2 : body < 65536 ? 4 : 10;
+      dispatch(**envelope, header + body, received_ns);
+    }
+  }
+
   void dispatch(const proto::Envelope& envelope, std::size_t bytes, std::int64_t received_ns) {
     switch (envelope.message_type()) {
       case proto::Message::PoseFrame:
@@ -205,6 +302,9 @@ class Connection {
   tcp::socket socket_;
   Measurement& m_;
   std::uint32_t max_bytes_;
+  bool websocket_ = false;
+  std::uint32_t mask_state_;
+  std::vector<std::uint8_t> already_read_;  // what the upgrade's response read past its head
   double tick_hz_ = 0.0;
   bool welcomed_ = false;
   bool list_done_ = false;
@@ -303,7 +403,8 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
       std::chrono::duration<double>(options.connect_timeout_s));
 
   for (int c = 0; c < options.connections; ++c) {
-    auto connection = std::make_unique<Connection>(io, m, options.max_message_bytes);
+    auto connection =
+        std::make_unique<Connection>(io, m, options.max_message_bytes, std::uint32_t(c) + 1);
     asio::steady_timer timer(executor, timeout);
     auto result = co_await (asio::async_connect(connection->socket(), endpoints, use_tuple) ||
                             timer.async_wait(use_tuple));
@@ -317,6 +418,11 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
       co_return;
     }
     connection->socket().set_option(tcp::no_delay(true));
+    if (!options.websocket_path.empty() &&
+        !co_await connection->open_websocket(proto::host_port_text(options.host, options.port),
+                                             options.websocket_path)) {
+      co_return;
+    }
     asio::co_spawn(executor, connection->read_loop(), asio::detached);
     co_await connection->send(hello_message());
     connections.push_back(std::move(connection));

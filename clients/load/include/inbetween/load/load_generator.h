@@ -17,6 +17,9 @@ namespace inbetween::load {
 struct LoadOptions {
   std::string host = "127.0.0.1";
   std::uint16_t port = 7450;
+  // Non-empty: connect over WebSocket to this path of the server's HTTP port (ws://HOST:PORT/ws),
+  // one Envelope per binary message, instead of the TCP protocol.
+  std::string websocket_path;
   int connections = 1;
   int subscriptions_per_connection = 1;
   // Clips to subscribe, round-robin over all subscriptions; empty: every clip the server lists.
