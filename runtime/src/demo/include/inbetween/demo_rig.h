@@ -8,7 +8,8 @@
 //   RightEye}; UpperChest → {Left,Right}Shoulder → UpperArm → LowerArm → Hand → five fingers of
 //   three joints each ({Left,Right}Hand{Thumb,Index,Middle,Ring,Pinky}{1,2,3});
 //   Hips → {Left,Right}UpperLeg → LowerLeg → Foot → Toes → ToesEnd.
-// Right-side offsets are the left-side ones mirrored in X.
+// Right-side offsets are the left-side ones mirrored in X. Its skinned body, and the whole library
+// as GLB bytes, are in demo_mesh.h.
 //
 // The clips, in this order:
 // - "walk": a looping 1.0 s in-place walk cycle baked at 30 Hz (31 uniformly spaced keys, the
