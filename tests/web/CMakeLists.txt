@@ -43,3 +43,7 @@ set_tests_properties(web_decoding PROPERTIES TIMEOUT 60 ENVIRONMENT "${web_env}"
 add_test(NAME web_cli COMMAND ${node_test} test_cli.mjs
          WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
 set_tests_properties(web_cli PROPERTIES TIMEOUT 120 ENVIRONMENT "${web_env}")
+
+add_test(NAME web_viewer COMMAND ${node_test} test_viewer.mjs
+         WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+set_tests_properties(web_viewer PROPERTIES TIMEOUT 120 ENVIRONMENT "${web_env}")

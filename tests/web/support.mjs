@@ -10,6 +10,13 @@ export const WEB_BUILD = process.env.INBETWEEN_WEB_BUILD;
 export const INBETWEEN = process.env.INBETWEEN_BIN;
 export const SOURCE_DIR = process.env.INBETWEEN_SOURCE_DIR;
 
+// Whether this build's `inbetween serve` has the HTTP/WebSocket listener (--http-listen): the
+// tests that need one skip, saying so, against a server without it.
+export async function serverHasWebSocket() {
+  const help = await run(INBETWEEN, ["serve", "--help"]);
+  return help.stdout.includes("--http-listen");
+}
+
 export async function loadClient() {
   return import(pathToFileURL(path.join(WEB_BUILD, "node", "inbetween.mjs")).href);
 }

@@ -5,16 +5,20 @@
 // space; and the client library's ChangePlayback, Ping and errors.
 import assert from "node:assert/strict";
 import path from "node:path";
-import { after, before, test } from "node:test";
+import { after, before, test as nodeTest } from "node:test";
 
-import { INBETWEEN, SOURCE_DIR, loadClient, run, startServer } from "./support.mjs";
+import { INBETWEEN, SOURCE_DIR, loadClient, run, serverHasWebSocket, startServer } from "./support.mjs";
 
 const CLI = path.join(SOURCE_DIR, "clients", "web", "cli.mjs");
 const web = await loadClient();
 let server;
 
+const skip = (await serverHasWebSocket()) ? false
+    : "this build's `inbetween serve` has no --http-listen (WebSocket) yet";
+const test = (name, body) => nodeTest(name, { skip }, body);
+
 before(async () => {
-  server = await startServer();
+  if (!skip) server = await startServer();
 });
 after(async () => {
   await server?.stop();
@@ -66,17 +70,19 @@ test("watch --json, float32: the C++ client's lines", async () => {
   await compareWatch(["DemoRig/walk"]);
 });
 
-test("watch --json --encoding compact: the C++ client's decoded floats, deltas included", async () => {
+// (Today's server sends Compact subscriptions key frames only, Acks or not; test_decoding.mjs
+// decodes deltas against the C++ decoder.)
+test("watch --json --encoding compact: the C++ client's decoded floats", async () => {
   await compareWatch(["DemoRig/walk", "--encoding", "compact"], 90);
 });
 
 test("watch --json --space model and --joints", async () => {
   await compareWatch(["DemoRig/wave", "--space", "model"]);
-  await compareWatch(["DemoRig/wave", "--joints", "Hips,Spine,LeftArm", "--encoding", "compact"]);
+  await compareWatch(["DemoRig/wave", "--joints", "Hips,Spine,LeftUpperArm", "--encoding", "compact"]);
 });
 
 test("watch's text lines with --joints equal the C++ client's", async () => {
-  const args = ["watch", "DemoRig/walk", "--joints", "Hips,LeftUpLeg", "--count", "30"];
+  const args = ["watch", "DemoRig/walk", "--joints", "Hips,LeftUpperLeg", "--count", "30"];
   const [mine, theirs] = await Promise.all([node(...args, "--url", server.url),
                                             cpp(...args, "--server", server.address)]);
   assert.equal(mine.code, 0, mine.stderr);

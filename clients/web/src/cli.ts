@@ -159,9 +159,9 @@ async function watch(o: Options): Promise<void> {
   const timeoutMs = o.timeoutS * 1000;
   const printer = new FramePrinter(o.json);
   let client = await connect(o);
-  let sub: Subscription = await client.subscribe(subscribeOptions(o));
   let lastClipTime = 0, reconnects = 0;
   try {
+    let sub: Subscription = await client.subscribe(subscribeOptions(o));
     for (let n = 0; o.count === 0 || n < o.count; ++n) {
       let frame: Frame;
       try {

@@ -47,6 +47,7 @@ export interface Frame {
   joints: JointPose[];  // local space (empty in model space)
   model: ModelJoint[];  // model space (empty in local space)
   floats: number[];
+  compactBase: bigint | null;  // Compact: the frame this one is a delta against (null: a key frame)
   subscription: Subscription;
   receivedMs: number;  // the client's clock (nowMs()) when it arrived
 }
@@ -411,6 +412,6 @@ export function decodeFrame(sub: Subscription, raw: RawFrame, history: CompactHi
   return {
     subscriptionId: raw.subscriptionId, sequence: raw.sequence, tick: raw.tick,
     timeNs: raw.timeNs, clipTime: raw.clipTime, joints, model, floats: raw.floats,
-    subscription: sub, receivedMs: nowMs(),
+    compactBase: raw.compactBase, subscription: sub, receivedMs: nowMs(),
   };
 }

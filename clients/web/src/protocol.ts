@@ -47,11 +47,14 @@ export interface PlaybackChange {
   rate?: number;
 }
 
+// The Envelope as the TCP stream would carry it, less its 4-byte size prefix: built
+// size-prefixed, so that its 8-byte fields are aligned as in the prefixed buffer the server
+// rebuilds around a WebSocket message before verifying it.
 function finish(builder: flatbuffers.Builder, requestId: number, type: g.Message,
                 message: flatbuffers.Offset): Uint8Array {
   const envelope = g.Envelope.createEnvelope(builder, requestId, type, message);
-  builder.finish(envelope, FILE_IDENTIFIER);
-  return builder.asUint8Array();
+  builder.finish(envelope, FILE_IDENTIFIER, true);
+  return builder.asUint8Array().subarray(4);
 }
 
 export function encodeHello(requestId: number, clientName: string): Uint8Array {

@@ -24,7 +24,8 @@ const encoding: EncodingName = params.get("encoding") === "compact" ? "compact" 
 const httpBase = wsUrl.replace(/^ws/, "http").replace(/\/ws$/, "");
 
 const CHARACTER_HEIGHT = 1.8;  // every character is scaled to this height, in scene units
-const SPACING = 1.4;
+const SPACING = 1.4;  // the narrowest slot a character gets
+const GAP = 0.4;
 const PALETTE = [0x5fb3ff, 0xffb454, 0x7ee787, 0xff7b72, 0xd2a8ff, 0x56d4dd];
 
 const $ = <T extends HTMLElement>(selector: string) => document.querySelector(selector) as T;
@@ -48,7 +49,7 @@ stage.appendChild(renderer.domElement);
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0x1b1e24);
 const camera = new THREE.PerspectiveCamera(40, 1, 0.05, 200);
-camera.position.set(0, 1.6, 5.5);
+camera.position.set(0, 2.4, 5.5);
 const controls = new OrbitControls(camera, renderer.domElement);
 controls.target.set(0, 0.9, 0);
 controls.update();
@@ -87,6 +88,7 @@ interface Character {
   rate: number;
   seeking: boolean;
   panel: HTMLElement;
+  width: number;  // along x, after fit()
 }
 
 const characters = new Map<number, Character>();
@@ -188,14 +190,18 @@ function updateJointMarkers(c: Character): void {
   joints.instanceMatrix.needsUpdate = true;
 }
 
+// Side by side along x, each in a slot as wide as it is (at least SPACING), centred on 0.
 function layout(): void {
   const list = [...characters.values()];
+  const slots = list.map((c) => Math.max(SPACING, c.width + GAP));
+  const width = slots.reduce((a, b) => a + b, 0);
+  let x = -width / 2;
   list.forEach((c, i) => {
-    c.group.position.x = (i - (list.length - 1) / 2) * SPACING;
+    c.group.position.x = x + slots[i] / 2;
+    x += slots[i];
   });
-  const width = Math.max(1, list.length) * SPACING;
-  const distance = Math.max(4.5, width * 1.25);
-  camera.position.set(0, 1.7, distance);
+  const distance = Math.max(4.5, width * 1.1);
+  camera.position.set(0, 0.9 + distance * 0.3, distance);
   controls.target.set(0, 0.9, 0);
   controls.update();
 }
@@ -214,6 +220,7 @@ function fit(c: Character): void {
   const size = box.getSize(new THREE.Vector3());
   const height = size.y > 1e-6 ? size.y : Math.max(size.x, size.z, 1e-6);
   const s = CHARACTER_HEIGHT / height;
+  c.width = size.x * s;
   const inner = c.group.children[0];
   inner.scale.setScalar(s);
   inner.position.set(-((box.min.x + box.max.x) / 2) * s, -box.min.y * s, -((box.min.z + box.max.z) / 2) * s);
@@ -275,7 +282,7 @@ async function addCharacter(clip: string): Promise<number> {
   const c: Character = {
     sub, group, nodes, skinned: !model.root.userData.bones, latest: null, applied: null,
     arrivals: [], latencies: [], dropped: 0, lastSequence: null, paused: sub.paused,
-    rate: sub.rate, seeking: false, panel: makePanel(sub, color),
+    rate: sub.rate, seeking: false, panel: makePanel(sub, color), width: 0,
   };
   const missing = sub.joints.filter((_, k) => !nodes[k]).length;
   if (missing) console.warn(`inbetween viewer: ${missing} joints of ${clip} have no node of that name`);
@@ -385,6 +392,7 @@ function state() {
     subscription: c.sub.id,
     clip: c.sub.clip,
     skinned: c.skinned,
+    frame_joints: c.sub.joints.length,
     sequence: c.applied?.sequence ?? null,
     clip_time: c.applied?.clip_time ?? null,
     dropped: c.dropped,

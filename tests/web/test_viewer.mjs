@@ -1,0 +1,162 @@
+// The viewer end to end in real headless Chromium (Debian's /usr/bin/chromium, driven by
+// playwright-core): `inbetween serve` with the demo library serves the page; it lists the three
+// demo clips; two characters (walk, wave) are added through the page's test hook; the canvas
+// changes between two screenshots some frames apart; the transforms applied to the three.js
+// nodes equal the reference evaluator (`inbetween sample` on the library file the page loaded)
+// at each frame's clip time to 1e-5; the browser is then closed mid-stream and the server still
+// serves another client. Bounded: every wait has a deadline, and the whole test 60 s.
+import assert from "node:assert/strict";
+import { existsSync, mkdtempSync, rmSync, writeFileSync } from "node:fs";
+import os from "node:os";
+import path from "node:path";
+import { after, before, test as nodeTest } from "node:test";
+
+import { INBETWEEN, SOURCE_DIR, run, serverHasWebSocket, startServer } from "./support.mjs";
+
+const CHROMIUM = process.env.INBETWEEN_CHROMIUM ?? "/usr/bin/chromium";
+const skip = !existsSync(CHROMIUM) ? `no Chromium at ${CHROMIUM}`
+    : !(await serverHasWebSocket()) ? "this build's `inbetween serve` has no --http-listen yet"
+    : false;
+const test = (name, body) => nodeTest(name, { skip, timeout: 60000 }, body);
+
+let server, browser, tmp;
+
+before(async () => {
+  if (skip) return;
+  tmp = mkdtempSync(path.join(os.tmpdir(), "inbetween-viewer-"));
+  server = await startServer();
+  const { chromium } = await import(path.join(SOURCE_DIR, "clients/web/node_modules/playwright-core/index.mjs"));
+  browser = await chromium.launch({
+    executablePath: CHROMIUM,
+    headless: true,
+    timeout: 20000,
+    // Root cannot use Chromium's sandbox; WebGL without a GPU is SwiftShader's.
+    args: [...(process.getuid?.() === 0 ? ["--no-sandbox"] : []), "--use-angle=swiftshader",
+           "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist"],
+  });
+});
+
+after(async () => {
+  await browser?.close().catch(() => undefined);
+  await server?.stop();
+  if (tmp) rmSync(tmp, { recursive: true, force: true });
+});
+
+// A glTF node's rest transform from the GLB's JSON chunk (glTF's defaults where absent).
+function restPoses(glb) {
+  const jsonLength = glb.readUInt32LE(12);
+  const gltf = JSON.parse(glb.subarray(20, 20 + jsonLength).toString("utf8"));
+  return new Map(gltf.nodes.map((n) => [n.name, {
+    translation: n.translation ?? [0, 0, 0], rotation: n.rotation ?? [0, 0, 0, 1],
+    scale: n.scale ?? [1, 1, 1] }]));
+}
+
+// The reference pose of every node at clipTime: the rest pose, with each animated channel as
+// `inbetween sample` evaluates it.
+async function referencePose(file, animation, clipTime, rest) {
+  const sampled = await run(INBETWEEN, ["sample", file, "--animation", animation,
+                                        `--times=${clipTime}`]);
+  assert.equal(sampled.code, 0, sampled.stderr);
+  const pose = new Map([...rest].map(([name, t]) => [name, structuredClone(t)]));
+  for (const channel of JSON.parse(sampled.stdout).samples[0].channels) {
+    if (channel.path !== "weights") pose.get(channel.name)[channel.path] = channel.value;
+  }
+  return pose;
+}
+
+function assertClose(actual, expected, what) {
+  assert.equal(actual.length, expected.length, what);
+  const error = Math.max(...actual.map((v, i) => Math.abs(v - expected[i])));
+  assert.ok(error <= 1e-5, `${what}: ${JSON.stringify(actual)} vs ${JSON.stringify(expected)}`);
+}
+
+// Pixels of the WebGL canvas (its drawing buffer is preserved), as RGBA bytes.
+const canvasPixels = (page) => page.evaluate(() => {
+  const gl = document.querySelector("#stage canvas");
+  const copy = document.createElement("canvas");
+  copy.width = gl.width;
+  copy.height = gl.height;
+  const context = copy.getContext("2d");
+  context.drawImage(gl, 0, 0);
+  return Array.from(context.getImageData(0, 0, copy.width, copy.height).data);
+});
+
+async function waitFor(page, predicate, arg, what, timeoutMs = 15000) {
+  try {
+    await page.waitForFunction(predicate, arg, { timeout: timeoutMs, polling: 50 });
+  } catch (error) {
+    throw new Error(`${what}: ${error.message.split("\n")[0]}`);
+  }
+}
+
+test("the page shows two streamed characters posed as the reference evaluator says", async () => {
+  const page = await browser.newPage({ viewport: { width: 1100, height: 650 } });
+  const errors = [];
+  page.on("pageerror", (error) => errors.push(error.message));
+  await page.goto(`http://${server.http}/`, { timeout: 15000 });
+  await page.evaluate(() => window.inbetweenViewer.ready);
+  const options = await page.locator("#clips option").evaluateAll((o) => o.map((e) => e.value));
+  assert.deepEqual(options, ["DemoRig/idle", "DemoRig/walk", "DemoRig/wave"]);
+
+  await page.evaluate(async () => {
+    await window.inbetweenViewer.addCharacter("DemoRig/walk");
+    await window.inbetweenViewer.addCharacter("DemoRig/wave");
+  });
+  await waitFor(page, () => window.inbetweenViewer.state().every((c) => c.sequence !== null),
+                null, "the characters' first frames");
+  const first = await page.locator("#stage canvas").screenshot();
+  const firstPixels = await canvasPixels(page);
+  const [walk] = await page.evaluate(() => window.inbetweenViewer.state());
+  // Some frames later (at least 12 ticks, 0.2 s at 60 Hz).
+  await waitFor(page, (s) => window.inbetweenViewer.state()[0].sequence >= s + 12, walk.sequence,
+                "twelve more frames");
+  const second = await page.locator("#stage canvas").screenshot();
+  const secondPixels = await canvasPixels(page);
+  assert.notDeepEqual(second, first, "the canvas did not change");
+  let changed = 0;
+  for (let i = 0; i < firstPixels.length; i += 4) {
+    if (Math.abs(firstPixels[i] - secondPixels[i]) + Math.abs(firstPixels[i + 1] - secondPixels[i + 1]) +
+        Math.abs(firstPixels[i + 2] - secondPixels[i + 2]) > 24) ++changed;
+  }
+  assert.ok(changed > 200, `only ${changed} pixels changed`);
+
+  // The library file the page drew, as the reference's input.
+  const glbPath = path.join(tmp, "DemoRig.glb");
+  const glb = Buffer.from(await (await fetch(`http://${server.http}/library/DemoRig`)).arrayBuffer());
+  writeFileSync(glbPath, glb);
+  const rest = restPoses(glb);
+  const state = await page.evaluate(() => window.inbetweenViewer.state());
+  assert.deepEqual(state.map((c) => c.clip), ["DemoRig/walk", "DemoRig/wave"]);
+  for (const character of state) {
+    assert.ok(character.frame_joints >= 58, `${character.clip}: ${character.frame_joints} joints`);
+    assert.equal(character.joints.length, character.frame_joints,
+                 `${character.clip}: every joint drives a node`);
+    const reference = await referencePose(glbPath, character.clip.split("/")[1],
+                                          character.clip_time, rest);
+    for (const joint of character.joints) {
+      const want = reference.get(joint.name);
+      assert.ok(want, `${joint.name} is not a node of the file`);
+      const what = `${character.clip} at ${character.clip_time} s, ${joint.name}`;
+      assertClose(joint.translation, want.translation, `${what} translation`);
+      // q and -q are one rotation.
+      const flipped = want.rotation.map((v) => -v);
+      const sameSign = joint.rotation.reduce((s, v, i) => s + v * want.rotation[i], 0) >= 0;
+      assertClose(joint.rotation, sameSign ? want.rotation : flipped, `${what} rotation`);
+      assertClose(joint.scale, want.scale, `${what} scale`);
+    }
+  }
+  const readout = await page.locator(".character .fps").first().textContent();
+  assert.match(readout, /^\d+ fps$/);
+  assert.deepEqual(errors, []);
+
+  // Closed mid-stream: the server drops the connection and goes on serving.
+  await browser.close();
+  browser = null;
+  const list = await run(INBETWEEN, ["client", "list", "--server", server.address]);
+  assert.equal(list.code, 0, list.stderr);
+  assert.equal(list.stdout.split("\n").filter(Boolean).length, 3);
+  const watch = await run(process.execPath, [path.join(SOURCE_DIR, "clients/web/cli.mjs"), "watch",
+                                             "DemoRig/walk", "--url", server.url, "--count", "5"]);
+  assert.equal(watch.code, 0, watch.stderr);
+  assert.ok(server.running(), "the server exited");
+});
