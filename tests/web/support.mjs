@@ -43,8 +43,8 @@ export function run(file, args, { timeoutMs = 30000, env = process.env } = {}) {
 
 // `inbetween serve` on free loopback ports: TCP (address) and HTTP/WebSocket (http). Rejects
 // when it has not said where it listens within 15 s. stop() ends it (SIGTERM, then SIGKILL).
-export async function startServer(extraArgs = []) {
-  const tcp = await freePort(), http = await freePort();
+export async function startServer(extraArgs = [], ports = {}) {
+  const tcp = ports.tcp ?? await freePort(), http = ports.http ?? await freePort();
   const child = spawn(INBETWEEN, ["serve", "--listen", `127.0.0.1:${tcp}`, "--http-listen",
                                   `127.0.0.1:${http}`, "--log-level", "warn", ...extraArgs],
                       { stdio: ["ignore", "pipe", "pipe"] });
@@ -74,6 +74,7 @@ export async function startServer(extraArgs = []) {
     });
   });
   return {
+    ports: { tcp, http },
     address: `127.0.0.1:${tcp}`,
     http: `127.0.0.1:${http}`,
     url: `ws://127.0.0.1:${http}/ws`,

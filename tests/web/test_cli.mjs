@@ -4,6 +4,7 @@
 // time (sequence, tick and time_ns are each subscription's own), in float32, compact and model
 // space; and the client library's ChangePlayback, Ping and errors.
 import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
 import path from "node:path";
 import { after, before, test as nodeTest } from "node:test";
 
@@ -149,4 +150,36 @@ test("the client library: paused start, seek, rate, ping and latency, unsubscrib
   } finally {
     client.close();
   }
+});
+
+test("watch --reconnect rides out a server restart and resumes the clip where it was", async () => {
+  const first = await startServer();
+  let second = null;
+  const child = spawn(process.execPath, [CLI, "watch", "DemoRig/walk", "--url", first.url,
+                                         "--count", "40", "--json", "--reconnect", "--timeout", "10"]);
+  let stdout = "", stderr = "";
+  child.stderr.on("data", (d) => (stderr += d));
+  const exited = new Promise((resolve) => child.once("exit", resolve));
+  const killer = setTimeout(() => child.kill("SIGKILL"), 45000);
+  try {
+    await new Promise((resolve) => child.stdout.on("data", (d) => {
+      stdout += d;
+      if (stdout.split("\n").length > 10) resolve();
+    }));
+    await first.stop();
+    second = await startServer([], first.ports);
+    const code = await exited;
+    assert.equal(code, 0, stderr);
+  } finally {
+    clearTimeout(killer);
+    child.kill();
+    await second?.stop();
+  }
+  const frames = stdout.trimEnd().split("\n").map((l) => JSON.parse(l));
+  assert.equal(frames.length, 40);
+  assert.match(stderr, /the connection was lost; reconnected to .* \(1\)/);
+  // The new subscription starts at sequence 0, at the clip time the last frame showed.
+  const restart = frames.findIndex((f, i) => i > 0 && f.sequence === 0);
+  assert.ok(restart > 0, "no frame of a second subscription");
+  assert.equal(frames[restart].clip_time, frames[restart - 1].clip_time);
 });

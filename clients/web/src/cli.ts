@@ -3,7 +3,7 @@
 // server's WebSocket (--url ws://HOST:PORT/ws, or --server HOST:PORT of its HTTP listener).
 // tests/web compares the two.
 import {
-  Client, ClientError, ConnectionLost, EncodingName, Frame, LoopName, SpaceName, Subscription,
+  Client, ClientError, ConnectionLost, EncodingName, ServerError, Frame, LoopName, SpaceName, Subscription,
   SubscribeOptions,
 } from "./client";
 import { floatText } from "./format";
@@ -167,7 +167,10 @@ async function watch(o: Options): Promise<void> {
       try {
         frame = await client.nextFrame(timeoutMs);
       } catch (error) {
-        if (!o.reconnect || !(error instanceof ConnectionLost)) throw error;
+        // A fatal error (the server shutting down, say) ends the connection as a loss does.
+        const lost = error instanceof ConnectionLost ||
+                     (error instanceof ServerError && error.info.fatal);
+        if (!o.reconnect || !lost) throw error;
         // Back off and try again until a frame's timeout has passed; the clip resumes at the
         // time its last frame showed, and the new subscription's sequence starts at 0.
         const deadline = performance.now() + timeoutMs;

@@ -421,8 +421,10 @@ export function decodeEnvelope(bytes: Uint8Array): DecodedEnvelope {
     const requestId = envelope.requestId();
     const type = envelope.messageType();
     const n = bytes.length;
-    const table = <T extends flatbuffers.Table>(obj: T): T => {
-      const got = envelope.message(obj);
+    const table = <T extends { bb: flatbuffers.ByteBuffer | null }>(obj: T): T => {
+      // The generated message() is typed for the runtime's Table, which the generated classes
+      // match but for bb's nullability.
+      const got = envelope.message(obj as unknown as flatbuffers.Table) as unknown as T | null;
       if (!got) throw new ProtocolError(`malformed message: union tag ${type} without its table`);
       return got;
     };
