@@ -70,15 +70,26 @@ function assertClose(actual, expected, what) {
   assert.ok(error <= 1e-5, `${what}: ${JSON.stringify(actual)} vs ${JSON.stringify(expected)}`);
 }
 
-// Pixels of the WebGL canvas (its drawing buffer is preserved), as RGBA bytes.
-const canvasPixels = (page) => page.evaluate(() => {
+// Keeps the WebGL canvas's pixels (its drawing buffer is preserved) in the page, and returns how
+// many differ clearly from the ones kept before (all of them the first time).
+const changedPixels = (page) => page.evaluate(() => {
   const gl = document.querySelector("#stage canvas");
   const copy = document.createElement("canvas");
   copy.width = gl.width;
   copy.height = gl.height;
   const context = copy.getContext("2d");
   context.drawImage(gl, 0, 0);
-  return Array.from(context.getImageData(0, 0, copy.width, copy.height).data);
+  const now = context.getImageData(0, 0, copy.width, copy.height).data;
+  const before = window.keptPixels;
+  window.keptPixels = now;
+  if (!before || before.length !== now.length) return now.length / 4;
+  let changed = 0;
+  for (let i = 0; i < now.length; i += 4) {
+    const d = Math.abs(now[i] - before[i]) + Math.abs(now[i + 1] - before[i + 1]) +
+              Math.abs(now[i + 2] - before[i + 2]);
+    if (d > 24) ++changed;
+  }
+  return changed;
 });
 
 async function waitFor(page, predicate, arg, what, timeoutMs = 15000) {
@@ -105,19 +116,15 @@ test("the page shows two streamed characters posed as the reference evaluator sa
   await waitFor(page, () => window.inbetweenViewer.state().every((c) => c.sequence !== null),
                 null, "the characters' first frames");
   const first = await page.locator("#stage canvas").screenshot();
-  const firstPixels = await canvasPixels(page);
+  await changedPixels(page);
   const [walk] = await page.evaluate(() => window.inbetweenViewer.state());
   // Some frames later (at least 12 ticks, 0.2 s at 60 Hz).
   await waitFor(page, (s) => window.inbetweenViewer.state()[0].sequence >= s + 12, walk.sequence,
                 "twelve more frames");
   const second = await page.locator("#stage canvas").screenshot();
-  const secondPixels = await canvasPixels(page);
-  assert.notDeepEqual(second, first, "the canvas did not change");
-  let changed = 0;
-  for (let i = 0; i < firstPixels.length; i += 4) {
-    if (Math.abs(firstPixels[i] - secondPixels[i]) + Math.abs(firstPixels[i + 1] - secondPixels[i + 1]) +
-        Math.abs(firstPixels[i + 2] - secondPixels[i + 2]) > 24) ++changed;
-  }
+  const changed = await changedPixels(page);
+  assert.ok(!second.equals(first), "the canvas's screenshots are the same");
+  // Two characters moving: hundreds of pixels, not a readout's digit.
   assert.ok(changed > 200, `only ${changed} pixels changed`);
 
   // The library file the page drew, as the reference's input.
