@@ -152,8 +152,51 @@ test("the page shows two streamed characters posed as the reference evaluator sa
       assertClose(joint.scale, want.scale, `${what} scale`);
     }
   }
-  const readout = await page.locator(".character .fps").first().textContent();
-  assert.match(readout, /^\d+ fps$/);
+  const walkPanel = page.locator(".character").first();
+  assert.match(await walkPanel.locator(".fps").textContent(), /^\d+ fps$/);
+  const latency = await walkPanel.locator(".latency").textContent();
+  const latencyMs = Number(latency.match(/^latency (-?[\d.]+) ms$/)?.[1]);
+  assert.ok(latencyMs > -50 && latencyMs < 1000, latency);
+
+  // The walk's controls: pause holds the clip time while frames go on; seek jumps; speed 2
+  // plays two clip seconds a second.
+  const walkState = () => page.evaluate(() => window.inbetweenViewer.state()[0]);
+  await walkPanel.locator(".play").click();
+  await waitFor(page, () => document.querySelector(".character .play").textContent === "Play",
+                null, "the pause's answer");
+  // Frames of ticks before the answer's may still be on their way.
+  await waitFor(page, () => {
+    const walk = window.inbetweenViewer.state()[0];
+    return walk.tick >= walk.playback.tick;
+  }, null, "a frame of the paused playback");
+  let before = await walkState();
+  await waitFor(page, (s) => window.inbetweenViewer.state()[0].sequence >= s + 5, before.sequence,
+                "frames while paused");
+  let later = await walkState();
+  assert.equal(later.clip_time, before.clip_time, "paused, the clip time moved");
+  await walkPanel.locator(".seek").evaluate((input) => {
+    input.value = "0.25";
+    input.dispatchEvent(new Event("input"));
+  });
+  await waitFor(page, () => window.inbetweenViewer.state()[0].clip_time === 0.25, null, "the seek");
+  await walkPanel.locator(".speed").fill("2");
+  await walkPanel.locator(".speed").dispatchEvent("change");
+  await walkPanel.locator(".play").click();
+  await waitFor(page, () => document.querySelector(".character .play").textContent === "Pause",
+                null, "the resume's answer");
+  await waitFor(page, () => {
+    const walk = window.inbetweenViewer.state()[0];
+    return walk.tick >= walk.playback.tick;
+  }, null, "a frame of the resumed playback");
+  before = await walkState();
+  await waitFor(page, (s) => window.inbetweenViewer.state()[0].sequence >= s + 10, before.sequence,
+                "frames at speed 2");
+  later = await walkState();
+  const duration = 1.0;  // the demo walk's (`inbetween client list`)
+  const played = (later.clip_time - before.clip_time + duration) % duration;
+  // Ticks, not sequences: a busy server may skip a tick, which advances the clip but sends none.
+  const expected = ((2 * (later.tick - before.tick)) / 60) % duration;
+  assert.ok(Math.abs(played - expected) < 1e-6, `speed 2: ${played} s for ${expected} s`);
   assert.deepEqual(errors, []);
 
   // Closed mid-stream: the server drops the connection and goes on serving.

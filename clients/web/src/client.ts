@@ -57,6 +57,7 @@ export interface ClientOptions {
   timeoutMs?: number;  // for the connection and each request's answer
   acknowledgeCompact?: boolean;  // send Ack for every decoded Compact frame (default true)
   maxQueuedFrames?: number;  // frames kept for nextFrame(); beyond, the oldest are dropped
+  maxMessageBytes?: number;  // a larger message from the server is a protocol error (64 MiB)
 }
 
 export interface ClockSample {
@@ -95,12 +96,14 @@ export class Client {
   private readonly timeoutMs: number;
   private readonly acknowledgeCompact: boolean;
   private readonly maxQueuedFrames: number;
+  private readonly maxMessageBytes: number;
   droppedFromQueue = 0;
 
   private constructor(private readonly ws: WebSocket, options: ClientOptions) {
     this.timeoutMs = options.timeoutMs ?? 5000;
     this.acknowledgeCompact = options.acknowledgeCompact ?? true;
     this.maxQueuedFrames = options.maxQueuedFrames ?? 4096;
+    this.maxMessageBytes = options.maxMessageBytes ?? 64 << 20;
   }
 
   // Opens the WebSocket (ws://HOST:PORT/ws) and says Hello; rejects with a ClientError naming
@@ -282,6 +285,10 @@ export class Client {
       if (!(data instanceof ArrayBuffer)) {
         throw new ProtocolError("the server sent a text WebSocket message; the protocol is " +
                                 "binary Envelopes only");
+      }
+      if (data.byteLength > this.maxMessageBytes) {
+        throw new ProtocolError(`message of ${data.byteLength} bytes exceeds the client's ` +
+                                `maximum of ${this.maxMessageBytes}`);
       }
       this.dispatch(decodeEnvelope(new Uint8Array(data)));
     } catch (error) {

@@ -76,16 +76,18 @@ resize();
 interface Character {
   sub: Subscription;
   group: THREE.Group;  // placed and scaled on the stage; the joints below keep their own units
+  byName: Map<string, THREE.Object3D>;  // the model's nodes by the file's (or skeleton's) names
   nodes: (THREE.Object3D | null)[];  // per frame joint (sub.joints order), null if not found
   skinned: boolean;
   latest: Frame | null;  // arrived, not yet applied
-  applied: { clip: string; sequence: number; clip_time: number } | null;
+  applied: { clip: string; sequence: number; tick: number; clip_time: number } | null;
   arrivals: number[];  // ms, the last second's
   latencies: number[];
   dropped: number;
   lastSequence: bigint | null;
   paused: boolean;
   rate: number;
+  changedAtTick: number;  // the first tick of the last PlaybackChanged (0: none yet)
   seeking: boolean;
   panel: HTMLElement;
   width: number;  // along x, after fit()
@@ -249,6 +251,7 @@ function wireControls(c: Character): void {
       const state = await client.changePlayback(c.sub.id, what);
       c.paused = state.paused;
       c.rate = state.rate;
+      c.changedAtTick = Number(state.tick);
       play.textContent = c.paused ? "Play" : "Pause";
     } catch (error) {
       say(`${c.sub.clip}: ${(error as Error).message}`, true);
@@ -261,7 +264,23 @@ function wireControls(c: Character): void {
   });
   seek.addEventListener("pointerdown", () => (c.seeking = true));
   seek.addEventListener("pointerup", () => (c.seeking = false));
-  seek.addEventListener("input", () => change({ seekTime: Number(seek.value) }));
+  // Dragging fires many inputs: one seek in flight at a time, then the latest value.
+  let seekInFlight = false, seekPending: number | null = null;
+  const seekTo = async (time: number) => {
+    if (seekInFlight) {
+      seekPending = time;
+      return;
+    }
+    seekInFlight = true;
+    await change({ seekTime: time });
+    seekInFlight = false;
+    if (seekPending !== null) {
+      const next = seekPending;
+      seekPending = null;
+      await seekTo(next);
+    }
+  };
+  seek.addEventListener("input", () => seekTo(Number(seek.value)));
   panel.querySelector(".remove")!.addEventListener("click", () => removeCharacter(c.sub.id));
 }
 
@@ -280,9 +299,9 @@ async function addCharacter(clip: string): Promise<number> {
   scene.add(group);
   const nodes = sub.joints.map((j) => model.byName.get(sub.jointNames[j]) ?? null);
   const c: Character = {
-    sub, group, nodes, skinned: !model.root.userData.bones, latest: null, applied: null,
+    sub, group, byName: model.byName, nodes, skinned: !model.root.userData.bones, latest: null, applied: null,
     arrivals: [], latencies: [], dropped: 0, lastSequence: null, paused: sub.paused,
-    rate: sub.rate, seeking: false, panel: makePanel(sub, color), width: 0,
+    rate: sub.rate, changedAtTick: 0, seeking: false, panel: makePanel(sub, color), width: 0,
   };
   const missing = sub.joints.filter((_, k) => !nodes[k]).length;
   if (missing) console.warn(`inbetween viewer: ${missing} joints of ${clip} have no node of that name`);
@@ -310,10 +329,8 @@ function onFrame(frame: Frame): void {
   if (!c) return;
   if (frame.subscription !== c.sub) {
     // A reload: the new skeleton's joints, matched again by name.
-    const byName = new Map<string, THREE.Object3D>();
-    for (const node of c.nodes) if (node) byName.set(node.name, node);
     c.sub = frame.subscription;
-    c.nodes = c.sub.joints.map((j) => byName.get(c.sub.jointNames[j]) ?? null);
+    c.nodes = c.sub.joints.map((j) => c.byName.get(c.sub.jointNames[j]) ?? null);
     c.lastSequence = null;
   }
   if (c.lastSequence !== null && frame.sequence > c.lastSequence + 1n) {
@@ -334,7 +351,8 @@ function apply(c: Character, frame: Frame): void {
     node.quaternion.fromArray(joint.rotation);
     node.scale.fromArray(joint.scale);
   });
-  c.applied = { clip: c.sub.clip, sequence: Number(frame.sequence), clip_time: frame.clipTime };
+  c.applied = { clip: c.sub.clip, sequence: Number(frame.sequence), tick: Number(frame.tick),
+                clip_time: frame.clipTime };
 }
 
 function updateReadouts(now: number): void {
@@ -394,6 +412,9 @@ function state() {
     skinned: c.skinned,
     frame_joints: c.sub.joints.length,
     sequence: c.applied?.sequence ?? null,
+    tick: c.applied?.tick ?? null,
+    // The playback's last change: frames from this tick on show it.
+    playback: { paused: c.paused, rate: c.rate, tick: c.changedAtTick },
     clip_time: c.applied?.clip_time ?? null,
     dropped: c.dropped,
     joints: c.applied
