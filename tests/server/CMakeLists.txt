@@ -14,6 +14,7 @@ set(server_test_sources
   server_test.cpp
   shared_frame_test.cpp
   slow_client_test.cpp
+  websocket_test.cpp
   tick_scheduler_test.cpp
   tick_stats_test.cpp
 )
