@@ -42,10 +42,11 @@ after(async () => {
   if (tmp) rmSync(tmp, { recursive: true, force: true });
 });
 
+const gltfJson = (glb) => JSON.parse(glb.subarray(20, 20 + glb.readUInt32LE(12)).toString("utf8"));
+
 // A glTF node's rest transform from the GLB's JSON chunk (glTF's defaults where absent).
 function restPoses(glb) {
-  const jsonLength = glb.readUInt32LE(12);
-  const gltf = JSON.parse(glb.subarray(20, 20 + jsonLength).toString("utf8"));
+  const gltf = gltfJson(glb);
   return new Map(gltf.nodes.map((n) => [n.name, {
     translation: n.translation ?? [0, 0, 0], rotation: n.rotation ?? [0, 0, 0, 1],
     scale: n.scale ?? [1, 1, 1] }]));
@@ -134,7 +135,10 @@ test("the page shows two streamed characters posed as the reference evaluator sa
   const rest = restPoses(glb);
   const state = await page.evaluate(() => window.inbetweenViewer.state());
   assert.deepEqual(state.map((c) => c.clip), ["DemoRig/walk", "DemoRig/wave"]);
+  // Skinned exactly when the file has a mesh (else drawn as a skeleton).
+  const hasMesh = (gltfJson(glb).meshes ?? []).length > 0;
   for (const character of state) {
+    assert.equal(character.skinned, hasMesh, `${character.clip}: skinned`);
     assert.ok(character.frame_joints >= 58, `${character.clip}: ${character.frame_joints} joints`);
     assert.equal(character.joints.length, character.frame_joints,
                  `${character.clip}: every joint drives a node`);
