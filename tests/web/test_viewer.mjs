@@ -6,7 +6,8 @@
 // at each frame's clip time to 1e-5; the browser is then closed mid-stream and the server still
 // serves another client. Bounded: every wait has a deadline, and the whole test 60 s.
 import assert from "node:assert/strict";
-import { existsSync, mkdtempSync, rmSync, writeFileSync } from "node:fs";
+import { copyFileSync, existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync }
+  from "node:fs";
 import os from "node:os";
 import path from "node:path";
 import { after, before, test as nodeTest } from "node:test";
@@ -93,6 +94,36 @@ const changedPixels = (page) => page.evaluate(() => {
   return changed;
 });
 
+// Each character of state (window.inbetweenViewer.state()) is drawn skinned exactly when glb
+// (its library file, saved at glbPath) has a mesh, drives a node for every joint, and has the
+// reference evaluator's pose at its frame's clip time, to 1e-5.
+async function assertPosedAsReference(state, glb, glbPath) {
+  const rest = restPoses(glb);
+  // Skinned exactly when the file has a mesh (else drawn as a skeleton).
+  const hasMesh = (gltfJson(glb).meshes ?? []).length > 0;
+  for (const character of state) {
+    assert.equal(character.skinned, hasMesh, `${character.clip}: skinned`);
+    const nodes = gltfJson(glb).nodes.length;
+    assert.ok(character.frame_joints > 0 && character.frame_joints <= nodes,
+              `${character.clip}: ${character.frame_joints} joints for ${nodes} nodes`);
+    assert.equal(character.joints.length, character.frame_joints,
+                 `${character.clip}: every joint drives a node`);
+    const reference = await referencePose(glbPath, character.clip.split("/")[1],
+                                          character.clip_time, rest);
+    for (const joint of character.joints) {
+      const want = reference.get(joint.name);
+      assert.ok(want, `${joint.name} is not a node of the file`);
+      const what = `${character.clip} at ${character.clip_time} s, ${joint.name}`;
+      assertClose(joint.translation, want.translation, `${what} translation`);
+      // q and -q are one rotation.
+      const flipped = want.rotation.map((v) => -v);
+      const sameSign = joint.rotation.reduce((s, v, i) => s + v * want.rotation[i], 0) >= 0;
+      assertClose(joint.rotation, sameSign ? want.rotation : flipped, `${what} rotation`);
+      assertClose(joint.scale, want.scale, `${what} scale`);
+    }
+  }
+}
+
 async function waitFor(page, predicate, arg, what, timeoutMs = 15000) {
   try {
     await page.waitForFunction(predicate, arg, { timeout: timeoutMs, polling: 50 });
@@ -100,6 +131,32 @@ async function waitFor(page, predicate, arg, what, timeoutMs = 15000) {
     throw new Error(`${what}: ${error.message.split("\n")[0]}`);
   }
 }
+
+const DATA_DIR = process.env.INBETWEEN_DATA_DIR ??
+    path.join(process.env.INBETWEEN_SHARED_DIR ?? path.join(SOURCE_DIR, "..", "shared"), "data");
+const MOCAP = path.join(DATA_DIR, "mocap-gltf", "cmu_02_01.glb");
+
+nodeTest("a file without a mesh is drawn as a skeleton, posed as the reference says",
+         { skip: skip || (!existsSync(MOCAP) && `no shared test data at ${MOCAP}`), timeout: 60000 },
+         async () => {
+  // CMU's walk 02_01 as glTF: 31 joints, no mesh.
+  const library = path.join(tmp, "mocap");
+  mkdirSync(library);
+  copyFileSync(MOCAP, path.join(library, "cmu_02_01.glb"));
+  const mocapServer = await startServer(["--library", library]);
+  const page = await browser.newPage({ viewport: { width: 800, height: 600 } });
+  try {
+    await page.goto(`http://${mocapServer.http}/?clips=cmu_02_01/take`, { timeout: 15000 });
+    await waitFor(page, () => window.inbetweenViewer.state()[0]?.sequence >= 3, null,
+                  "frames of the mocap clip");
+    const state = await page.evaluate(() => window.inbetweenViewer.state());
+    assert.equal(state[0].skinned, false);
+    await assertPosedAsReference(state, readFileSync(MOCAP), MOCAP);
+  } finally {
+    await page.close();
+    await mocapServer.stop();
+  }
+});
 
 test("the page shows two streamed characters posed as the reference evaluator says", async () => {
   const page = await browser.newPage({ viewport: { width: 1100, height: 650 } });
@@ -132,30 +189,9 @@ test("the page shows two streamed characters posed as the reference evaluator sa
   const glbPath = path.join(tmp, "DemoRig.glb");
   const glb = Buffer.from(await (await fetch(`http://${server.http}/library/DemoRig`)).arrayBuffer());
   writeFileSync(glbPath, glb);
-  const rest = restPoses(glb);
   const state = await page.evaluate(() => window.inbetweenViewer.state());
   assert.deepEqual(state.map((c) => c.clip), ["DemoRig/walk", "DemoRig/wave"]);
-  // Skinned exactly when the file has a mesh (else drawn as a skeleton).
-  const hasMesh = (gltfJson(glb).meshes ?? []).length > 0;
-  for (const character of state) {
-    assert.equal(character.skinned, hasMesh, `${character.clip}: skinned`);
-    assert.ok(character.frame_joints >= 58, `${character.clip}: ${character.frame_joints} joints`);
-    assert.equal(character.joints.length, character.frame_joints,
-                 `${character.clip}: every joint drives a node`);
-    const reference = await referencePose(glbPath, character.clip.split("/")[1],
-                                          character.clip_time, rest);
-    for (const joint of character.joints) {
-      const want = reference.get(joint.name);
-      assert.ok(want, `${joint.name} is not a node of the file`);
-      const what = `${character.clip} at ${character.clip_time} s, ${joint.name}`;
-      assertClose(joint.translation, want.translation, `${what} translation`);
-      // q and -q are one rotation.
-      const flipped = want.rotation.map((v) => -v);
-      const sameSign = joint.rotation.reduce((s, v, i) => s + v * want.rotation[i], 0) >= 0;
-      assertClose(joint.rotation, sameSign ? want.rotation : flipped, `${what} rotation`);
-      assertClose(joint.scale, want.scale, `${what} scale`);
-    }
-  }
+  await assertPosedAsReference(state, glb, glbPath);
   const walkPanel = page.locator(".character").first();
   assert.match(await walkPanel.locator(".fps").textContent(), /^\d+ fps$/);
   const latency = await walkPanel.locator(".latency").textContent();
