@@ -237,6 +237,18 @@ test("the page shows two streamed characters posed as the reference evaluator sa
   // Ticks, not sequences: a busy server may skip a tick, which advances the clip but sends none.
   const expected = ((2 * (later.tick - before.tick)) / 60) % duration;
   assert.ok(Math.abs(played - expected) < 1e-6, `speed 2: ${played} s for ${expected} s`);
+
+  // A server restart: the page reconnects, and each character streams again (a new
+  // subscription, its sequence from 0).
+  const sequences = (await page.evaluate(() => window.inbetweenViewer.state())).map((c) => c.sequence);
+  const ports = server.ports;
+  await server.stop();
+  server = await startServer([], ports);
+  await waitFor(page, (old) => {
+    const now = window.inbetweenViewer.state();
+    return now.length === 2 && now.every((c, i) => c.sequence !== null && c.sequence < old[i] &&
+                                                   c.sequence >= 3);
+  }, sequences, "frames after the server's restart");
   assert.deepEqual(errors, []);
 
   // Closed mid-stream: the server drops the connection and goes on serving.

@@ -429,27 +429,92 @@ function state() {
 }
 
 let clipNames: string[] = [];
-const ready = (async () => {
-  try {
-    client = await Client.connect(wsUrl, { clientName: "inbetween-viewer" });
-  } catch (error) {
-    say(`${(error as Error).message}`, true);
-    throw error;
-  }
-  client.onFrame = onFrame;
-  client.onError = (error) => say(error.message, true);
-  const clips = await client.listClips();
+
+function showClips(clips: { name: string; duration: number; jointCount: number }[]): void {
   clipNames = clips.map((c) => c.name);
+  const chosen = clipSelect.value;
   clipSelect.replaceChildren(...clips.map((c) => {
     const option = document.createElement("option");
     option.value = c.name;
     option.textContent = `${c.name} (${c.duration.toFixed(2)} s, ${c.jointCount} joints)`;
     return option;
   }));
+  if (clipNames.includes(chosen)) clipSelect.value = chosen;
   clipSelect.disabled = addButton.disabled = clips.length === 0;
-  say(`${wsUrl}: ${clips.length} clips, ${client.welcome.tickHz} Hz`);
-  // A few round trips now for the clock offset, then one every two seconds to keep it fresh.
-  for (let i = 0; i < 3; ++i) await client.ping();
+}
+
+// Connects, lists the clips and estimates the clock offset (a few round trips). A connection
+// that is lost later is tried again (lost()).
+async function connect(): Promise<void> {
+  const next = await Client.connect(wsUrl, { clientName: "inbetween-viewer" });
+  next.onFrame = onFrame;
+  next.onError = (error) => {
+    if (next.isOpen) say(error.message, true);  // a non-fatal error, one subscription's say
+    else if (client === next) lost(error);
+  };
+  try {
+    showClips(await next.listClips());
+    for (let i = 0; i < 3; ++i) await next.ping();
+  } catch (error) {
+    next.close();
+    throw error;
+  }
+  client = next;
+  say(`${wsUrl}: ${clipNames.length} clips, ${next.welcome.tickHz} Hz`);
+}
+
+// Tries again every two seconds; then each character subscribes anew, at its last frame's clip
+// time with its playback (a restarted server's ids are new ones).
+function lost(error: Error): void {
+  client = null;
+  addButton.disabled = true;
+  say(`${error.message}; reconnecting…`, true);
+  const retry = async () => {
+    try {
+      await connect();
+    } catch (again) {
+      say(`${(again as Error).message}; reconnecting…`, true);
+      setTimeout(retry, 2000);
+      return;
+    }
+    const old = [...characters.values()];
+    characters.clear();
+    for (const c of old) {
+      try {
+        const sub = await client!.subscribe({ clip: c.sub.clip, encoding, rate: c.rate,
+                                              paused: c.paused, startTime: c.applied?.clip_time ?? 0 });
+        c.sub = sub;
+        c.nodes = sub.joints.map((j) => c.byName.get(sub.jointNames[j]) ?? null);
+        c.lastSequence = null;
+        c.changedAtTick = 0;
+        c.panel.dataset.subscription = String(sub.id);
+        characters.set(sub.id, c);
+      } catch (failed) {
+        say(`${c.sub.clip}: ${(failed as Error).message}`, true);
+        scene.remove(c.group);
+        for (const overlay of (c.group.userData.overlay ?? []) as THREE.Object3D[]) scene.remove(overlay);
+        c.panel.remove();
+      }
+    }
+    layout();
+  };
+  setTimeout(retry, 1000);
+}
+
+async function connectUntilConnected(): Promise<void> {
+  for (;;) {
+    try {
+      return await connect();
+    } catch (error) {
+      say(`${(error as Error).message}; trying again…`, true);
+      await new Promise((resolve) => setTimeout(resolve, 2000));
+    }
+  }
+}
+
+const ready = (async () => {
+  await connectUntilConnected();
+  // The clock offset kept fresh: a round trip every two seconds.
   setInterval(() => client?.isOpen && client.ping().catch(() => undefined), 2000);
   for (const clip of (params.get("clips") ?? "").split(",").filter(Boolean)) await addCharacter(clip);
 })();
