@@ -9,6 +9,7 @@ add_library(inbetween_server
   src/frame_encoder.cpp
   src/outbox.cpp
   src/server.cpp
+  src/served_composition.cpp
   src/shared_frame.cpp
   src/tick_evaluator.cpp
   src/tick_scheduler.cpp
@@ -22,7 +23,7 @@ target_include_directories(inbetween_server PUBLIC include PRIVATE src)
 # takes its LoadOptions.
 target_link_libraries(inbetween_server
   PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog inbetween::loader inbetween::websocket
-  PRIVATE inbetween::asio inbetween::batch inbetween::demo inbetween::gltf)
+  PRIVATE inbetween::asio inbetween::batch inbetween::blend inbetween::demo inbetween::gltf)
 target_compile_definitions(inbetween_server PRIVATE
   INBETWEEN_SERVER_VERSION="${PROJECT_VERSION}")
 inbetween_warnings(inbetween_server)

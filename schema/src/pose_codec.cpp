@@ -184,6 +184,7 @@ void encode_subscribed(flatbuffers::FlatBufferBuilder& b, std::uint32_t request_
   s.add_tick(c.tick);
   s.add_encoding(c.encoding);
   s.add_compact(compact);
+  s.add_composition(c.composition);
   finish_envelope(b, request_id, s.Finish());
 }
 

@@ -67,6 +67,16 @@ std::shared_ptr<const protocol::CompactScheme> compact_scheme_for(
       protocol::select_frame_joints(clip->compact, joints));
 }
 
+// A subscription's scheme: a composition's own (the union of its layers' ranges), else the clip's.
+std::shared_ptr<const protocol::CompactScheme> compact_scheme_for(
+    const Subscription& sub, const std::shared_ptr<const LibraryClip>& clip) {
+  if (sub.composition) {
+    return std::make_shared<const protocol::CompactScheme>(
+        compact_scheme_of(*sub.composition, sub.joints));
+  }
+  return compact_scheme_for(clip, sub.joints, sub.requested_joints.empty());
+}
+
 }  // namespace
 
 Connection::Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id,
@@ -472,6 +482,8 @@ void Connection::handle(const protocol::Envelope& envelope) {
       return on_unsubscribe(rid, *envelope.message_as_Unsubscribe());
     case Message::Ping:
       return on_ping(rid, *envelope.message_as_Ping());
+    case Message::ChangeComposition:
+      return on_change_composition(rid, *envelope.message_as_ChangeComposition());
     case Message::Ack:
       // (1.3) Optional and unanswered. This server sends Compact subscriptions key frames only
       // (shared by every subscriber of the frame), which the protocol allows: a delta would
@@ -567,18 +579,31 @@ Status Connection::resolve_joints(const LibraryClip& clip, const std::vector<std
 
 void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& request) {
   const double tick_hz = server_.config.tick_hz;
-  if (request.clip() == nullptr || request.clip()->size() == 0) {
-    send_error(ErrorCode::BadRequest, "Subscribe needs a clip name", rid);
-    return;
-  }
-  const std::string name(request.clip()->string_view());
-  std::shared_ptr<const LibraryClip> clip = server_.library.find(name);
-  if (!clip) {
-    send_error(ErrorCode::UnknownClip,
-               "no clip named '" + printable(name, 200) + "' (" +
-                   std::to_string(server_.library.size()) + " clips served; ListClips lists them)",
-               rid);
-    return;
+  std::shared_ptr<const LibraryClip> clip;
+  std::unique_ptr<ServedComposition> composition;
+  if (request.composition() != nullptr) {
+    composition = std::make_unique<ServedComposition>();
+    if (std::optional<Refusal> refusal =
+            build_composition(*request.composition(), server_.library, *composition)) {
+      send_error(refusal->code, "composition: " + refusal->message, rid);
+      return;
+    }
+    clip = composition->layers.front().clip;
+  } else {
+    if (request.clip() == nullptr || request.clip()->size() == 0) {
+      send_error(ErrorCode::BadRequest, "Subscribe needs a clip name (or a composition)", rid);
+      return;
+    }
+    const std::string name(request.clip()->string_view());
+    clip = server_.library.find(name);
+    if (!clip) {
+      send_error(ErrorCode::UnknownClip,
+                 "no clip named '" + printable(name, 200) + "' (" +
+                     std::to_string(server_.library.size()) +
+                     " clips served; ListClips lists them)",
+                 rid);
+      return;
+    }
   }
   const float rate = request.rate();
   if (!std::isfinite(rate) || std::fabs(rate) > kMaxRate) {
@@ -644,7 +669,8 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
         rid);
     return;
   }
-  sub->cost = server_.cost_of(sub->joints.size(), clip->float_names.size(), send_hz);
+  sub->composition = std::move(composition);
+  sub->cost = cost_for(*sub, *clip, send_hz);
   bool count_limit = false;
   if (const std::string refusal =
           server_.subscription_refusal(peer_address_, sub->cost, &count_limit);
@@ -663,12 +689,15 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
   sub->loop = static_cast<LoopMode>(loop);
   sub->space = space;
   if (encoding == protocol::Encoding::Compact) {
-    sub->compact = compact_scheme_for(clip, sub->joints, sub->requested_joints.empty());
+    sub->compact = compact_scheme_for(*sub, clip);
   }
   sub->start_tick = tick;
-  sub->state.prepare(*clip->prepared);
-  server_.log->info("connection {} ({}): subscription {} to {} ({} joints, {}, {}, rate {})", id_,
-                    peer_, sub->id, escape_for_log(clip->name), sub->joints.size(), protocol::space_name(space),
+  if (!sub->composition) sub->state.prepare(*clip->prepared);
+  server_.log->info("connection {} ({}): subscription {} to {}{} ({} joints, {}, {}, rate {})",
+                    id_, peer_, sub->id, escape_for_log(clip->name),
+                    sub->composition ? fmt::format(" and {} more layers",
+                                                   sub->composition->layers.size() - 1)
+                                     : std::string(), sub->joints.size(), protocol::space_name(space),
                     protocol::loop_mode_name(loop), rate);
   send_subscribed(*sub, protocol::SubscribedReason::Subscribed, rid);
   add_subscription(std::move(sub_value));
@@ -690,7 +719,8 @@ void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedRe
   content.parents = skeleton.parents();
   content.rest_pose = skeleton.rest_pose();
   content.joints = sub.joints;
-  content.float_names = clip.float_names;
+  // Composition frames carry no floats (composition.h blends them; the server does not yet).
+  if (!sub.composition) content.float_names = clip.float_names;
   content.send_hz = sub.schedule.send_hz(server_.config.tick_hz);
   content.rate = float(sub.playback.rate());
   content.paused = sub.playback.paused();
@@ -701,6 +731,10 @@ void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedRe
   }
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
+  if (sub.composition) {
+    content.composition =
+        protocol::CreateComposition(b, layers_to_wire(b, *sub.composition));
+  }
   protocol::encode_subscribed(b, rid, content);
   push_control(copy_of(b));
 }
@@ -779,17 +813,36 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
   const std::set<std::string, std::less<>> changed(names.begin(), names.end());
   for (auto it = subs_.begin(); it != subs_.end();) {
     Subscription& sub = subscription(it->second);
-    if (!changed.count(sub.clip->name)) {
+    const bool affected =
+        sub.composition ? std::any_of(sub.composition->layers.begin(),
+                                      sub.composition->layers.end(),
+                                      [&](const ServedLayer& layer) {
+                                        return changed.count(layer.clip->name) != 0;
+                                      })
+                        : changed.count(sub.clip->name) != 0;
+    if (!affected) {
       ++it;
       continue;
     }
     const std::uint32_t id = sub.id;
-    std::shared_ptr<const LibraryClip> next = server_.library.find(sub.clip->name);
+    std::shared_ptr<const LibraryClip> next;
     std::vector<std::uint32_t> joints;
-    Status status = next ? resolve_joints(*next, sub.requested_joints, joints)
-                         : Status(make_error("clip '", sub.clip->name,
-                                             "' is no longer served: its file was deleted or no "
-                                             "longer has it"));
+    Status status;
+    if (sub.composition) {
+      // Every layer again, from its request: on failure the subscription ends as a clip's does.
+      if (std::optional<Refusal> refusal = reresolve(*sub.composition, server_.library)) {
+        status = make_error("composition: ", refusal->message);
+      } else {
+        next = sub.composition->layers.front().clip;
+      }
+    } else {
+      next = server_.library.find(sub.clip->name);
+      if (!next) {
+        status = make_error("clip '", sub.clip->name,
+                            "' is no longer served: its file was deleted or no longer has it");
+      }
+    }
+    if (status) status = resolve_joints(*next, sub.requested_joints, joints);
     // The unsent frame was built from the old version: it must not follow the new skeleton.
     outbox_.discard_frame(id);
     if (!status) {
@@ -804,20 +857,190 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     }
     sub.clip = std::move(next);
     sub.joints = std::move(joints);
-    if (sub.compact) {
-      sub.compact = compact_scheme_for(sub.clip, sub.joints, sub.requested_joints.empty());
-    }
+    if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
     // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
     server_.charge(peer_address_, sub.cost, -1);
-    sub.cost = server_.cost_of(sub.joints.size(), sub.clip->float_names.size(),
-                               sub.schedule.send_hz(server_.config.tick_hz));
+    sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(server_.config.tick_hz));
     server_.charge(peer_address_, sub.cost, +1);
-    sub.state.prepare(*sub.clip->prepared);
+    if (!sub.composition) sub.state.prepare(*sub.clip->prepared);
     sub.start_tick = server_.next_tick;
     send_subscribed(sub, protocol::SubscribedReason::Reloaded, 0);
     if (closed_) return;
     ++it;
   }
+}
+
+SubscriptionCost Connection::cost_for(const Subscription& sub, const LibraryClip& clip,
+                                     double send_hz) const {
+  if (!sub.composition) return server_.cost_of(sub.joints.size(), clip.float_names.size(), send_hz);
+  // A composition's frame is one pose, but every layer samples the whole skeleton.
+  SubscriptionCost cost = server_.cost_of(sub.joints.size(), 0, send_hz);
+  cost.joints_per_tick =
+      server_.cost_of(sub.composition->sampled_joints(), 0, send_hz).joints_per_tick;
+  return cost;
+}
+
+std::optional<Refusal> Connection::apply_change(Subscription& sub,
+                                                const protocol::ChangeComposition& change,
+                                                double now_s) {
+  ServedComposition& composition = *sub.composition;
+  std::vector<ServedLayer>& layers = composition.layers;
+  auto layer_index = [&](std::uint32_t index) -> std::optional<Refusal> {
+    if (index < layers.size()) return std::nullopt;
+    return Refusal{ErrorCode::BadComposition,
+                   fmt::format("there is no layer {}: the composition has {} (0-based indices)",
+                               index, layers.size())};
+  };
+  // The layers a change adds must fit the limit and the budgets before anything changes.
+  auto room_for = [&](std::size_t count) -> std::optional<Refusal> {
+    if (count > kMaxCompositionLayers) {
+      return Refusal{ErrorCode::BadComposition,
+                     fmt::format("the composition would have {} layers, more than the limit of {}",
+                                 count, kMaxCompositionLayers)};
+    }
+    const double send_hz = sub.schedule.send_hz(server_.config.tick_hz);
+    SubscriptionCost cost = sub.cost;
+    cost.joints_per_tick =
+        server_
+            .cost_of(count * composition.first_clip().skeleton().joint_count(), 0, send_hz)
+            .joints_per_tick;
+    server_.charge(peer_address_, sub.cost, -1);
+    bool count_limit = false;
+    const std::string refusal = server_.subscription_refusal(peer_address_, cost, &count_limit);
+    server_.charge(peer_address_, sub.cost, +1);
+    if (!refusal.empty()) return Refusal{ErrorCode::OverBudget, refusal};
+    return std::nullopt;
+  };
+  switch (change.change_type()) {
+    case protocol::CompositionChange::SetLayerWeight: {
+      const protocol::SetLayerWeight& set = *change.change_as_SetLayerWeight();
+      if (auto refusal = layer_index(set.layer())) return refusal;
+      if (!(set.weight() >= 0.0f && set.weight() <= 1.0f)) {
+        return Refusal{ErrorCode::BadRequest,
+                       fmt::format("weight {} is outside [0, 1]", set.weight())};
+      }
+      ServedLayer& layer = layers[set.layer()];
+      layer.spec.weight = layer.layer.weight = set.weight();
+      layer.spec.fade.reset();
+      layer.layer.fade.reset();
+      return std::nullopt;
+    }
+    case protocol::CompositionChange::AddLayer: {
+      blend::LayerSpec spec;
+      if (auto refusal = spec_from_wire(change.change_as_AddLayer()->layer(), spec)) {
+        return refusal;
+      }
+      if (auto refusal = room_for(layers.size() + 1)) return refusal;
+      ServedLayer layer;
+      if (auto refusal = resolve_layer(spec, server_.library, &composition.first_clip(), layer)) {
+        return refusal;
+      }
+      layers.push_back(std::move(layer));
+      return std::nullopt;
+    }
+    case protocol::CompositionChange::RemoveLayer: {
+      const std::uint32_t index = change.change_as_RemoveLayer()->layer();
+      if (auto refusal = layer_index(index)) return refusal;
+      if (layers.size() == 1) {
+        return Refusal{ErrorCode::BadComposition,
+                       "the last layer cannot be removed (Unsubscribe ends the subscription)"};
+      }
+      layers.erase(layers.begin() + std::ptrdiff_t(index));
+      return std::nullopt;
+    }
+    case protocol::CompositionChange::CrossfadeTo: {
+      const protocol::CrossfadeTo& to = *change.change_as_CrossfadeTo();
+      blend::LayerSpec spec;
+      if (auto refusal = spec_from_wire(to.layer(), spec)) return refusal;
+      if (spec.fade) {
+        return Refusal{ErrorCode::BadRequest,
+                       "a crossfade's layer has no fade of its own (the crossfade sets it)"};
+      }
+      if (!(to.duration() >= 0.0 && std::isfinite(to.duration()))) {
+        return Refusal{ErrorCode::BadRequest,
+                       fmt::format("crossfade duration {} is not a finite number >= 0",
+                                   to.duration())};
+      }
+      if (std::uint8_t(to.curve()) > std::uint8_t(protocol::FadeCurve::MAX)) {
+        return Refusal{ErrorCode::BadRequest,
+                       fmt::format("unknown fade curve {}", unsigned(to.curve()))};
+      }
+      const blend::FadeCurve curve = to.curve() == protocol::FadeCurve::Smoothstep
+                                         ? blend::FadeCurve::kSmoothstep
+                                         : blend::FadeCurve::kLinear;
+      // Layers an earlier crossfade has faded out for good go first.
+      auto gone = [&](const ServedLayer& layer) {
+        const std::optional<blend::Fade>& fade = layer.layer.fade;
+        return layer.layer.mode == blend::BlendMode::kOverride && fade && fade->to == 0.0f &&
+               now_s >= fade->start_s + fade->duration_s;
+      };
+      const std::size_t kept = std::size_t(std::count_if(
+          layers.begin(), layers.end(), [&](const ServedLayer& layer) { return !gone(layer); }));
+      if (auto refusal = room_for(kept + 1)) return refusal;
+      if (to.restart()) spec.time_offset_s -= double(spec.rate) * now_s;
+      spec.fade = blend::Fade{now_s, to.duration(), 0.0f, 1.0f, curve};
+      ServedLayer incoming;
+      if (auto refusal =
+              resolve_layer(spec, server_.library, &composition.first_clip(), incoming)) {
+        return refusal;
+      }
+      std::erase_if(layers, gone);
+      for (ServedLayer& layer : layers) {
+        if (layer.layer.mode != blend::BlendMode::kOverride) continue;
+        // From where its weight is now (its own fade may be under way), down to 0.
+        const float from = layer.layer.fade ? layer.layer.fade->weight_at(now_s) : 1.0f;
+        layer.layer.fade = layer.spec.fade = blend::Fade{now_s, to.duration(), from, 0.0f, curve};
+      }
+      layers.push_back(std::move(incoming));
+      return std::nullopt;
+    }
+    default:
+      return Refusal{ErrorCode::BadRequest,
+                     "ChangeComposition needs a change: SetLayerWeight, AddLayer, RemoveLayer or "
+                     "CrossfadeTo"};
+  }
+}
+
+void Connection::on_change_composition(std::uint32_t rid,
+                                       const protocol::ChangeComposition& change) {
+  auto it = subs_.find(change.subscription_id());
+  if (it == subs_.end()) {
+    send_error(
+        ErrorCode::UnknownSubscription,
+        "no subscription " + std::to_string(change.subscription_id()) + " on this connection", rid,
+        change.subscription_id());
+    return;
+  }
+  Subscription& sub = subscription(it->second);
+  if (!sub.composition) {
+    send_error(ErrorCode::BadRequest,
+               "subscription " + std::to_string(sub.id) +
+                   " plays one clip: ChangeComposition needs a Subscribe with a composition",
+               rid, sub.id);
+    return;
+  }
+  const std::uint64_t tick = server_.next_tick;
+  const double hz = server_.config.tick_hz;
+  const double now_s = sub.playback.time_at(tick, hz);
+  if (std::optional<Refusal> refusal = apply_change(sub, change, now_s)) {
+    send_error(refusal->code, "ChangeComposition: " + refusal->message, rid, sub.id);
+    return;
+  }
+  ServedComposition& composition = *sub.composition;
+  prepare_scratch(composition);
+  sub.clip = composition.layers.front().clip;
+  if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
+  server_.charge(peer_address_, sub.cost, -1);
+  sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(hz));
+  server_.charge(peer_address_, sub.cost, +1);
+  server_.log->debug("connection {} ({}): subscription {} now has {} layers", id_, peer_, sub.id,
+                     composition.layers.size());
+  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  b.Clear();
+  const auto layers = layers_to_wire(b, composition);
+  protocol::finish_envelope(b, rid,
+                            protocol::CreateCompositionChanged(b, sub.id, tick, now_s, layers));
+  push_control(copy_of(b));
 }
 
 Subscription& Connection::subscription(SubscriptionRef ref) {

@@ -306,19 +306,34 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
     const LibraryClip* cb = plan.groups[b].clip;
     return ca != cb ? ca < cb : a < b;
   });
-  instances.resize(count);
+  instances.clear();
+  first_instance.resize(count);
   for (std::size_t k = 0; k < count; ++k) {
     const TickPlan::Group& g = plan.groups[order[k]];
     Subscription* leader = scheduler.table().find(g.leader);
     assert(leader != nullptr);
-    instances[k] = {g.clip->prepared.get(), &g.clip->skeleton(), &leader->state, g.time_s, g.loop,
-                    g.space == protocol::Space::Model};
+    first_instance[k] = instances.size();
+    if (g.composition) {
+      append_instances(*leader->composition, g.time_s, instances);
+      continue;
+    }
+    instances.push_back({g.clip->prepared.get(), &g.clip->skeleton(), &leader->state, g.time_s,
+                         g.loop, g.space == protocol::Space::Model});
   }
   evaluator.evaluate(instances);
   for (std::size_t k = 0; k < count; ++k) {
     const TickPlan::Group& g = plan.groups[order[k]];
     SharedFrame& frame = shared_frames.acquire();
-    const SampledPose pose{evaluator.local(k), evaluator.model(k), evaluator.floats(k)};
+    const std::size_t i = first_instance[k];
+    SampledPose pose{evaluator.local(i), evaluator.model(i), evaluator.floats(i)};
+    if (g.composition) {
+      ServedComposition& composition = *scheduler.table().find(g.leader)->composition;
+      const bool model_space = g.space == protocol::Space::Model;
+      blend_layers(composition, g.time_s, evaluator, i, model_space);
+      pose = {composition.pose, model_space ? std::span<const glm::mat4>(composition.model)
+                                            : std::span<const glm::mat4>(),
+              {}};
+    }
     const FrameFields fields{tick,        time_ns,      g.clip_time_s, g.space,
                              *g.joints,   g.all_joints, g.compact};
     if (quantized.size() < g.joints->size()) quantized.resize(g.joints->size());

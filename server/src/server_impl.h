@@ -13,6 +13,7 @@
 #include <memory>
 #include <mutex>
 #include <span>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -114,6 +115,14 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void on_change_playback(std::uint32_t request_id, const protocol::ChangePlayback& change);
   void on_unsubscribe(std::uint32_t request_id, const protocol::Unsubscribe& unsubscribe);
   void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
+  void on_change_composition(std::uint32_t request_id, const protocol::ChangeComposition& change);
+  // Applies one change to a composition subscription's layers at composition time now_s, or
+  // refuses it leaving them unchanged.
+  std::optional<Refusal> apply_change(Subscription& sub, const protocol::ChangeComposition& change,
+                                      double now_s);
+  // What a subscription costs the budgets (a composition: the joints every layer samples).
+  SubscriptionCost cost_for(const Subscription& sub, const LibraryClip& clip,
+                            double send_hz) const;
   void send_error(protocol::ErrorCode code, const std::string& message, std::uint32_t request_id,
                   std::uint32_t subscription_id = 0);
   void send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
@@ -323,3 +332,5 @@ struct Server::Impl {
 };
 
 }  // namespace inbetween::server
+  // Where each group's instances start (a composition has one per layer).
+  std::vector<std::size_t> first_instance;

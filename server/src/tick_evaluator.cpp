@@ -54,6 +54,15 @@ protocol::CompactScheme compact_scheme_of(const PreparedClip& clip, const Skelet
   return scheme;
 }
 
+void sample_pose(const PreparedClip& clip, [[maybe_unused]] const Skeleton& skeleton, double time_s,
+                 LoopMode loop, std::span<Transform> local) {
+  assert(local.size() == skeleton.joint_count());
+  batch::SamplingContext context;
+  context.prepare(*clip.compiled);
+  std::vector<float> floats(clip.compiled->float_count());
+  batch::sample(*clip.compiled, context, time_s, loop, local, floats);
+}
+
 void InstanceState::prepare(const PreparedClip& clip) { impl_->context.prepare(*clip.compiled); }
 
 InstanceState::InstanceState() : impl_(std::make_unique<Impl>()) {}

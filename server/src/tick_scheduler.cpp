@@ -64,6 +64,7 @@ std::uint64_t bits_of(double d) {
 
 // What makes two subscribers' frames equal but for id and sequence.
 bool same_frame(const TickPlan::Group& g, const Subscription& sub, double clip_time_s) {
+  if (g.composition || sub.composition) return false;
   return g.clip == sub.clip.get() && bits_of(g.clip_time_s) == bits_of(clip_time_s) &&
          g.space == sub.space && g.compact == sub.compact.get() &&
          g.all_joints == sub.requested_joints.empty() && (g.all_joints || *g.joints == sub.joints);
@@ -101,7 +102,9 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
     Subscription* sub = table_.at_slot(slot);
     if (!sub->schedule.due(tick)) continue;
     const double time_s = sub->playback.time_at(tick, tick_hz);
-    const double clip_time_s = sampled_time(*sub->clip->prepared, time_s, sub->loop);
+    // A composition's frames report its own time line; each layer maps it onto its clip.
+    const double clip_time_s =
+        sub->composition ? time_s : sampled_time(*sub->clip->prepared, time_s, sub->loop);
     std::uint64_t h =
         mix(mix(mix(std::uint64_t(std::uintptr_t(sub->clip.get())), bits_of(clip_time_s)),
                 std::uint64_t(sub->space)),
@@ -110,6 +113,7 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
       if (sub->requested_joints.empty()) break;  // every joint: the clip says which
       h = mix(h, j);
     }
+    if (sub->composition) h = mix(h, std::uint64_t(std::uintptr_t(sub)));
     std::size_t i = std::size_t(h) & mask;
     std::uint32_t group = 0;
     for (;; i = (i + 1) & mask) {
@@ -120,7 +124,7 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
         group_hash_[i] = h;
         plan.groups.push_back({sub->clip.get(), time_s, sub->loop, clip_time_s, sub->space,
                                sub->compact.get(), table_.ref_at(slot), &sub->joints,
-                               sub->requested_joints.empty(), 0});
+                               sub->requested_joints.empty(), 0, sub->composition != nullptr});
         break;
       }
       if (group_hash_[i] == h && same_frame(plan.groups[entry - 1], *sub, clip_time_s)) {

@@ -109,6 +109,57 @@ TEST(SchemaEvolution, OldClientReadsNewerFramesAndSkeletons) {
   EXPECT_EQ(f->floats()->Get(0), 0.25f);
 }
 
+TEST(SchemaEvolution, OldClientReadsASubscribedWithAComposition) {
+  // 1.4: a composition subscription's Subscribed carries its layers after every older field.
+  flatbuffers::FlatBufferBuilder b;
+  const auto layer = now::CreateCompositionLayerDirect(b, "Rig/walk", 0.5f,
+                                                       now::BlendMode::Additive, 0.25);
+  const auto composition =
+      now::CreateComposition(b, b.CreateVector(std::vector<flatbuffers::Offset<now::CompositionLayer>>{layer}));
+  const auto clip = b.CreateString("Rig/walk");
+  now::SubscribedBuilder s(b);
+  s.add_subscription_id(7);
+  s.add_clip(clip);
+  s.add_send_hz(60.0);
+  s.add_composition(composition);
+  now::finish_envelope(b, 3, s.Finish());
+  const std::vector<std::uint8_t> body = message_of(b);
+
+  const v1::Envelope* envelope = verify_as_v1(body);
+  ASSERT_NE(envelope, nullptr);
+  const v1::Subscribed* old = envelope->message_as_Subscribed();
+  ASSERT_NE(old, nullptr);
+  EXPECT_EQ(old->subscription_id(), 7u);
+  EXPECT_EQ(old->clip()->str(), "Rig/walk");
+  EXPECT_EQ(old->send_hz(), 60.0);
+
+  const Result<const now::Envelope*> verified = now::verify_envelope(body);
+  ASSERT_TRUE(verified.ok()) << verified.error().message;
+  const now::Subscribed* fresh = (*verified)->message_as_Subscribed();
+  ASSERT_NE(fresh->composition(), nullptr);
+  ASSERT_EQ(fresh->composition()->layers()->size(), 1u);
+  const now::CompositionLayer* l = fresh->composition()->layers()->Get(0);
+  EXPECT_EQ(l->weight(), 0.5f);
+  EXPECT_EQ(l->mode(), now::BlendMode::Additive);
+  EXPECT_EQ(l->time_offset(), 0.25);
+  EXPECT_EQ(l->rate(), 1.0f);  // the default
+  EXPECT_FALSE(l->reference_time().has_value());
+}
+
+TEST(SchemaEvolution, AnOldSubscribeHasNoComposition) {
+  flatbuffers::FlatBufferBuilder b;
+  const auto subscribe = v1::CreateSubscribeDirect(b, "Rig/walk", 2.0f);
+  v1::FinishSizePrefixedEnvelopeBuffer(
+      b, v1::CreateEnvelope(b, 4, v1::Message::Subscribe, subscribe.Union()));
+  const std::vector<std::uint8_t> body = message_of(b);
+  const Result<const now::Envelope*> verified = now::verify_envelope(body);
+  ASSERT_TRUE(verified.ok()) << verified.error().message;
+  const now::Subscribe* s = (*verified)->message_as_Subscribe();
+  EXPECT_EQ(s->clip()->str(), "Rig/walk");
+  EXPECT_EQ(s->rate(), 2.0f);
+  EXPECT_EQ(s->composition(), nullptr);
+}
+
 TEST(SchemaEvolution, EveryUnionTagAndEnumValueIsUnchanged) {
   // Appending only: the 1.0 numbering must be a prefix of today's.
   EXPECT_EQ(int(v1::Message::MAX), 14);

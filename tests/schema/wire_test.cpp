@@ -266,10 +266,13 @@ TEST(KnownMessages, AreExactlyTheSchemaUnionMembers) {
   EXPECT_FALSE(is_known_message(Message::NONE));
   int known = 0;
   for (int tag = 0; tag < 256; ++tag) known += is_known_message(static_cast<Message>(tag));
-  EXPECT_EQ(known, 15);  // Hello … Error, and Ack (1.3) in schema/inbetween.fbs
+  // Hello … Error, Ack (1.3), ChangeComposition and CompositionChanged (1.4) in
+  // schema/inbetween.fbs.
+  EXPECT_EQ(known, 17);
   EXPECT_TRUE(is_known_message(Message::Hello));
   EXPECT_TRUE(is_known_message(Message::Error));
   EXPECT_TRUE(is_known_message(Message::Ack));
+  EXPECT_TRUE(is_known_message(Message::CompositionChanged));
   EXPECT_EQ(message_name(Message::PoseFrame), "PoseFrame");
   EXPECT_EQ(error_code_name(ErrorCode::UnknownClip), "UnknownClip");
   EXPECT_EQ(error_code_name(static_cast<ErrorCode>(999)), "code 999");

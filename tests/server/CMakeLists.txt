@@ -5,6 +5,7 @@ set(server_test_sources
   buffer_pool_test.cpp
   clip_library_test.cpp
   compact_test.cpp
+  composition_test.cpp
   errors_test.cpp
   hostile_peers_test.cpp
   old_client_test.cpp
@@ -21,6 +22,6 @@ set(server_test_sources
 inbetween_add_test(server_tests
   SOURCES ${server_test_sources}
   LIBS inbetween::server inbetween::client inbetween::schema_v1_0 inbetween::demo inbetween::gltf
-       spdlog::spdlog)
+       inbetween::blend spdlog::spdlog)
 # White-box tests of the server's internals (outbox, buffer pool, playback, tick stats).
 target_include_directories(server_tests PRIVATE ${CMAKE_SOURCE_DIR}/server/src)

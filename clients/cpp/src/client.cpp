@@ -21,6 +21,107 @@ std::string describe(const ServerError& e) {
 
 }  // namespace
 
+namespace {
+
+flatbuffers::Offset<protocol::CompositionLayer> layer_to_wire(flatbuffers::FlatBufferBuilder& b,
+                                                               const CompositionLayer& layer) {
+  flatbuffers::Offset<protocol::JointMask> mask;
+  if (layer.mask_root) {
+    mask = protocol::CreateJointMask(b, b.CreateString(*layer.mask_root));
+  } else if (layer.mask_joints) {
+    std::vector<flatbuffers::Offset<protocol::MaskJoint>> joints;
+    for (const auto& [name, weight] : *layer.mask_joints) {
+      joints.push_back(protocol::CreateMaskJoint(b, b.CreateString(name), weight));
+    }
+    mask = protocol::CreateJointMask(b, 0, b.CreateVector(joints));
+  }
+  flatbuffers::Offset<protocol::LayerFade> fade;
+  if (layer.fade) {
+    fade = protocol::CreateLayerFade(
+        b, layer.fade->start_s, layer.fade->duration_s, layer.fade->from, layer.fade->to,
+        layer.fade->smoothstep ? protocol::FadeCurve::Smoothstep : protocol::FadeCurve::Linear);
+  }
+  const auto clip = b.CreateString(layer.clip);
+  protocol::CompositionLayerBuilder l(b);
+  l.add_clip(clip);
+  l.add_weight(layer.weight);
+  l.add_mode(layer.additive ? protocol::BlendMode::Additive : protocol::BlendMode::Override);
+  l.add_time_offset(layer.time_offset_s);
+  l.add_rate(layer.rate);
+  l.add_loop_mode(static_cast<protocol::LoopMode>(layer.loop));
+  if (!mask.IsNull()) l.add_mask(mask);
+  if (layer.reference_time_s) l.add_reference_time(*layer.reference_time_s);
+  if (!fade.IsNull()) l.add_fade(fade);
+  return l.Finish();
+}
+
+std::vector<CompositionLayer> layers_from_wire(
+    const flatbuffers::Vector<flatbuffers::Offset<protocol::CompositionLayer>>* wire) {
+  std::vector<CompositionLayer> layers;
+  if (wire == nullptr) return layers;
+  for (const protocol::CompositionLayer* w : *wire) {
+    CompositionLayer layer;
+    layer.clip = str(w->clip());
+    layer.weight = w->weight();
+    layer.additive = w->mode() == protocol::BlendMode::Additive;
+    layer.time_offset_s = w->time_offset();
+    layer.rate = w->rate();
+    layer.loop = static_cast<LoopMode>(w->loop_mode());
+    if (const protocol::JointMask* mask = w->mask()) {
+      if (mask->root()) {
+        layer.mask_root = mask->root()->str();
+      } else if (mask->joints()) {
+        layer.mask_joints.emplace();
+        for (const protocol::MaskJoint* j : *mask->joints()) {
+          layer.mask_joints->emplace_back(str(j->name()), j->weight());
+        }
+      }
+    }
+    if (w->reference_time()) layer.reference_time_s = *w->reference_time();
+    if (const protocol::LayerFade* f = w->fade()) {
+      layer.fade = LayerFade{f->start(), f->duration(), f->from(), f->to(),
+                             f->curve() == protocol::FadeCurve::Smoothstep};
+    }
+    layers.push_back(std::move(layer));
+  }
+  return layers;
+}
+
+}  // namespace
+
+CompositionChange CompositionChange::set_weight(std::uint32_t index, float weight) {
+  CompositionChange c;
+  c.kind = Kind::kSetWeight;
+  c.layer_index = index;
+  c.weight = weight;
+  return c;
+}
+
+CompositionChange CompositionChange::add_layer(CompositionLayer layer) {
+  CompositionChange c;
+  c.kind = Kind::kAddLayer;
+  c.layer = std::move(layer);
+  return c;
+}
+
+CompositionChange CompositionChange::remove_layer(std::uint32_t index) {
+  CompositionChange c;
+  c.kind = Kind::kRemoveLayer;
+  c.layer_index = index;
+  return c;
+}
+
+CompositionChange CompositionChange::crossfade_to(CompositionLayer layer, double duration_s,
+                                                  bool smoothstep, bool restart) {
+  CompositionChange c;
+  c.kind = Kind::kCrossfade;
+  c.layer = std::move(layer);
+  c.duration_s = duration_s;
+  c.smoothstep = smoothstep;
+  c.restart = restart;
+  return c;
+}
+
 Result<std::shared_ptr<const SubscriptionInfo>> read_subscription(const protocol::Subscribed& s) {
   auto info = std::make_shared<SubscriptionInfo>();
   info->id = s.subscription_id();
@@ -75,6 +176,7 @@ Result<std::shared_ptr<const SubscriptionInfo>> read_subscription(const protocol
     return make_error("subscription ", info->id, " uses encoding ", unsigned(s.encoding()),
                       ", which this client does not know");
   }
+  if (s.composition()) info->composition = layers_from_wire(s.composition()->layers());
   return std::shared_ptr<const SubscriptionInfo>(std::move(info));
 }
 
@@ -275,13 +377,23 @@ Result<std::shared_ptr<const SubscriptionInfo>> Client::subscribe(const Subscrib
   flatbuffers::FlatBufferBuilder b;
   const std::uint32_t rid = next_request_id();
   const auto joints = o.joints.empty() ? 0 : b.CreateVectorOfStrings(o.joints);
+  flatbuffers::Offset<protocol::Composition> composition;
+  if (!o.composition.empty()) {
+    std::vector<flatbuffers::Offset<protocol::CompositionLayer>> layers;
+    for (const CompositionLayer& layer : o.composition) layers.push_back(layer_to_wire(b, layer));
+    composition = protocol::CreateComposition(b, b.CreateVector(layers));
+  }
   const auto subscribe = protocol::CreateSubscribe(
-      b, b.CreateString(o.clip), o.rate, o.start_time_s, static_cast<protocol::LoopMode>(o.loop),
+      b, o.composition.empty() ? b.CreateString(o.clip) : 0, o.rate, o.start_time_s, static_cast<protocol::LoopMode>(o.loop),
       o.space == Space::kModel ? protocol::Space::Model : protocol::Space::Local, joints, o.send_hz,
       o.paused,
-      o.encoding == Encoding::kCompact ? protocol::Encoding::Compact : protocol::Encoding::Float32);
+      o.encoding == Encoding::kCompact ? protocol::Encoding::Compact : protocol::Encoding::Float32,
+      composition);
   protocol::finish_envelope(b, rid, subscribe);
-  const std::string what = "Subscribe to '" + o.clip + "'";
+  const std::string what = o.composition.empty()
+                               ? "Subscribe to '" + o.clip + "'"
+                               : "Subscribe to a composition of " +
+                                     std::to_string(o.composition.size()) + " layers";
   Result<ReceivedMessage> reply = request(b, rid, Message::Subscribed, what.c_str());
   if (!reply) return reply.error();
   Result<std::shared_ptr<const SubscriptionInfo>> info =
@@ -319,6 +431,43 @@ Result<PlaybackState> Client::change_playback(std::uint32_t id, const PlaybackCh
   if (!reply) return reply.error();
   const protocol::PlaybackChanged& p = *reply->envelope().message_as_PlaybackChanged();
   return PlaybackState{p.subscription_id(), p.tick(), p.time(), p.rate(), p.paused()};
+}
+
+Result<CompositionState> Client::change_composition(std::uint32_t id,
+                                                    const CompositionChange& change) {
+  flatbuffers::FlatBufferBuilder b;
+  const std::uint32_t rid = next_request_id();
+  using Kind = CompositionChange::Kind;
+  flatbuffers::Offset<void> body;
+  protocol::CompositionChange type = protocol::CompositionChange::NONE;
+  switch (change.kind) {
+    case Kind::kSetWeight:
+      type = protocol::CompositionChange::SetLayerWeight;
+      body = protocol::CreateSetLayerWeight(b, change.layer_index, change.weight).Union();
+      break;
+    case Kind::kAddLayer:
+      type = protocol::CompositionChange::AddLayer;
+      body = protocol::CreateAddLayer(b, layer_to_wire(b, change.layer)).Union();
+      break;
+    case Kind::kRemoveLayer:
+      type = protocol::CompositionChange::RemoveLayer;
+      body = protocol::CreateRemoveLayer(b, change.layer_index).Union();
+      break;
+    case Kind::kCrossfade:
+      type = protocol::CompositionChange::CrossfadeTo;
+      body = protocol::CreateCrossfadeTo(
+                 b, layer_to_wire(b, change.layer), change.duration_s,
+                 change.smoothstep ? protocol::FadeCurve::Smoothstep : protocol::FadeCurve::Linear,
+                 change.restart)
+                 .Union();
+      break;
+  }
+  protocol::finish_envelope(b, rid, protocol::CreateChangeComposition(b, id, type, body));
+  Result<ReceivedMessage> reply =
+      request(b, rid, Message::CompositionChanged, "ChangeComposition");
+  if (!reply) return reply.error();
+  const protocol::CompositionChanged& c = *reply->envelope().message_as_CompositionChanged();
+  return CompositionState{c.subscription_id(), c.tick(), c.time(), layers_from_wire(c.layers())};
 }
 
 Status Client::unsubscribe(std::uint32_t id) {

@@ -146,10 +146,14 @@ struct SubscribedContent {
   // the 1.2 server's.
   Encoding encoding = Encoding::Float32;
   const CompactScheme* compact = nullptr;
+  // (1.4) A composition subscription's layers, built in the same builder before
+  // encode_subscribed(); null (the default) leaves the field out.
+  flatbuffers::Offset<Composition> composition;
 };
 
 // Builds a Subscribed message in an envelope with request_id, finished size-prefixed, into an
-// empty builder: for Float32, the bytes the 1.2 server wrote for the same content.
+// empty builder (or one holding only content.composition): for Float32 without a composition,
+// the bytes the 1.2 server wrote for the same content.
 void encode_subscribed(flatbuffers::FlatBufferBuilder& builder, std::uint32_t request_id,
                        const SubscribedContent& content);
 

@@ -46,6 +46,12 @@ inline constexpr float kRangePadding = 0.01f;
 // fixed rotations (sent once in Subscribed, no bits in frames).
 protocol::CompactScheme compact_scheme_of(const PreparedClip& clip, const Skeleton& skeleton);
 
+// The clip's local pose (one transform per skeleton joint) at time_s mapped by loop, sampled by
+// the batch sampler off the tick (it allocates a sampling context): an additive layer's
+// reference pose.
+void sample_pose(const PreparedClip& clip, const Skeleton& skeleton, double time_s, LoopMode loop,
+                 std::span<Transform> local);
+
 // Per-subscription sampling state (key cursors that make forward playback cheap).
 class InstanceState {
  public:

@@ -6,6 +6,8 @@
 // connection, or in a tick plan being delivered while a failed write closes its connection)
 // looks up as null from then on, including after the slot is reused. Nothing can dangle.
 //
+// A composition subscription (1.4) is a group of its own, keyed by nothing: its layers are its own.
+//
 // Subscribers with the same (clip version, clip time, space, encoding and its quantisation, joint
 // selection) get the same frame
 // bytes apart from their subscription id and sequence number: the plan puts them in one group,
@@ -27,6 +29,7 @@
 #include "inbetween/protocol/wire.h"
 #include "inbetween/server/clip_library.h"
 #include "inbetween/server/playback.h"
+#include "inbetween/server/served_composition.h"
 #include "inbetween/server/tick_evaluator.h"
 
 namespace inbetween::server {
@@ -61,6 +64,10 @@ struct Subscription {
   InstanceState state;
   // Charged to the connection's peer and the server while the subscription exists.
   SubscriptionCost cost;
+  // (1.4) A composition subscription's layers, else null. clip is then its first layer's clip
+  // (the skeleton every layer shares), playback drives the composition time, state is unused,
+  // and its frames are never shared (each has its own layers).
+  std::unique_ptr<ServedComposition> composition;
 };
 
 struct SubscriptionRef {
@@ -120,6 +127,9 @@ struct TickPlan {
     const std::vector<std::uint32_t>* joints = nullptr;
     bool all_joints = true;
     std::uint32_t members = 0;
+    // (1.4) The leader is a composition subscription: time_s is its composition time (also the
+    // frame's clip_time), and the group has that one member.
+    bool composition = false;
   };
   struct Due {
     SubscriptionRef ref;

@@ -70,6 +70,31 @@ enum class Space : std::uint8_t { kLocal, kModel };
 // (quantised, optionally deltas; Space::kLocal only). Either way a Frame holds float transforms.
 enum class Encoding : std::uint8_t { kFloat32, kCompact };
 
+// (1.4) A weight ramp on a composition's time line (protocol LayerFade).
+struct LayerFade {
+  double start_s = 0.0;
+  double duration_s = 0.0;  // ≥ 0; 0 is a cut at start_s
+  float from = 0.0f;        // in [0, 1]
+  float to = 1.0f;          // in [0, 1]
+  bool smoothstep = false;  // else linear
+};
+
+// (1.4) One layer of a composition (protocol CompositionLayer; schema/README.md, "Compositions").
+struct CompositionLayer {
+  std::string clip;  // a ClipList name; every layer's clip of the same file
+  float weight = 1.0f;  // in [0, 1]
+  bool additive = false;
+  // The clip time at composition time t: time_offset_s + rate · t, mapped by loop.
+  double time_offset_s = 0.0;
+  float rate = 1.0f;
+  LoopMode loop = LoopMode::kLoop;
+  // At most one mask: a root joint and its descendants, or named joints with weights.
+  std::optional<std::string> mask_root;
+  std::optional<std::vector<std::pair<std::string, float>>> mask_joints;
+  std::optional<double> reference_time_s;  // additive layers
+  std::optional<LayerFade> fade;
+};
+
 struct SubscribeOptions {
   std::string clip;
   float rate = 1.0f;          // clip seconds per server second
@@ -82,6 +107,9 @@ struct SubscribeOptions {
   // Asked for; a server older than 1.3 ignores it and sends float32 (SubscriptionInfo::encoding
   // says what it chose).
   Encoding encoding = Encoding::kFloat32;
+  // (1.4) Non-empty: subscribe to the blend of these layers (clip is then not sent); rate,
+  // start_time_s and paused drive the composition's time line, which Frame::clip_time_s reports.
+  std::vector<CompositionLayer> composition;
 };
 
 // A subscription as the server described it in Subscribed. Immutable; a reload replaces it with
@@ -106,6 +134,8 @@ struct SubscriptionInfo {
   // What the frames use; compact is set for Encoding::kCompact (validated against joints).
   Encoding encoding = Encoding::kFloat32;
   std::optional<protocol::CompactScheme> compact;
+  // (1.4) A composition subscription's layers as the server resolved them; empty for a clip.
+  std::vector<CompositionLayer> composition;
 };
 
 struct Frame {
@@ -159,6 +189,33 @@ struct PlaybackState {
   double time_s = 0.0;  // before loop mapping
   float rate = 1.0f;
   bool paused = false;
+};
+
+// (1.4) One change to a composition subscription (ChangeComposition); build it with the
+// functions below.
+struct CompositionChange {
+  enum class Kind { kSetWeight, kAddLayer, kRemoveLayer, kCrossfade };
+  Kind kind = Kind::kSetWeight;
+  std::uint32_t layer_index = 0;  // kSetWeight, kRemoveLayer: 0-based
+  float weight = 1.0f;            // kSetWeight
+  CompositionLayer layer;         // kAddLayer, kCrossfade
+  double duration_s = 0.0;        // kCrossfade
+  bool smoothstep = false;        // kCrossfade
+  bool restart = false;           // kCrossfade: the clip starts at layer.time_offset_s
+
+  static CompositionChange set_weight(std::uint32_t index, float weight);
+  static CompositionChange add_layer(CompositionLayer layer);
+  static CompositionChange remove_layer(std::uint32_t index);
+  static CompositionChange crossfade_to(CompositionLayer layer, double duration_s,
+                                        bool smoothstep = false, bool restart = false);
+};
+
+// (1.4) From CompositionChanged: the layers from `tick` on.
+struct CompositionState {
+  std::uint32_t subscription_id = 0;
+  std::uint64_t tick = 0;
+  double time_s = 0.0;  // the composition time at that tick
+  std::vector<CompositionLayer> layers;
 };
 
 // From Pong.stats (protocol 1.1; absent from older servers).
@@ -225,6 +282,9 @@ class Client {
   Result<std::shared_ptr<const SubscriptionInfo>> subscribe(const SubscribeOptions& options);
   Result<PlaybackState> change_playback(std::uint32_t subscription_id,
                                         const PlaybackChange& change);
+  // (1.4) The server applies the change from its next tick; the error names a refusal.
+  Result<CompositionState> change_composition(std::uint32_t subscription_id,
+                                              const CompositionChange& change);
   // After it returns, no frame of the subscription is handed out any more.
   Status unsubscribe(std::uint32_t subscription_id);
   Result<PingResult> ping();
