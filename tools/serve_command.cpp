@@ -172,9 +172,10 @@ const CommandRegistration registration([](CLI::App& app) {
                   "the demo library")
       ->expected(1, -1);
   cmd->add_option("--http-listen", options->http_listen,
-                  "HOST:PORT of the viewer's HTTP port: the viewer page, /library/FILE-STEM and "
-                  "the protocol over WebSocket at /ws; off disables it (default: 127.0.0.1:7451, "
-                  "or a free port when --listen's port is 0)");
+                  "HOST:PORT of the viewer's HTTP port: the viewer page, /library/FILE-STEM, "
+                  "the protocol over WebSocket at /ws, /metrics for Prometheus, /healthz and "
+                  "/readyz; off disables it (default: 127.0.0.1:7451, or a free port when "
+                  "--listen's port is 0)");
   cmd->add_option("--web-root", options->web_root,
                   "Folder of the viewer's files (default: the build's clients/web/dist)");
   cmd->add_option("--listen", options->listen, "HOST:PORT to listen on (port 0: any free port)")

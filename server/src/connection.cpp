@@ -142,6 +142,7 @@ void Connection::fail(ErrorCode code, const std::string& message, std::uint32_t 
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
   const auto error = protocol::CreateError(b, code, b.CreateString(message), 0, true);
+  server_.count_error(code);
   protocol::finish_envelope(b, request_id, error);
   outbox_.push_control(copy_of(b));
   failing_ = true;
@@ -504,6 +505,7 @@ void Connection::send_error(ErrorCode code, const std::string& message, std::uin
   b.Clear();
   const auto error =
       protocol::CreateError(b, code, b.CreateString(message), subscription_id, false);
+  server_.count_error(code);
   protocol::finish_envelope(b, request_id, error);
   push_control(copy_of(b));
 }

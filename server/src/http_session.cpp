@@ -9,6 +9,7 @@
 #include "inbetween/demo_mesh.h"
 #include "inbetween/demo_rig.h"
 #include "inbetween/log_escape.h"
+#include "inbetween/server/metrics.h"
 #include "inbetween/websocket/http.h"
 #include "server_impl.h"
 
@@ -129,12 +130,27 @@ Server::Impl::HttpReply Server::Impl::reply_for_library_file(std::string_view st
   return {200, std::string(content_type_of(file->path)), std::move(*bytes), {}};
 }
 
+Server::Impl::HttpReply Server::Impl::reply_for_probe(std::string_view path) {
+  // From the snapshot, as Server::snapshot() reads it: every figure of one instant.
+  ServerSnapshot s;
+  {
+    std::lock_guard lock(snapshot_mutex);
+    s = snapshot;
+  }
+  if (path == "/metrics") return {200, std::string(kMetricsContentType), render_metrics(s), {}};
+  if (path == "/healthz") return {200, "text/plain; charset=utf-8", "ok\n", {}};
+  const Readiness ready = readiness(s);
+  if (ready.ready) return {200, "text/plain; charset=utf-8", "ready\n", {}};
+  return {503, "text/plain; charset=utf-8", "not ready: " + ready.reason + "\n", {}};
+}
+
 asio::awaitable<void> Server::Impl::http_accept_loop() {
-  while (!stopping) {
+  // Open through the shutdown drain, for /readyz and /metrics; close_http() ends it.
+  while (http_acceptor.is_open()) {
     std::error_code ec;
     tcp::socket socket =
         co_await http_acceptor.async_accept(asio::redirect_error(asio::use_awaitable, ec));
-    if (stopping) co_return;
+    if (!http_acceptor.is_open()) co_return;
     if (ec) {
       log->warn("HTTP accept failed: {}", ec.message());
       asio::steady_timer pause(io, std::chrono::milliseconds(50));
@@ -208,7 +224,7 @@ asio::awaitable<void> Server::Impl::http_session(std::shared_ptr<tcp::socket> so
     deadline.cancel();
     co_return !ec;
   };
-  for (bool first = true; !stopping; first = false) {
+  for (bool first = true; http_acceptor.is_open(); first = false) {
     if (first) {
       arm(config.handshake_timeout);
     } else {
@@ -242,7 +258,9 @@ asio::awaitable<void> Server::Impl::http_session(std::shared_ptr<tcp::socket> so
     if (!path) {
       reply = {404, "text/plain", path.error().message + "\n", {}};
     } else if (*path == "/ws") {
-      if (auto error = websocket::check_websocket_request(*request)) {
+      if (stopping) {
+        reply = {503, "text/plain", "the server is shutting down\n", {}};
+      } else if (auto error = websocket::check_websocket_request(*request)) {
         reply = {error->status, "text/plain", error->message + "\n", {}};
         if (error->status == 426) reply.headers.push_back("Sec-WebSocket-Version: 13");
       } else if (!same_origin(*request)) {
@@ -268,6 +286,8 @@ asio::awaitable<void> Server::Impl::http_session(std::shared_ptr<tcp::socket> so
       }
     } else if (request->method != "GET" && !head_only) {
       reply = {405, "text/plain", "only GET and HEAD\n", {"Allow: GET, HEAD"}};
+    } else if (*path == "/metrics" || *path == "/readyz" || *path == "/healthz") {
+      reply = reply_for_probe(*path);
     } else if (path->starts_with("/library/")) {
       reply = reply_for_library_file(std::string_view(*path).substr(9));
     } else {

@@ -179,7 +179,12 @@ void Server::run() {
   asio::co_spawn(m.io, m.accept_loop(), log_failure("accept loop"));
   if (m.config.http) asio::co_spawn(m.io, m.http_accept_loop(), log_failure("HTTP accept loop"));
   asio::co_spawn(m.io, m.tick_loop(), log_failure("tick loop"));
-  asio::co_spawn(m.io, m.housekeeping_loop(), log_failure("housekeeping"));
+  // Housekeeping ends with the shutdown drain; the HTTP port closes then.
+  asio::co_spawn(m.io, m.housekeeping_loop(),
+                 [&m, failed = log_failure("housekeeping")](std::exception_ptr e) {
+                   failed(e);
+                   m.close_http();
+                 });
   m.io.run();
   m.connections.clear();
   m.update_snapshot();
@@ -288,6 +293,7 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
 
   ++ticks;
   const Clock::time_point done = Clock::now();
+  tick_duration.observe(std::chrono::duration<double>(done - woke).count());
   window.add(std::chrono::duration<double, std::micro>(done - woke).count(),
              std::chrono::duration<double, std::micro>(woke - due_time).count());
   update_snapshot();
@@ -494,16 +500,21 @@ void Server::Impl::begin_shutdown() {
   shutdown_deadline = Clock::now() + config.linger_timeout + kHousekeepingPeriod * 5;
   std::error_code ec;
   acceptor.close(ec);
-  http_acceptor.close(ec);
-  for (auto& [id, weak] : http_sockets) {
-    if (auto socket = weak.lock()) socket->close(ec);
-  }
   signals.cancel(ec);
   tick_timer.cancel();
   for (auto& [id, connection] : connections) {
     if (connection->active()) {
       connection->fail(protocol::ErrorCode::ShuttingDown, "the server is shutting down", 0);
     }
+  }
+  update_snapshot();  // /readyz says 503 from now on
+}
+
+void Server::Impl::close_http() {
+  std::error_code ec;
+  http_acceptor.close(ec);
+  for (auto& [id, weak] : http_sockets) {
+    if (auto socket = weak.lock()) socket->close(ec);
   }
 }
 
@@ -649,6 +660,9 @@ void Server::Impl::update_snapshot() {
   s.refused_connections = refused_connections;
   s.refused_subscriptions = refused_subscriptions;
   s.joints_per_tick = usage.joints_per_tick;
+  s.tick_duration = tick_duration;
+  s.errors_sent = errors_sent;
+  s.shutting_down = stopping;
   std::lock_guard lock(snapshot_mutex);
   snapshot = s;
 }

@@ -5,6 +5,7 @@
 #include <flatbuffers/flatbuffers.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <array>
 #include <asio.hpp>
 #include <chrono>
@@ -213,6 +214,9 @@ struct Server::Impl {
     std::vector<std::string> headers;
   };
   HttpReply reply_for_library_file(std::string_view stem);
+  // GET /metrics (metrics.h), /healthz (200 while the process serves) and /readyz (200, or 503
+  // with the reason).
+  HttpReply reply_for_probe(std::string_view path);
   asio::awaitable<void> tick_loop();
   asio::awaitable<void> housekeeping_loop();
   void wait_for_signal();
@@ -224,6 +228,13 @@ struct Server::Impl {
   void deliver_frames();
   void reap_closed();
   void begin_shutdown();
+  // Closes the HTTP port and its sessions: when the shutdown drain ends, not when it begins, so
+  // that /readyz answers 503 during the drain.
+  void close_http();
+  // Counts an Error message sent (metrics.h: inbetween_errors_total).
+  void count_error(protocol::ErrorCode code) {
+    ++errors_sent[std::min(std::size_t(code), kErrorCodeSlots - 1)];
+  }
   // Drops the clips of deleted files, then loads changed files off the I/O thread.
   void start_reload(ClipLibrary::RetryFailed retry);
   void log_stats(Clock::time_point now);
@@ -302,6 +313,8 @@ struct Server::Impl {
   std::uint64_t disconnects_request_timeout = 0;
   std::uint64_t refused_connections = 0;
   std::uint64_t refused_subscriptions = 0;
+  std::array<std::uint64_t, kErrorCodeSlots> errors_sent{};
+  TickHistogram tick_duration;
   // Per remote address (entries go when the peer holds nothing), and the sum over all.
   std::map<std::string, PeerUsage, std::less<>> peers;
   PeerUsage usage;

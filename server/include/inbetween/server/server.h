@@ -9,6 +9,7 @@
 // compiled on a separate loader thread and swapped in on the I/O thread.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
@@ -18,6 +19,7 @@
 
 #include "inbetween/result.h"
 #include "inbetween/server/clip_library.h"
+#include "inbetween/server/tick_histogram.h"
 
 namespace spdlog {
 class logger;
@@ -103,7 +105,11 @@ struct ServerConfig {
   std::shared_ptr<spdlog::logger> logger;
 };
 
-// Counters for tests and tools; a consistent snapshot refreshed on every tick.
+// Error messages are counted by ErrorCode value in this many slots (the last one also takes any
+// code beyond it; the schema's codes are far fewer).
+inline constexpr std::size_t kErrorCodeSlots = 32;
+
+// Counters for tests, tools and /metrics; a consistent snapshot refreshed on every tick.
 struct ServerSnapshot {
   std::uint64_t ticks = 0;          // ticks evaluated
   std::uint64_t ticks_skipped = 0;  // ticks not evaluated because the server fell behind
@@ -123,6 +129,11 @@ struct ServerSnapshot {
   std::uint64_t refused_connections = 0;  // refused by max_connections or a per-peer limit
   std::uint64_t refused_subscriptions = 0;  // refused by a subscription limit or budget
   double joints_per_tick = 0;  // the subscriptions' cost now, against max_joints_per_tick
+  // Every tick's duration (from waking to its frames handed out), since the server started.
+  TickHistogram tick_duration;
+  // Error messages sent, fatal ones included, by ErrorCode value (errors_sent[5]: MalformedMessage).
+  std::array<std::uint64_t, kErrorCodeSlots> errors_sent{};
+  bool shutting_down = false;  // the shutdown drain has begun (stop() or a signal)
 };
 
 class Server {
