@@ -140,8 +140,9 @@ std::string render_metrics(const ServerSnapshot& s) {
             s.refused_subscriptions);
 
   constexpr std::string_view kDisconnects = "inbetween_timeout_disconnects_total";
-  w.family(kDisconnects, "counter",
-           "Connections closed by a timeout: idle (took no data), request_timeout (asked nothing).");
+  w.family(
+      kDisconnects, "counter",
+      "Connections closed by a timeout: idle (took no data), request_timeout (asked nothing).");
   w.labelled(kDisconnects, "reason", "idle", s.disconnects_idle);
   w.labelled(kDisconnects, "reason", "request_timeout", s.disconnects_request_timeout);
 

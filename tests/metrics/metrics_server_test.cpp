@@ -120,8 +120,8 @@ TEST(MetricsEndpoint, ErrorsAreCountedByCode) {
   // A second client sends garbage: a fatal MalformedMessage.
   RawSocket raw(server.port());
   ASSERT_TRUE(raw.connected());
-  const std::vector<std::uint8_t> garbage = {16, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8,
-                                             9,  10, 11, 12, 13, 14, 15, 16};
+  const std::vector<std::uint8_t> garbage = {16, 0, 0, 0,  1,  2,  3,  4,  5,  6,
+                                             7,  8, 9, 10, 11, 12, 13, 14, 15, 16};
   raw.send(garbage);
   EXPECT_FALSE(raw.receive_message().empty());  // the error
   const std::uint16_t http = server.server().http_port();
@@ -186,9 +186,9 @@ TEST(HealthEndpoints, ReadyzGoes503FirstDuringTheShutdownDrain) {
   EXPECT_EQ(health.status, 200);
   EXPECT_EQ(metrics.status, 200);
   // The lingering client got its ShuttingDown error; the counter says so.
-  EXPECT_EQ(parse_prom_text(metrics.body)
-                .value("inbetween_errors_total", {{"code", "ShuttingDown"}}),
-            1.0);
+  EXPECT_EQ(
+      parse_prom_text(metrics.body).value("inbetween_errors_total", {{"code", "ShuttingDown"}}),
+      1.0);
   EXPECT_FALSE(lingering.receive_message().empty());
   // A WebSocket is refused while draining.
   RawSocket upgrade(http);

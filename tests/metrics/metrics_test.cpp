@@ -76,8 +76,9 @@ TEST(RenderMetrics, EverySampleHasHelpAndTypeBeforeIt) {
   }
   // And every declared family has samples.
   for (const auto& [name, f] : text.families) {
-    const bool used = std::any_of(text.samples.begin(), text.samples.end(),
-                                  [&](const PromSample& s) { return family_of(text, s.name) == name; });
+    const bool used =
+        std::any_of(text.samples.begin(), text.samples.end(),
+                    [&](const PromSample& s) { return family_of(text, s.name) == name; });
     EXPECT_TRUE(used) << name << " is declared without a sample";
   }
 }
@@ -111,8 +112,8 @@ TEST(RenderMetrics, FiguresMatchTheSnapshot) {
   EXPECT_EQ(text.value("inbetween_timeout_disconnects_total", {{"reason", "idle"}}), 1013);
   EXPECT_EQ(text.value("inbetween_timeout_disconnects_total", {{"reason", "request_timeout"}}),
             1014);
-  const std::string version = std::to_string(protocol::kProtocolMajor) + "." +
-                              std::to_string(protocol::kProtocolMinor);
+  const std::string version =
+      std::to_string(protocol::kProtocolMajor) + "." + std::to_string(protocol::kProtocolMinor);
   bool build_info = false;
   for (const PromSample& sample : text.samples) {
     if (sample.name != "inbetween_build_info") continue;
@@ -139,8 +140,9 @@ TEST(RenderMetrics, ErrorsByCodeListEveryCodeOfTheSchema) {
     }
     ++listed;
   }
-  const auto errors = std::count_if(text.samples.begin(), text.samples.end(),
-                                    [](const PromSample& s) { return s.name == "inbetween_errors_total"; });
+  const auto errors =
+      std::count_if(text.samples.begin(), text.samples.end(),
+                    [](const PromSample& s) { return s.name == "inbetween_errors_total"; });
   EXPECT_EQ(std::size_t(errors), listed);
 }
 
@@ -153,8 +155,8 @@ TEST(RenderMetrics, HistogramBucketsAreCumulativeAndEndWithInfEqualToCount) {
   const PromText text = rendered(s);
   EXPECT_EQ(text.families.at("inbetween_tick_duration_seconds").type, "histogram");
   const std::vector<std::pair<double, double>> expected = {
-      {0.0001, 2}, {0.00025, 2}, {0.0005, 3}, {0.001, 3}, {0.0025, 3},    {0.005, 3},
-      {0.01, 3},   {0.025, 4},   {0.05, 4},   {HUGE_VAL, 5}};
+      {0.0001, 2}, {0.00025, 2}, {0.0005, 3}, {0.001, 3}, {0.0025, 3},
+      {0.005, 3},  {0.01, 3},    {0.025, 4},  {0.05, 4},  {HUGE_VAL, 5}};
   std::vector<std::pair<double, double>> buckets;
   for (const PromSample& sample : text.samples) {
     if (sample.name != "inbetween_tick_duration_seconds_bucket") continue;

@@ -53,8 +53,8 @@ inline std::string family_of(const PromText& text, const std::string& sample_nam
     const std::string s(suffix);
     if (sample_name.size() > s.size() && sample_name.ends_with(s)) {
       const std::string base = sample_name.substr(0, sample_name.size() - s.size());
-      if (auto it = text.families.find(base); it != text.families.end() &&
-                                              it->second.type == "histogram") {
+      if (auto it = text.families.find(base);
+          it != text.families.end() && it->second.type == "histogram") {
         return base;
       }
     }
