@@ -11,6 +11,11 @@
 //   server is reconnected (with back-off, within --timeout per frame) and the clip resumes at the
 //   time its last frame showed; each reconnect is said on stderr, and the new subscription's
 //   sequence starts again at 0.
+//   With --composition FILE.json (protocol 1.4) it subscribes to a blend of clips instead, written
+//   as `inbetween sample --composition` reads it (blend/composition_json.h); CLIP then names the
+//   library file ("DemoRig", or a clip of it such as "DemoRig/walk"), and each layer's animation
+//   is a clip of that file ("walk" becomes "DemoRig/walk"; a full "DemoRig/walk" is kept). Frames
+//   print as for a clip, with the composition time as clip time.
 //
 // Other files add subcommands to `client` (record, replay, …): each finds or creates the `client`
 // command (find_or_add_subcommand), so registration order does not matter.
@@ -22,6 +27,7 @@
 
 #include "command_registry.h"
 #include "frame_json.h"
+#include "inbetween/blend/composition_json.h"
 #include "inbetween/client/client.h"
 #include "inbetween/client/reconnecting_client.h"
 
@@ -80,7 +86,39 @@ struct WatchOptions {
   std::string space = "local";
   std::vector<std::string> joints;
   std::string encoding = "float32";
+  std::string composition;
 };
+
+// The layers of a composition file as the client sends them: animations named within the file
+// whose stem is the prefix of clip.
+std::vector<client::CompositionLayer> composition_layers(const std::string& path,
+                                                         const std::string& clip,
+                                                         LoopMode default_loop) {
+  Result<std::vector<blend::LayerSpec>> specs = blend::read_composition_file(path, default_loop);
+  if (!specs) fail(specs.error().message);
+  const std::string stem = clip.substr(0, clip.find('/'));
+  std::vector<client::CompositionLayer> layers;
+  for (const blend::LayerSpec& spec : *specs) {
+    client::CompositionLayer layer;
+    layer.clip = spec.animation.find('/') == std::string::npos ? stem + "/" + spec.animation
+                                                               : spec.animation;
+    layer.weight = spec.weight;
+    layer.additive = spec.mode == blend::BlendMode::kAdditive;
+    layer.time_offset_s = spec.time_offset_s;
+    layer.rate = spec.rate;
+    layer.loop = spec.loop;
+    layer.mask_root = spec.mask_root;
+    layer.mask_joints = spec.mask_joints;
+    layer.reference_time_s = spec.reference_time_s;
+    if (spec.fade) {
+      layer.fade = client::LayerFade{spec.fade->start_s, spec.fade->duration_s, spec.fade->from,
+                                     spec.fade->to,
+                                     spec.fade->curve == blend::FadeCurve::kSmoothstep};
+    }
+    layers.push_back(std::move(layer));
+  }
+  return layers;
+}
 
 const client::Frame& frame_of(const client::Frame& frame) { return frame; }
 const client::Frame& frame_of(const client::HandleFrame& frame) { return frame.frame; }
@@ -158,6 +196,9 @@ void run_watch(const WatchOptions& options) {
   subscribe.joints = options.joints;
   subscribe.encoding =
       options.encoding == "compact" ? client::Encoding::kCompact : client::Encoding::kFloat32;
+  if (!options.composition.empty()) {
+    subscribe.composition = composition_layers(options.composition, options.clip, *loop);
+  }
   if (options.reconnect) return run_watch_reconnecting(options, subscribe);
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
@@ -211,6 +252,10 @@ const CommandRegistration registration([](CLI::App& app) {
                    "server sends the joints; what is printed is decoded either way")
       ->check(CLI::IsMember({"float32", "compact"}))
       ->capture_default_str();
+  watch_cmd
+      ->add_option("--composition", watch->composition,
+                   "A blend of CLIP's file's clips, as `sample --composition` reads it (JSON)")
+      ->check(CLI::ExistingFile);
   watch_cmd->callback([watch] { run_watch(*watch); });
 });
 

@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cstdio>
+#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -303,6 +304,83 @@ TEST(Cli, WatchWithReconnectSurvivesAServerRestartAndResumesTheClip) {
   EXPECT_EQ(restarts, 1);
   serve->signal(SIGTERM);
   EXPECT_EQ(serve->wait(), 0);
+}
+
+// watch --composition (protocol 1.4): the frames of a blend equal what `inbetween sample
+// --composition` prints for the same JSON at each frame's clip time (the composition time), an
+// independent path (glTF import, the reference evaluator and the scalar reference blend).
+TEST(Cli, WatchACompositionEqualsSampleOfTheSameJson) {
+  const TempDir dir;
+  ASSERT_EQ(run("demo --out " + dir.path().string()).exit_code, 0);
+  const std::string glb = (dir.path() / "DemoRig.glb").string();
+  const std::filesystem::path composition = dir.path() / "blend.json";
+  std::ofstream(composition) << R"({"layers": [
+      {"animation": "walk", "weight": 0.7},
+      {"animation": "wave", "weight": 0.3, "time_offset": 0.1, "rate": 1.5},
+      {"animation": "idle", "mode": "additive", "weight": 0.5, "mask": {"root": "Chest"}},
+      {"animation": "wave", "weight": 0.4, "mask": {"joints": {"Head": 1.0, "Neck": 0.5}},
+       "fade": {"start": 0.05, "duration": 0.1, "curve": "smoothstep"}}]})";
+  ServeProcess serve({"--library", glb, "--listen", "127.0.0.1:0", "--tick-hz", "100",
+                      "--log-level", "warn"});
+  const std::string address = start(serve);
+  ASSERT_FALSE(address.empty());
+  const CommandResult watch = run("client watch DemoRig --composition " + composition.string() +
+                                  " --server " + address + " --count 20 --json");
+  ASSERT_EQ(watch.exit_code, 0);
+  const std::vector<std::string> lines = lines_of(watch.out);
+  ASSERT_EQ(lines.size(), 20u);
+  std::vector<nlohmann::json> frames;
+  std::string times;
+  for (const std::string& line : lines) {
+    frames.push_back(nlohmann::json::parse(line));
+    char text[40];
+    std::snprintf(text, sizeof text, "%.17g", frames.back()["clip_time"].get<double>());
+    times += (times.empty() ? "" : ",") + std::string(text);
+  }
+  EXPECT_EQ(frames.front()["clip"], "DemoRig/walk");  // the first layer's clip
+  EXPECT_NEAR(frames.back()["clip_time"].get<double>(), 0.19, 1e-9);  // through the fade
+  const CommandResult sample = run("sample " + glb + " --composition " + composition.string() +
+                                   " --loop loop --times=" + times);
+  ASSERT_EQ(sample.exit_code, 0);
+  const nlohmann::json samples = nlohmann::json::parse(sample.out)["samples"];
+  ASSERT_EQ(samples.size(), frames.size());
+  std::size_t compared = 0;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const nlohmann::json& joints = frames[i]["joints"];
+    for (const nlohmann::json& channel : samples[i]["channels"]) {
+      const nlohmann::json& joint = joints[channel["node"].get<std::size_t>()];
+      ASSERT_EQ(joint["name"], channel["name"]);
+      const std::string path = channel["path"];
+      std::vector<double> want = channel["value"].get<std::vector<double>>();
+      const std::vector<double> got = joint[path].get<std::vector<double>>();
+      ASSERT_EQ(got.size(), want.size());
+      if (path == "rotation") {  // q and -q are one rotation
+        double dot = 0.0;
+        for (std::size_t c = 0; c < 4; ++c) dot += got[c] * want[c];
+        if (dot < 0.0) {
+          for (double& w : want) w = -w;
+        }
+      }
+      for (std::size_t c = 0; c < want.size(); ++c) {
+        EXPECT_NEAR(got[c], want[c], 1e-5)
+            << channel["name"] << " " << path << " at " << frames[i]["clip_time"];
+      }
+      ++compared;
+    }
+  }
+  EXPECT_GE(compared, 20u * 25u);  // 25 animated channels a sample
+
+  // A composition the server refuses is a one-line error naming the layer.
+  std::ofstream(composition, std::ios::trunc)
+      << R"({"layers": [{"animation": "walk"}, {"animation": "run"}]})";
+  const CommandResult refused = run("client watch DemoRig --composition " + composition.string() +
+                                        " --server " + address + " --count 1",
+                                    true);
+  EXPECT_EQ(refused.exit_code, 1);
+  EXPECT_NE(refused.out.find("layer 2: no clip named 'DemoRig/run'"), std::string::npos)
+      << refused.out;
+  serve.signal(SIGTERM);
+  EXPECT_EQ(serve.wait(), 0);
 }
 
 TEST(Cli, ServeNamesLibraryClipsAfterTheFileStem) {
