@@ -3,7 +3,7 @@
 // - (even) a byte stream after the WebSocket upgrade, read with the server's FrameReader (masked
 //   frames required, 64 KiB messages, a 4-byte headroom, as Connection::read_websocket reads it)
 //   in pieces whose sizes come from the first byte, so frame boundaries fall anywhere; each
-//   message has the size prefix written in its headroom and is verified as the server does;
+//   message is verified as the server does (verify_websocket_message: plain, then prefixed);
 // - (odd) a request head, parsed, checked as a WebSocket upgrade and its path decoded.
 // The reader must never read or write out of bounds, never buffer more than its limit, and
 // finish (take nothing more) once it reports an error or a close.
@@ -13,7 +13,7 @@
 #include <span>
 #include <string_view>
 
-#include "inbetween/protocol/wire.h"
+#include "inbetween/protocol/websocket_message.h"
 #include "inbetween/websocket/frame.h"
 #include "inbetween/websocket/http.h"
 
@@ -34,7 +34,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return 0;
   }
   websocket::ReaderLimits limits;
-  limits.headroom = protocol::kSizePrefixBytes;
+  limits.headroom = protocol::kWebSocketHeadroom;
   websocket::FrameReader reader(limits);
   const std::size_t piece = std::size_t(mode >> 1) + 1;
   while (!input.empty()) {
@@ -49,10 +49,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       if (event.kind == Kind::kMessage) {
         std::span<std::uint8_t> message = reader.message_with_headroom();
         if (message.size() > limits.headroom + limits.max_message_bytes) std::abort();
-        flatbuffers::WriteScalar<flatbuffers::uoffset_t>(
-            message.data(), flatbuffers::uoffset_t(message.size() - limits.headroom));
-        (void)protocol::verify_envelope(
-            std::span<const std::uint8_t>(message.data(), message.size()));
+        Result<const protocol::Envelope*> envelope = protocol::verify_websocket_message(message);
+        if (envelope) (void)protocol::is_known_message((*envelope)->message_type());
       }
       if (event.kind == Kind::kPing || event.kind == Kind::kPong) {
         if (event.payload.size() > 125) std::abort();

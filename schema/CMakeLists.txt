@@ -32,7 +32,7 @@ set(schema_gen_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
 inbetween_flatc(schema_header SCHEMA ${INBETWEEN_SCHEMA_FILE}
                 OUT_DIR ${schema_gen_dir}/inbetween/protocol LANGUAGE cpp FLAGS --scoped-enums)
 
-add_library(inbetween_schema src/wire.cpp src/host_port.cpp src/pose_codec.cpp
+add_library(inbetween_schema src/wire.cpp src/websocket_message.cpp src/host_port.cpp src/pose_codec.cpp
             src/compact_codec.cpp ${schema_header})
 # Decoders in every language must round exactly as the documented double-precision formulas do:
 # no fused multiply-add in the codec.

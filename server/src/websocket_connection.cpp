@@ -1,8 +1,9 @@
 // The WebSocket side of a connection: after the HTTP upgrade (http_session.cpp) the reader takes
-// RFC 6455 frames instead of size-prefixed messages; each binary message is one Envelope, given
-// the size prefix in place and then verified and handled exactly as a TCP message. The writer's
+// RFC 6455 frames instead of size-prefixed messages; each binary message is one Envelope,
+// verified (verify_websocket_message) and handled exactly as a TCP message. The writer's
 // side is in Connection::begin_batch(), which frames what the outbox holds.
 #include "inbetween/log_escape.h"
+#include "inbetween/protocol/websocket_message.h"
 #include "server_impl.h"
 
 namespace inbetween::server {
@@ -16,18 +17,9 @@ void Connection::push_websocket_control(std::vector<std::uint8_t> frame) {
 void Connection::on_websocket_message(std::span<std::uint8_t> message) {
   ++messages_received_;
   last_request_ = Clock::now();
-  const std::size_t body = message.size() - protocol::kSizePrefixBytes;
-  if (body < protocol::kMinMessageBytes) {
-    fail(protocol::ErrorCode::MalformedMessage,
-         "message of " + std::to_string(body) + " bytes cannot hold an envelope", 0);
-    return;
-  }
-  // The prefix TCP would have carried, so that the one verifier (and FlatBuffers' alignment,
-  // relative to the whole buffer) serves both transports.
-  flatbuffers::WriteScalar<flatbuffers::uoffset_t>(message.data(),
-                                                    flatbuffers::uoffset_t(body));
-  Result<const protocol::Envelope*> envelope =
-      protocol::verify_envelope(std::span<const std::uint8_t>(message.data(), message.size()));
+  // A plain FlatBuffer, or a size-prefixed one sent without its prefix: both verify, with the
+  // one verifier TCP uses (websocket_message.h).
+  Result<const protocol::Envelope*> envelope = protocol::verify_websocket_message(message);
   if (!envelope) {
     fail(protocol::ErrorCode::MalformedMessage, envelope.error().message, 0);
     return;
@@ -38,7 +30,7 @@ void Connection::on_websocket_message(std::span<std::uint8_t> message) {
 asio::awaitable<void> Connection::read_websocket() {
   websocket::ReaderLimits limits;
   limits.max_message_bytes = server_.config.max_message_bytes;
-  limits.headroom = protocol::kSizePrefixBytes;
+  limits.headroom = protocol::kWebSocketHeadroom;
   websocket::FrameReader reader(limits);
   read_buffer_.resize(16 * 1024);
   std::span<const std::uint8_t> input = already_read_;

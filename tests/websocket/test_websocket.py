@@ -338,6 +338,31 @@ class WebSocketTest(unittest.TestCase):
             self.assertEqual(caught.exception.status_code, 403)
         run(go())
 
+    def test_a_message_built_either_way_is_accepted(self):
+        # A Ping's 8-byte client time is where alignment differs: a plain FlatBuffer aligns it
+        # from the message's first byte, a size-prefixed one sent without its prefix from 4 bytes
+        # before. Both carry the same bytes and both must be answered.
+        def ping(b):
+            g.Ping.Start(b)
+            g.Ping.AddClientTimeNs(b, 1234567890123)
+            return g.Ping.End(b)
+
+        async def go():
+            async with websockets.connect(self.server.ws) as ws:
+                await ws.send(hello())
+                await ws.recv()
+                plain = envelope(ping, g.Message.Message.Ping, 5)
+                stripped = envelope(ping, g.Message.Message.Ping, 6, size_prefixed=True)[4:]
+                self.assertNotEqual(plain, stripped)  # the padding differs
+                for request_id, message in ((5, plain), (6, stripped)):
+                    await ws.send(message)
+                    rid, mtype, table = read_envelope(await ws.recv())
+                    self.assertEqual((rid, mtype), (request_id, g.Message.Message.Pong))
+                    pong = g.Pong.Pong()
+                    pong.Init(table.Bytes, table.Pos)
+                    self.assertEqual(pong.ClientTimeNs(), 1234567890123)
+        run(go())
+
     def test_the_tcp_size_prefix_is_not_part_of_a_websocket_message(self):
         async def go():
             async with websockets.connect(self.server.ws) as ws:
