@@ -50,12 +50,12 @@ std::optional<Refusal> spec_from_wire(const protocol::CompositionLayer* wire,
     return bad(fmt::format("unknown blend mode {}", unsigned(wire->mode())));
   }
   out.mode = wire->mode() == protocol::BlendMode::Additive ? blend::BlendMode::kAdditive
-                                                            : blend::BlendMode::kOverride;
+                                                           : blend::BlendMode::kOverride;
   if (!std::isfinite(wire->time_offset())) return bad("time_offset is not finite");
   out.time_offset_s = wire->time_offset();
   if (!(std::fabs(wire->rate()) <= kMaxRate)) {
-    return {{ErrorCode::BadRate, fmt::format("rate {} is not finite with |rate| <= 1000",
-                                             wire->rate())}};
+    return {{ErrorCode::BadRate,
+             fmt::format("rate {} is not finite with |rate| <= 1000", wire->rate())}};
   }
   out.rate = wire->rate();
   if (std::uint8_t(wire->loop_mode()) > std::uint8_t(protocol::LoopMode::MAX)) {
@@ -95,17 +95,17 @@ std::optional<Refusal> spec_from_wire(const protocol::CompositionLayer* wire,
     if (!(fade->duration() >= 0.0 && std::isfinite(fade->duration()))) {
       return bad(fmt::format("fade duration {} is not a finite number >= 0", fade->duration()));
     }
-    if (!(fade->from() >= 0.0f && fade->from() <= 1.0f && fade->to() >= 0.0f &&
-          fade->to() <= 1.0f)) {
-      return bad("fade weights (from, to) must lie in [0, 1]");
+    if (!(fade->from_weight() >= 0.0f && fade->from_weight() <= 1.0f && fade->to_weight() >= 0.0f &&
+          fade->to_weight() <= 1.0f)) {
+      return bad("fade weights (from_weight, to_weight) must lie in [0, 1]");
     }
     if (std::uint8_t(fade->curve()) > std::uint8_t(protocol::FadeCurve::MAX)) {
       return bad(fmt::format("unknown fade curve {}", unsigned(fade->curve())));
     }
-    out.fade = blend::Fade{fade->start(), fade->duration(), fade->from(), fade->to(),
-                           fade->curve() == protocol::FadeCurve::Smoothstep
-                               ? blend::FadeCurve::kSmoothstep
-                               : blend::FadeCurve::kLinear};
+    out.fade =
+        blend::Fade{fade->start(), fade->duration(), fade->from_weight(), fade->to_weight(),
+                    fade->curve() == protocol::FadeCurve::Smoothstep ? blend::FadeCurve::kSmoothstep
+                                                                     : blend::FadeCurve::kLinear};
   }
   return std::nullopt;
 }
@@ -134,9 +134,9 @@ std::optional<Refusal> resolve_layer(const blend::LayerSpec& spec, const ClipLib
   layer.reference_time_s = spec.reference_time_s;
   layer.fade = spec.fade;
   if (spec.mask_root || spec.mask_joints) {
-    Result<blend::JointMask> mask =
-        spec.mask_root ? blend::mask_of_subtree(skeleton, *spec.mask_root)
-                       : blend::mask_of_joints(skeleton, *spec.mask_joints);
+    Result<blend::JointMask> mask = spec.mask_root
+                                        ? blend::mask_of_subtree(skeleton, *spec.mask_root)
+                                        : blend::mask_of_joints(skeleton, *spec.mask_joints);
     if (!mask) {
       // An unknown name is the common case; a repeated one is a bad request.
       const bool unknown = mask.error().message.find("has no joint") != std::string::npos;
@@ -230,11 +230,10 @@ layers_to_wire(flatbuffers::FlatBufferBuilder& b, const ServedComposition& compo
     }
     flatbuffers::Offset<protocol::LayerFade> fade;
     if (spec.fade) {
-      fade = protocol::CreateLayerFade(b, spec.fade->start_s, spec.fade->duration_s,
-                                       spec.fade->from, spec.fade->to,
-                                       spec.fade->curve == blend::FadeCurve::kSmoothstep
-                                           ? protocol::FadeCurve::Smoothstep
-                                           : protocol::FadeCurve::Linear);
+      fade = protocol::CreateLayerFade(
+          b, spec.fade->start_s, spec.fade->duration_s, spec.fade->from, spec.fade->to,
+          spec.fade->curve == blend::FadeCurve::kSmoothstep ? protocol::FadeCurve::Smoothstep
+                                                            : protocol::FadeCurve::Linear);
     }
     const auto clip = b.CreateString(spec.animation);
     protocol::CompositionLayerBuilder lb(b);

@@ -96,8 +96,7 @@ TEST(CompositionReload, EveryLayerIsResolvedAgainOrTheSubscriptionEnds) {
 
   // Version 2: another joint and other key values; both layers follow.
   save(path, exportable_asset("Rig", 0.5f, true));
-  std::optional<client::Event> resubscribed =
-      wait_for_event(c, client::Event::Kind::kResubscribed);
+  std::optional<client::Event> resubscribed = wait_for_event(c, client::Event::Kind::kResubscribed);
   ASSERT_TRUE(resubscribed);
   EXPECT_TRUE(resubscribed->subscription->reloaded);
   EXPECT_EQ(resubscribed->subscription->skeleton.joint_count(), 5u);

@@ -3,13 +3,14 @@
 // the reference evaluator at its clip time, then blend::reference_blend) at each frame's
 // composition time. Also ChangeComposition (weights from the next tick, crossfade ramps), the
 // errors of malformed requests, budgets, and clients that never name a composition.
+#include "inbetween/blend/composition.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <string>
 #include <vector>
 
-#include "inbetween/blend/composition.h"
 #include "inbetween/blend/reference_blend.h"
 #include "inbetween/demo_rig.h"
 #include "server_test_support.h"
@@ -59,8 +60,7 @@ client::CompositionLayer wire_layer(const TestLayer& t) {
   return l;
 }
 
-blend::Composition reference_composition(const std::vector<TestLayer>& layers,
-                                         const Asset& asset) {
+blend::Composition reference_composition(const std::vector<TestLayer>& layers, const Asset& asset) {
   std::vector<blend::LayerSpec> specs;
   for (const TestLayer& t : layers) {
     blend::LayerSpec s;
@@ -122,8 +122,8 @@ double distance_to(const client::Frame& frame, const blend::Composition& composi
       worst = std::max(worst, double(std::fabs(frame.local[k].rotation[c] - ref.rotation[c])));
     }
     for (int c = 0; c < 3; ++c) {
-      worst = std::max(worst,
-                       double(std::fabs(frame.local[k].translation[c] - ref.translation[c])));
+      worst =
+          std::max(worst, double(std::fabs(frame.local[k].translation[c] - ref.translation[c])));
     }
   }
   return worst;
@@ -256,8 +256,7 @@ TEST_F(CompositionTest, CompactFramesOfABlendDecodeNearTheReference) {
       for (int a = 0; a < 3; ++a) {
         const double step =
             double(scheme.translation[j].extent[a]) / double((1u << scheme.translation_bits) - 1);
-        EXPECT_NEAR(frame->local[j].translation[a], want.local[j].translation[a],
-                    step + kTolerance)
+        EXPECT_NEAR(frame->local[j].translation[a], want.local[j].translation[a], step + kTolerance)
             << "joint " << j;
       }
     }
@@ -366,8 +365,8 @@ TEST_F(CompositionTest, AddAndRemoveLayers) {
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub =
       c.subscribe(composition_options({{"walk", 1.0f}}));
   ASSERT_TRUE(sub.ok()) << sub.error().message;
-  Result<client::CompositionState> added =
-      c.change_composition((*sub)->id, client::CompositionChange::add_layer(wire_layer({"wave", 0.4f})));
+  Result<client::CompositionState> added = c.change_composition(
+      (*sub)->id, client::CompositionChange::add_layer(wire_layer({"wave", 0.4f})));
   ASSERT_TRUE(added.ok()) << added.error().message;
   ASSERT_EQ(added->layers.size(), 2u);
   const blend::Composition both = reference_composition({{"walk", 1.0f}, {"wave", 0.4f}}, demo_);
@@ -442,8 +441,8 @@ TEST_F(CompositionTest, MalformedCompositionsGetErrorsNamingWhatIsWrong) {
     EXPECT_NE(c.last_server_error()->message.find(text), std::string::npos)
         << c.last_server_error()->message;
   };
-  expect_change_refused(client::CompositionChange::set_weight(3, 0.5f),
-                        ErrorCode::BadComposition, "there is no layer 3");
+  expect_change_refused(client::CompositionChange::set_weight(3, 0.5f), ErrorCode::BadComposition,
+                        "there is no layer 3");
   expect_change_refused(client::CompositionChange::set_weight(0, 2.0f), ErrorCode::BadRequest,
                         "weight 2 is outside [0, 1]");
   expect_change_refused(client::CompositionChange::remove_layer(0), ErrorCode::BadComposition,
@@ -457,8 +456,8 @@ TEST_F(CompositionTest, MalformedCompositionsGetErrorsNamingWhatIsWrong) {
   expect_change_refused(client::CompositionChange::add_layer(wire_layer({"nothing"})),
                         ErrorCode::UnknownClip, "no clip named 'DemoRig/nothing'");
   for (int k = 1; k < 16; ++k) {
-    ASSERT_TRUE(c.change_composition(id, client::CompositionChange::add_layer(wire_layer({"idle"})))
-                    .ok());
+    ASSERT_TRUE(
+        c.change_composition(id, client::CompositionChange::add_layer(wire_layer({"idle"}))).ok());
   }
   expect_change_refused(client::CompositionChange::add_layer(wire_layer({"idle"})),
                         ErrorCode::BadComposition, "17 layers");

@@ -79,7 +79,7 @@ std::vector<CompositionLayer> layers_from_wire(
     }
     if (w->reference_time()) layer.reference_time_s = *w->reference_time();
     if (const protocol::LayerFade* f = w->fade()) {
-      layer.fade = LayerFade{f->start(), f->duration(), f->from(), f->to(),
+      layer.fade = LayerFade{f->start(), f->duration(), f->from_weight(), f->to_weight(),
                              f->curve() == protocol::FadeCurve::Smoothstep};
     }
     layers.push_back(std::move(layer));

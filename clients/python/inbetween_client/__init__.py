@@ -9,13 +9,14 @@
             print(frame.sequence, frame.clip_time, frame.joints[0].rotation)
 
 A ReconnectingClient rides out a server restart (see `python3 -m inbetween_client watch
---reconnect`); Client.change_playback pauses, seeks and sets the rate.
+--reconnect`); Client.change_playback pauses, seeks and sets the rate; subscribe(composition=[…])
+and Client.change_composition blend clips (protocol 1.4).
 """
 
-from .client import (ClipInfo, Client, ConnectionLost, Frame, FrameDecoder, InbetweenError,
+from .client import (ClipInfo, Client, CompositionState, ConnectionLost, Frame, FrameDecoder, InbetweenError,
                      Joint, ModelJoint, PlaybackState, ProtocolError, ReconnectingClient,
                      ServerError, Subscription, Timeout, parse_server)
 
-__all__ = ["Client", "ClipInfo", "ConnectionLost", "Frame", "FrameDecoder", "InbetweenError",
+__all__ = ["Client", "ClipInfo", "CompositionState", "ConnectionLost", "Frame", "FrameDecoder", "InbetweenError",
            "Joint", "ModelJoint", "PlaybackState", "ProtocolError", "ReconnectingClient",
            "ServerError", "Subscription", "Timeout", "parse_server"]

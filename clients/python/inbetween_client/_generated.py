@@ -19,7 +19,11 @@ try:
         ChangePlayback, ClipInfo, ClipList, Envelope, Error, ErrorCode, Hello,
         ListClips, LoopMode, Message, Ping, Pong, PoseFrame, Space, Subscribe,
         Subscribed, Unsubscribe, Unsubscribed, Welcome, PlaybackChanged,
-        ServerStats, SubscribedReason, Vec3, Quat, Ack, CompactLayout, Encoding)
+        ServerStats, SubscribedReason, Vec3, Quat, Ack, CompactLayout, Encoding,
+        # 1.4: compositions
+        Composition, CompositionLayer, JointMask, MaskJoint, LayerFade, BlendMode, FadeCurve,
+        ChangeComposition, CompositionChange, SetLayerWeight, AddLayer, RemoveLayer,
+        CrossfadeTo, CompositionChanged)
 except ImportError as error:  # pragma: no cover - depends on the build
     raise ImportError(
         "the generated protocol code (package inbetween.protocol) was not found: "

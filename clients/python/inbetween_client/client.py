@@ -7,7 +7,8 @@ identifier "INBT" (see schema/README.md).
 
 It behaves as the C++ client (clients/cpp) does: the same HOST:PORT rules and
 messages, frames in local or model space, in either encoding (float32, or the
-1.3 Compact encoding, decoded by compact.py), change_playback, and a
+1.3 Compact encoding, decoded by compact.py), change_playback, compositions
+(1.4: subscribe(composition=[...]) and change_composition), and a
 ReconnectingClient that rides out a lost server.
 """
 
@@ -27,7 +28,7 @@ from . import _generated as g
 from . import compact
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 3
+PROTOCOL_MINOR = 4
 FILE_IDENTIFIER = b"INBT"
 # The largest message this client accepts; bigger prefixes are refused before reading.
 MAX_MESSAGE_BYTES = 64 * 1024 * 1024
@@ -38,6 +39,19 @@ SPACES = {"local": g.Space.Space.Local, "model": g.Space.Space.Model}
 ENCODINGS = {"float32": g.Encoding.Encoding.Float32, "compact": g.Encoding.Encoding.Compact}
 _ENCODING_NAMES = {value: name for name, value in ENCODINGS.items()}
 _SPACE_NAMES = {value: name for name, value in SPACES.items()}
+
+BLEND_MODES = {"override": g.BlendMode.BlendMode.Override,
+               "additive": g.BlendMode.BlendMode.Additive}
+FADE_CURVES = {"linear": g.FadeCurve.FadeCurve.Linear,
+               "smoothstep": g.FadeCurve.FadeCurve.Smoothstep}
+_LOOP_NAMES = {value: name for name, value in LOOP_MODES.items()}
+_BLEND_NAMES = {value: name for name, value in BLEND_MODES.items()}
+_CURVE_NAMES = {value: name for name, value in FADE_CURVES.items()}
+# The keys of a layer, as in the JSON of `inbetween sample --composition` ("clip" for
+# "animation": a full clip name of the server's).
+_LAYER_KEYS = {"clip", "weight", "mode", "time_offset", "rate", "loop", "mask",
+               "reference_time", "fade"}
+_FADE_KEYS = {"start", "duration", "from", "to", "curve"}
 
 _MESSAGE_NAMES = {value: name for name, value in vars(g.Message.Message).items()
                   if not name.startswith("_")}
@@ -140,6 +154,8 @@ class Subscription:
     reloaded: bool = False  # sent because the clip's file was reloaded
     encoding: str = "float32"  # what the server chose: "compact" only when asked (1.3)
     compact: Optional[compact.CompactScheme] = None  # the quantisation of Compact frames
+    # 1.4: a composition subscription's layers (dicts, as CompositionState.layers); else empty.
+    composition: List[dict] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -155,6 +171,16 @@ class Frame:
     floats: List[float]
     model: List[ModelJoint] = dataclasses.field(default_factory=list)
     subscription: Optional[Subscription] = None  # the skeleton this frame was sampled with
+
+
+@dataclasses.dataclass
+class CompositionState:
+    """From CompositionChanged (1.4): the layers from `tick` on, as dicts in the form
+    subscribe(composition=...) takes, every default filled in."""
+    subscription_id: int
+    tick: int
+    time: float  # the composition time at that tick
+    layers: List[dict]
 
 
 @dataclasses.dataclass
@@ -181,6 +207,96 @@ def _matrix(a) -> Tuple[tuple, ...]:
     return (*rows, (0.0, 0.0, 0.0, 1.0))
 
 
+def _layer_to_wire(b: flatbuffers.Builder, layer: dict) -> int:
+    """A layer dict (the JSON format, "clip" naming the server's clip) as a CompositionLayer."""
+    unknown = set(layer) - _LAYER_KEYS
+    if unknown:
+        raise InbetweenError(f"unknown layer key(s) {sorted(unknown)} "
+                             f"(known: {sorted(_LAYER_KEYS)})")
+    if "clip" not in layer:
+        raise InbetweenError("a composition layer needs a 'clip'")
+    mode = layer.get("mode", "override")
+    loop = layer.get("loop", "loop")
+    if mode not in BLEND_MODES:
+        raise InbetweenError(f"unknown blend mode '{mode}' (override or additive)")
+    if loop not in LOOP_MODES:
+        raise InbetweenError(f"unknown loop mode '{loop}' (clamp, loop or pingpong)")
+    clip = b.CreateString(layer["clip"])
+    mask = None
+    if "mask" in layer:
+        m = layer["mask"]
+        if "root" in m:
+            root = b.CreateString(m["root"])
+            g.JointMask.Start(b)
+            g.JointMask.AddRoot(b, root)
+            mask = g.JointMask.End(b)
+        else:
+            joints = []
+            for name, weight in m.get("joints", {}).items():
+                n = b.CreateString(name)
+                g.MaskJoint.Start(b)
+                g.MaskJoint.AddName(b, n)
+                g.MaskJoint.AddWeight(b, weight)
+                joints.append(g.MaskJoint.End(b))
+            g.JointMask.StartJointsVector(b, len(joints))
+            for j in reversed(joints):
+                b.PrependUOffsetTRelative(j)
+            vector = b.EndVector()
+            g.JointMask.Start(b)
+            g.JointMask.AddJoints(b, vector)
+            mask = g.JointMask.End(b)
+    fade = None
+    if "fade" in layer:
+        f = layer["fade"]
+        unknown = set(f) - _FADE_KEYS
+        if unknown:
+            raise InbetweenError(f"unknown fade key(s) {sorted(unknown)}")
+        curve = f.get("curve", "linear")
+        if curve not in FADE_CURVES:
+            raise InbetweenError(f"unknown fade curve '{curve}' (linear or smoothstep)")
+        g.LayerFade.Start(b)
+        g.LayerFade.AddStart(b, f.get("start", 0.0))
+        g.LayerFade.AddDuration(b, f.get("duration", 0.0))
+        g.LayerFade.AddFromWeight(b, f.get("from", 0.0))
+        g.LayerFade.AddToWeight(b, f.get("to", 1.0))
+        g.LayerFade.AddCurve(b, FADE_CURVES[curve])
+        fade = g.LayerFade.End(b)
+    g.CompositionLayer.Start(b)
+    g.CompositionLayer.AddClip(b, clip)
+    g.CompositionLayer.AddWeight(b, layer.get("weight", 1.0))
+    g.CompositionLayer.AddMode(b, BLEND_MODES[mode])
+    g.CompositionLayer.AddTimeOffset(b, layer.get("time_offset", 0.0))
+    g.CompositionLayer.AddRate(b, layer.get("rate", 1.0))
+    g.CompositionLayer.AddLoopMode(b, LOOP_MODES[loop])
+    if mask is not None:
+        g.CompositionLayer.AddMask(b, mask)
+    if "reference_time" in layer:
+        g.CompositionLayer.AddReferenceTime(b, layer["reference_time"])
+    if fade is not None:
+        g.CompositionLayer.AddFade(b, fade)
+    return g.CompositionLayer.End(b)
+
+
+def _layer_from_wire(w) -> dict:
+    layer = {"clip": (w.Clip() or b"").decode(), "weight": w.Weight(),
+             "mode": _BLEND_NAMES.get(w.Mode(), "override"), "time_offset": w.TimeOffset(),
+             "rate": w.Rate(), "loop": _LOOP_NAMES.get(w.LoopMode(), "loop")}
+    m = w.Mask()
+    if m is not None:
+        if m.Root() is not None:
+            layer["mask"] = {"root": m.Root().decode()}
+        else:
+            layer["mask"] = {"joints": {m.Joints(i).Name().decode(): m.Joints(i).Weight()
+                                        for i in range(m.JointsLength())}}
+    if w.ReferenceTime() is not None:
+        layer["reference_time"] = w.ReferenceTime()
+    f = w.Fade()
+    if f is not None:
+        layer["fade"] = {"start": f.Start(), "duration": f.Duration(), "from": f.FromWeight(),
+                         "to": f.ToWeight(), "curve": _CURVE_NAMES.get(f.Curve(), "linear")}
+    return layer
+
+
 def _subscription(s) -> Subscription:
     sub = Subscription(
         id=s.SubscriptionId(), clip=(s.Clip() or b"").decode(), duration=s.Duration(),
@@ -196,6 +312,9 @@ def _subscription(s) -> Subscription:
         raise ProtocolError(f"subscription {sub.id} uses encoding {encoding}, which this client "
                             f"does not know")
     sub.encoding = _ENCODING_NAMES[encoding]
+    c = s.Composition()
+    if c is not None:
+        sub.composition = [_layer_from_wire(c.Layers(i)) for i in range(c.LayersLength())]
     if sub.encoding == "compact":
         if sub.space != "local":
             raise ProtocolError(f"subscription {sub.id} is Compact in model space, which the "
@@ -395,7 +514,9 @@ class Client:
             if rid == 0 and self._unsolicited(mtype, table):
                 continue
             if mtype == g.Message.Message.Error and rid == request_id:
-                self._raise_error(table)
+                # A refused request (a ChangePlayback or ChangeComposition names its
+                # subscription) leaves the subscription as it was.
+                self._raise_error(table, ends_subscription=False)
             if rid == request_id:
                 if mtype != expected:
                     raise ProtocolError(
@@ -420,11 +541,11 @@ class Client:
             self._raise_error(table)
         return False
 
-    def _raise_error(self, table) -> None:
+    def _raise_error(self, table, ends_subscription: bool = True) -> None:
         error = g.Error.Error()
         error.Init(table.Bytes, table.Pos)
         message = error.Message()
-        if error.SubscriptionId():
+        if error.SubscriptionId() and ends_subscription:
             self.subscriptions.pop(error.SubscriptionId(), None)
         if error.Fatal():
             self.close()
@@ -462,12 +583,23 @@ class Client:
                                   c.StartTime(), c.FloatCount()))
         return clips
 
-    def subscribe(self, clip: str, rate: float = 1.0, start_time: float = 0.0,
+    def subscribe(self, clip: Optional[str] = None, rate: float = 1.0, start_time: float = 0.0,
                   loop: str = "loop", space: str = "local",
                   joints: Optional[Sequence[str]] = None, send_hz: float = 0.0,
-                  paused: bool = False, encoding: str = "float32") -> Subscription:
+                  paused: bool = False, encoding: str = "float32",
+                  composition: Optional[Sequence[dict]] = None) -> Subscription:
         """encoding: "float32" or "compact" (protocol 1.3, space "local" only); a server
-        older than 1.3 sends float32 whatever was asked, as Subscription.encoding says."""
+        older than 1.3 sends float32 whatever was asked, as Subscription.encoding says.
+
+        composition (protocol 1.4): a list of layers instead of a clip, each a dict as in the
+        JSON of `inbetween sample --composition` with "clip" (a full clip name, every layer's
+        of one file) for "animation": {"clip": "DemoRig/wave", "weight": 0.3, "mode":
+        "additive", "time_offset": 0.1, "rate": 1.0, "loop": "loop", "mask": {"root": JOINT}
+        or {"joints": {JOINT: WEIGHT}}, "reference_time": T, "fade": {"start", "duration",
+        "from", "to", "curve"}}. rate, start_time and paused then drive the composition's
+        time, which Frame.clip_time reports."""
+        if clip is None and not composition:
+            raise InbetweenError("subscribe needs a clip or a composition")
         if loop not in LOOP_MODES:
             raise InbetweenError(f"unknown loop mode '{loop}' (clamp, loop or pingpong)")
         if space not in SPACES:
@@ -475,7 +607,17 @@ class Client:
         if encoding not in ENCODINGS:
             raise InbetweenError(f"unknown encoding '{encoding}' (float32 or compact)")
         b = flatbuffers.Builder(256)
-        clip_offset = b.CreateString(clip)
+        clip_offset = b.CreateString(clip) if not composition else None
+        composition_offset = None
+        if composition:
+            layers = [_layer_to_wire(b, layer) for layer in composition]
+            g.Composition.StartLayersVector(b, len(layers))
+            for layer in reversed(layers):
+                b.PrependUOffsetTRelative(layer)
+            vector = b.EndVector()
+            g.Composition.Start(b)
+            g.Composition.AddLayers(b, vector)
+            composition_offset = g.Composition.End(b)
         joints_offset = None
         if joints:
             names = [b.CreateString(j) for j in joints]
@@ -484,7 +626,10 @@ class Client:
                 b.PrependUOffsetTRelative(name)
             joints_offset = b.EndVector()
         g.Subscribe.Start(b)
-        g.Subscribe.AddClip(b, clip_offset)
+        if clip_offset is not None:
+            g.Subscribe.AddClip(b, clip_offset)
+        if composition_offset is not None:
+            g.Subscribe.AddComposition(b, composition_offset)
         g.Subscribe.AddRate(b, rate)
         g.Subscribe.AddStartTime(b, start_time)
         g.Subscribe.AddLoopMode(b, LOOP_MODES[loop])
@@ -529,6 +674,59 @@ class Client:
         p = g.PlaybackChanged.PlaybackChanged()
         p.Init(table.Bytes, table.Pos)
         return PlaybackState(p.SubscriptionId(), p.Tick(), p.Time(), p.Rate(), p.Paused())
+
+    def change_composition(self, subscription_id: int,
+                           set_weight: Optional[Tuple[int, float]] = None,
+                           add_layer: Optional[dict] = None,
+                           remove_layer: Optional[int] = None,
+                           crossfade_to: Optional[dict] = None, duration: float = 0.0,
+                           curve: str = "linear", restart: bool = False) -> CompositionState:
+        """Changes a composition subscription from the next tick on (protocol 1.4), exactly
+        one of: set_weight=(LAYER, WEIGHT), add_layer=LAYER, remove_layer=LAYER_INDEX, or
+        crossfade_to=LAYER over duration seconds (curve "linear" or "smoothstep"; restart: the
+        clip starts at the layer's time_offset when the fade starts). Layers are dicts as
+        subscribe(composition=...) takes; indices are 0-based in the order the last
+        CompositionState (or Subscription.composition) lists."""
+        given = [x is not None for x in (set_weight, add_layer, remove_layer, crossfade_to)]
+        if sum(given) != 1:
+            raise InbetweenError("change_composition takes exactly one of set_weight, "
+                                 "add_layer, remove_layer and crossfade_to")
+        if curve not in FADE_CURVES:
+            raise InbetweenError(f"unknown fade curve '{curve}' (linear or smoothstep)")
+        b = flatbuffers.Builder(256)
+        kinds = g.CompositionChange.CompositionChange
+        if set_weight is not None:
+            g.SetLayerWeight.Start(b)
+            g.SetLayerWeight.AddLayer(b, set_weight[0])
+            g.SetLayerWeight.AddWeight(b, set_weight[1])
+            kind, change = kinds.SetLayerWeight, g.SetLayerWeight.End(b)
+        elif add_layer is not None:
+            layer = _layer_to_wire(b, add_layer)
+            g.AddLayer.Start(b)
+            g.AddLayer.AddLayer(b, layer)
+            kind, change = kinds.AddLayer, g.AddLayer.End(b)
+        elif remove_layer is not None:
+            g.RemoveLayer.Start(b)
+            g.RemoveLayer.AddLayer(b, remove_layer)
+            kind, change = kinds.RemoveLayer, g.RemoveLayer.End(b)
+        else:
+            layer = _layer_to_wire(b, crossfade_to)
+            g.CrossfadeTo.Start(b)
+            g.CrossfadeTo.AddLayer(b, layer)
+            g.CrossfadeTo.AddDuration(b, duration)
+            g.CrossfadeTo.AddCurve(b, FADE_CURVES[curve])
+            g.CrossfadeTo.AddRestart(b, restart)
+            kind, change = kinds.CrossfadeTo, g.CrossfadeTo.End(b)
+        g.ChangeComposition.Start(b)
+        g.ChangeComposition.AddSubscriptionId(b, subscription_id)
+        g.ChangeComposition.AddChangeType(b, kind)
+        g.ChangeComposition.AddChange(b, change)
+        table = self._request(b, g.Message.Message.ChangeComposition,
+                              g.ChangeComposition.End(b), g.Message.Message.CompositionChanged)
+        c = g.CompositionChanged.CompositionChanged()
+        c.Init(table.Bytes, table.Pos)
+        return CompositionState(c.SubscriptionId(), c.Tick(), c.Time(),
+                                [_layer_from_wire(c.Layers(i)) for i in range(c.LayersLength())])
 
     def unsubscribe(self, subscription_id: int) -> None:
         b = flatbuffers.Builder(64)
