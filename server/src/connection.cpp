@@ -696,10 +696,11 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
   sub->start_tick = tick;
   if (!sub->composition) sub->state.prepare(*clip->prepared);
   server_.log->info("connection {} ({}): subscription {} to {}{} ({} joints, {}, {}, rate {})",
-                    id_, peer_, sub->id, escape_for_log(clip->name),
-                    sub->composition ? fmt::format(" and {} more layers",
-                                                   sub->composition->layers.size() - 1)
-                                     : std::string(), sub->joints.size(), protocol::space_name(space),
+                    id_, peer_, sub->id,
+                    sub->composition ? fmt::format("a composition of {} layers, the first ",
+                                                   sub->composition->layers.size())
+                                     : std::string(),
+                    escape_for_log(clip->name), sub->joints.size(), protocol::space_name(space),
                     protocol::loop_mode_name(loop), rate);
   send_subscribed(*sub, protocol::SubscribedReason::Subscribed, rid);
   add_subscription(std::move(sub_value));
