@@ -914,6 +914,10 @@ std::optional<Refusal> Connection::apply_change(Subscription& sub,
     if (!refusal.empty()) return Refusal{ErrorCode::OverBudget, refusal};
     return std::nullopt;
   };
+  // The envelope's verifier checks the nested union, but lets a tag without its table through.
+  if (change.change_type() != protocol::CompositionChange::NONE && change.change() == nullptr) {
+    return Refusal{ErrorCode::BadRequest, "the change names a kind but carries no table"};
+  }
   switch (change.change_type()) {
     case protocol::CompositionChange::SetLayerWeight: {
       const protocol::SetLayerWeight& set = *change.change_as_SetLayerWeight();

@@ -482,6 +482,87 @@ TEST_F(CompositionTest, MalformedCompositionsGetErrorsNamingWhatIsWrong) {
   ASSERT_TRUE(frame);
 }
 
+// What a client built on other code may send: ChangeComposition without a change, with a tag but
+// no table, with a tag from a newer protocol; a Subscribe whose composition has no layers.
+TEST_F(CompositionTest, RawMalformedChangesAreRefusedWithoutHarm) {
+  client::Client c = server_.connect();
+  Result<std::shared_ptr<const client::SubscriptionInfo>> sub =
+      c.subscribe(composition_options({{"walk"}}));
+  ASSERT_TRUE(sub.ok()) << sub.error().message;
+  RawSocket raw(server_.port());
+  ASSERT_TRUE(raw.send(hello_message()));
+  ASSERT_NE(envelope_of(raw.receive_message()), nullptr);  // Welcome
+  flatbuffers::FlatBufferBuilder subscribe;
+  protocol::finish_envelope(
+      subscribe, 2,
+      protocol::CreateSubscribe(subscribe, 0, 1.0f, 0.0, protocol::LoopMode::Loop,
+                                protocol::Space::Local, 0, 0.0, false, protocol::Encoding::Float32,
+                                protocol::CreateComposition(subscribe)));
+  ASSERT_TRUE(raw.send(subscribe));
+  const std::vector<std::uint8_t> no_layers = raw.receive_message();
+  const protocol::Envelope* e = envelope_of(no_layers);
+  ASSERT_NE(e, nullptr);
+  ASSERT_EQ(e->message_type(), protocol::Message::Error);
+  EXPECT_EQ(e->message_as_Error()->code(), protocol::ErrorCode::BadComposition);
+  EXPECT_NE(e->message_as_Error()->message()->str().find("no layer"), std::string::npos);
+
+  // Subscription 1 of the raw connection does not exist; make one to change.
+  flatbuffers::FlatBufferBuilder real;
+  const auto layer = protocol::CreateCompositionLayerDirect(real, "DemoRig/walk");
+  protocol::finish_envelope(
+      real, 3,
+      protocol::CreateSubscribe(
+          real, 0, 1.0f, 0.0, protocol::LoopMode::Loop, protocol::Space::Local, 0, 0.0, false,
+          protocol::Encoding::Float32,
+          protocol::CreateComposition(
+              real, real.CreateVector(
+                        std::vector<flatbuffers::Offset<protocol::CompositionLayer>>{layer}))));
+  ASSERT_TRUE(raw.send(real));
+  std::uint32_t id = 0;
+  for (int n = 0; n < 10 && id == 0; ++n) {
+    const std::vector<std::uint8_t> message = raw.receive_message();
+    const protocol::Envelope* m = envelope_of(message);
+    ASSERT_NE(m, nullptr);
+    if (m->message_type() == protocol::Message::Subscribed) {
+      id = m->message_as_Subscribed()->subscription_id();
+    }
+  }
+  ASSERT_NE(id, 0u);
+  auto expect_refused = [&](flatbuffers::FlatBufferBuilder& b, std::uint32_t rid,
+                            const std::string& text) {
+    ASSERT_TRUE(raw.send(b));
+    for (int n = 0; n < 50; ++n) {  // frames of the subscription come in between
+      const std::vector<std::uint8_t> message = raw.receive_message();
+      const protocol::Envelope* m = envelope_of(message);
+      ASSERT_NE(m, nullptr);
+      if (m->request_id() != rid) continue;
+      ASSERT_EQ(m->message_type(), protocol::Message::Error);
+      EXPECT_EQ(m->message_as_Error()->code(), protocol::ErrorCode::BadRequest);
+      EXPECT_EQ(m->message_as_Error()->subscription_id(), id);
+      EXPECT_NE(m->message_as_Error()->message()->str().find(text), std::string::npos)
+          << m->message_as_Error()->message()->str();
+      return;
+    }
+    ADD_FAILURE() << "no answer to request " << rid;
+  };
+  flatbuffers::FlatBufferBuilder none;
+  protocol::finish_envelope(none, 4, protocol::CreateChangeComposition(none, id));
+  expect_refused(none, 4, "needs a change");
+  flatbuffers::FlatBufferBuilder tag_only;
+  protocol::finish_envelope(
+      tag_only, 5,
+      protocol::CreateChangeComposition(tag_only, id, protocol::CompositionChange::SetLayerWeight));
+  expect_refused(tag_only, 5, "carries no table");
+  flatbuffers::FlatBufferBuilder future;
+  protocol::finish_envelope(
+      future, 6,
+      protocol::CreateChangeComposition(future, id, static_cast<protocol::CompositionChange>(99),
+                                        protocol::CreateRemoveLayer(future, 0).Union()));
+  expect_refused(future, 6, "needs a change");
+  // The other connection's composition streams on.
+  ASSERT_TRUE(next_frame(c));
+}
+
 TEST(CompositionBudget, ACompositionCostsTheJointsOfEveryLayer) {
   server::ServerConfig config = test_config();
   const std::size_t joints = demo::make_demo_asset().skeleton.joint_count();
