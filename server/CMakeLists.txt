@@ -9,8 +9,8 @@ add_library(inbetween_server
   src/frame_encoder.cpp
   src/metrics.cpp
   src/outbox.cpp
-  src/server.cpp
   src/served_composition.cpp
+  src/server.cpp
   src/shared_frame.cpp
   src/tick_evaluator.cpp
   src/tick_scheduler.cpp

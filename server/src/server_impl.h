@@ -13,8 +13,8 @@
 #include <map>
 #include <memory>
 #include <mutex>
-#include <span>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -93,7 +93,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
  private:
   asio::awaitable<void> read_loop(std::shared_ptr<Connection> self);
   asio::awaitable<void> read_websocket();
-  // A complete WebSocket message, with room for the size prefix in front: verified and handled
+  // A complete WebSocket message, kWebSocketHeadroom free bytes in front: verified and handled
   // as a TCP message is.
   void on_websocket_message(std::span<std::uint8_t> message_with_prefix_room);
   // Queues a WebSocket control frame (a Pong) to go out before the next batch's messages.
@@ -115,7 +115,6 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void on_subscribe(std::uint32_t request_id, const protocol::Subscribe& subscribe);
   void on_change_playback(std::uint32_t request_id, const protocol::ChangePlayback& change);
   void on_unsubscribe(std::uint32_t request_id, const protocol::Unsubscribe& unsubscribe);
-  void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
   void on_change_composition(std::uint32_t request_id, const protocol::ChangeComposition& change);
   // Applies one change to a composition subscription's layers at composition time now_s, or
   // refuses it leaving them unchanged.
@@ -124,6 +123,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // What a subscription costs the budgets (a composition: the joints every layer samples).
   SubscriptionCost cost_for(const Subscription& sub, const LibraryClip& clip,
                             double send_hz) const;
+  void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
   void send_error(protocol::ErrorCode code, const std::string& message, std::uint32_t request_id,
                   std::uint32_t subscription_id = 0);
   void send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
@@ -336,6 +336,8 @@ struct Server::Impl {
   TickPlan plan;
   std::vector<std::uint32_t> order;
   std::vector<TickEvaluator::Instance> instances;
+  // Where each group's instances start (a composition has one per layer).
+  std::vector<std::size_t> first_instance;
   // The frame of each group of the plan, while the tick delivers them.
   std::vector<SharedFrame*> group_frames;
   // Scratch for a Compact frame's quantised joints.
@@ -345,5 +347,3 @@ struct Server::Impl {
 };
 
 }  // namespace inbetween::server
-  // Where each group's instances start (a composition has one per layer).
-  std::vector<std::size_t> first_instance;
