@@ -185,16 +185,17 @@ TEST(DemoGlb, HasTheBodyAsAMeshSkinnedToAll58Joints) {
   EXPECT_EQ(model.animations.size(), 3u);
 }
 
-// Our importer takes every node as a joint (gltf_import.h), so the body's node comes back as a
-// 59th joint, unanimated, after the 58 joints and the clips exactly as they were.
-TEST(DemoGlb, ImportsAsTheDemoJointsAndClipsFollowedByTheBodyNode) {
+// Our importer takes every node as a joint (gltf_import.h) except a trailing, unanimated one the
+// exporter marks as drawing the skeleton (extras.inbetween_joint = false): the body's node. So the
+// file imports as the demo's 58 joints and its clips exactly as they were.
+TEST(DemoGlb, ImportsAsTheDemoJointsAndClips) {
   const Demo demo;
   const std::vector<std::uint8_t>& glb = demo::demo_glb();
   Result<Asset> loaded = gltf::load_memory(glb, "DemoRig", /*binary=*/true);
   ASSERT_TRUE(loaded.ok()) << loaded.error().message;
   const Skeleton& a = loaded->skeleton;
   const Skeleton& b = demo.asset.skeleton;
-  ASSERT_EQ(a.joint_count(), b.joint_count() + 1);
+  ASSERT_EQ(a.joint_count(), b.joint_count());
   for (std::size_t j = 0; j < b.joint_count(); ++j) {
     EXPECT_EQ(a.joint_names()[j], b.joint_names()[j]);
     EXPECT_EQ(a.parents()[j], b.parents()[j]);
@@ -202,8 +203,7 @@ TEST(DemoGlb, ImportsAsTheDemoJointsAndClipsFollowedByTheBodyNode) {
     EXPECT_EQ(a.rest_pose()[j].rotation, b.rest_pose()[j].rotation);
     EXPECT_EQ(a.rest_pose()[j].scale, b.rest_pose()[j].scale);
   }
-  EXPECT_EQ(a.joint_names().back(), "DemoRigBody");
-  EXPECT_EQ(a.parents().back(), kNoParent);
+  EXPECT_EQ(a.joint_names().back(), b.joint_names().back()) << "no DemoRigBody joint";
 
   ASSERT_EQ(loaded->clips.size(), demo.asset.clips.size());
   for (std::size_t c = 0; c < demo.asset.clips.size(); ++c) {

@@ -450,7 +450,8 @@ class ModelBuilder {
   // The mesh, its material and its skin (whose joints are every node of the skeleton, in joint
   // order, so JOINTS_0 holds joint indices), drawn by a node of its own at the end of the node
   // list. That node is a scene root without a transform: glTF ignores a skinned mesh node's
-  // transform and its parents', and its validator warns when either is there.
+  // transform and its parents', and its validator warns when either is there. It is marked as not
+  // a joint, so the file imports with the skeleton it was written from.
   void add_skinned_mesh(const SkinnedMesh& mesh) {
     tinygltf::Primitive primitive;
     primitive.mode = TINYGLTF_MODE_TRIANGLES;
@@ -505,6 +506,11 @@ class ModelBuilder {
     node.name = mesh.name;
     node.mesh = int(model_.meshes.size() - 1);
     node.skin = int(model_.skins.size() - 1);
+    // Tells our importer, which makes every node a joint, that this one draws the skeleton
+    // rather than being a bone of it (gltf_import.cpp: kNotAJointExtra).
+    tinygltf::Value::Object extras;
+    extras["inbetween_joint"] = tinygltf::Value(false);
+    node.extras = tinygltf::Value(std::move(extras));
     model_.nodes.push_back(std::move(node));
     model_.scenes.at(0).nodes.push_back(int(model_.nodes.size() - 1));
   }

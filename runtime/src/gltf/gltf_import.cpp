@@ -33,6 +33,7 @@
 #include <glm/gtc/quaternion.hpp>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <string_view>
 #include <utility>
 #include <vector>
@@ -251,7 +252,14 @@ struct NodeDesc {
   std::int32_t parent = kNoParent;
   std::int32_t mesh = -1;
   Transform rest;
+  bool has_children = false;
+  // extras.inbetween_joint is false: a node that draws the skeleton (the exporter's skinned-mesh
+  // node), not a bone of it.
+  bool marked_not_a_joint = false;
 };
+
+// The extra our exporter puts on its skinned-mesh node (gltf_export.cpp).
+constexpr const char* kNotAJointExtra = "inbetween_joint";
 
 struct SamplerDesc {
   int input = -1;
@@ -300,6 +308,10 @@ class Importer {
   Status check_accessors();
   Status check_meshes();
   Status check_nodes();
+  // The nodes that are joints: all of them but trailing ones marked not a joint (kNotAJointExtra)
+  // that stand alone (no parent, no children) and that no animation targets. Only trailing ones,
+  // so that every other node keeps its index as its joint index.
+  std::size_t skeleton_node_count() const;
   Status check_animations();
   Status run_tinygltf(bool binary, const fs::path& base_dir);
   Status check_loaded_model();
@@ -971,6 +983,10 @@ Status Importer::check_nodes() {
     Result<Transform> rest = node_rest_pose(node, where);
     if (!rest) return rest.error();
     desc.rest = *rest;
+    if (const auto extras = node.find("extras"); extras != node.end() && extras->is_object()) {
+      const auto flag = extras->find(kNotAJointExtra);
+      desc.marked_not_a_joint = flag != extras->end() && flag->is_boolean() && !flag->get<bool>();
+    }
     joint_name_bytes_ += desc.name.size();
   }
   if (joint_name_bytes_ > options_.max_name_bytes) {
@@ -994,9 +1010,26 @@ Status Importer::check_nodes() {
         return fail("node ", c, " is a child of both node ", nodes_[c].parent, " and node ", i);
       }
       nodes_[c].parent = static_cast<std::int32_t>(i);
+      nodes_[i].has_children = true;
     }
   }
   return {};
+}
+
+std::size_t Importer::skeleton_node_count() const {
+  std::size_t count = nodes_.size();
+  while (count > 1) {
+    const NodeDesc& last = nodes_[count - 1];
+    if (!last.marked_not_a_joint || last.parent != kNoParent || last.has_children) break;
+    const auto targets_it = [&](const AnimationDesc& animation) {
+      return std::ranges::any_of(animation.channels, [&](const ChannelDesc& channel) {
+        return std::size_t(channel.node) == count - 1;
+      });
+    };
+    if (std::ranges::any_of(animations_, targets_it)) break;
+    --count;
+  }
+  return count;
 }
 
 Status Importer::check_animations() {
@@ -1456,7 +1489,7 @@ Result<Asset> Importer::run(std::span<const std::uint8_t> bytes, bool binary,
   std::vector<std::string> names;
   std::vector<std::int32_t> parents;
   std::vector<Transform> rest;
-  for (const NodeDesc& node : nodes_) {
+  for (const NodeDesc& node : std::span(nodes_).first(skeleton_node_count())) {
     names.push_back(node.name);
     parents.push_back(node.parent);
     rest.push_back(node.rest);
