@@ -155,8 +155,10 @@ test("the client library: paused start, seek, rate, ping and latency, unsubscrib
 test("watch --reconnect rides out a server restart and resumes the clip where it was", async () => {
   const first = await startServer();
   let second = null;
+  // 150 frames: the server is stopped after the 10th, and the 140 left (2.3 s of ticks) must
+  // outlast the stop on a busy machine, or the watch ends before the restart it is to ride out.
   const child = spawn(process.execPath, [CLI, "watch", "DemoRig/walk", "--url", first.url,
-                                         "--count", "40", "--json", "--reconnect", "--timeout", "10"]);
+                                         "--count", "150", "--json", "--reconnect", "--timeout", "10"]);
   let stdout = "", stderr = "";
   child.stderr.on("data", (d) => (stderr += d));
   const exited = new Promise((resolve) => child.once("exit", resolve));
@@ -176,7 +178,7 @@ test("watch --reconnect rides out a server restart and resumes the clip where it
     await second?.stop();
   }
   const frames = stdout.trimEnd().split("\n").map((l) => JSON.parse(l));
-  assert.equal(frames.length, 40);
+  assert.equal(frames.length, 150);
   assert.match(stderr, /the connection was lost; reconnected to .* \(1\)/);
   // The new subscription starts at sequence 0, at the clip time the last frame showed.
   const restart = frames.findIndex((f, i) => i > 0 && f.sequence === 0);
