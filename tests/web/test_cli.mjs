@@ -40,14 +40,17 @@ function byClipTime(stdout) {
 }
 
 async function compareWatch(args, count = 40) {
+  // Node starts slower than the C++ client (more so under the sanitizers), so it watches 1.5 s
+  // more: its window then covers the C++ client's, and their frames share clip times.
+  const longer = count + 90;
   const [mine, theirs] = await Promise.all([
-    node("watch", ...args, "--url", server.url, "--count", String(count), "--json"),
+    node("watch", ...args, "--url", server.url, "--count", String(longer), "--json"),
     cpp("watch", ...args, "--server", server.address, "--count", String(count), "--json"),
   ]);
   assert.equal(mine.code, 0, mine.stderr);
   assert.equal(theirs.code, 0, theirs.stderr);
   const a = byClipTime(mine.stdout), b = byClipTime(theirs.stdout);
-  assert.equal(mine.stdout.trimEnd().split("\n").length, count);
+  assert.equal(mine.stdout.trimEnd().split("\n").length, longer);
   const common = [...a.keys()].filter((t) => b.has(t));
   // Both start at clip time 0 and play at the tick rate; a busy machine may drop a frame or two.
   assert.ok(common.length >= count / 2, `only ${common.length} common clip times`);
