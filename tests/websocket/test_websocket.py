@@ -303,6 +303,35 @@ class WebSocketTest(unittest.TestCase):
         self.assertEqual(close_code(raw.read_frames_until_close()), 1002)
         raw.close()
 
+    def test_a_message_trickled_byte_by_byte_is_cut_off(self):
+        # The server runs with --request-timeout 3: a message begun and not finished within it
+        # holds a connection slot at no cost to its sender, so it is closed (Timeout, 1008).
+        raw = RawWebSocket(self.server.host, self.server.port)
+        raw.send_frame(0x2, hello())
+        key = b"\x37\xfa\x21\x3d"
+        raw.sock.sendall(bytes([0x82, 0x80 | 100]) + key)  # a 100-byte message, then a trickle
+        started = time.monotonic()
+        for _ in range(12):
+            try:
+                raw.sock.sendall(b"\x00")
+            except OSError:
+                break
+            time.sleep(0.5)
+            if time.monotonic() - started > 6:
+                break
+        frames = raw.read_frames_until_close()
+        self.assertEqual(close_code(frames), 1008)
+        errors = [p for op, p in frames if op == 0x2 and read_envelope(p)[1] == g.Message.Message.Error]
+        self.assertTrue(errors, frames)
+        error = g.Error.Error()
+        table = read_envelope(errors[-1])[2]
+        error.Init(table.Bytes, table.Pos)
+        self.assertEqual(error.Code(), g.ErrorCode.ErrorCode.Timeout)
+        # Cut off as a trickle, not as an idle connection (both are Timeouts).
+        self.assertIn(b"still incomplete", error.Message())
+        self.assertLess(time.monotonic() - started, 9)
+        raw.close()
+
     def test_fragments_beyond_the_limit_are_refused(self):
         raw = RawWebSocket(self.server.host, self.server.port)
         raw.send_frame(0x2, b"", fin=False)
