@@ -89,6 +89,34 @@ void touch_floats(const flatbuffers::Vector<float>* v) {
   for (float value : *v) g_sink += value == value ? 1 : 2;
 }
 
+// A composition layer (1.4), every field, as the server's served_composition.cpp reads them.
+void read_layer(const CompositionLayer* layer) {
+  if (layer == nullptr) return;
+  touch(layer->clip());
+  g_sink += layer->weight() == layer->weight() && layer->rate() > 0 && layer->time_offset() > 0;
+  g_sink += std::uint64_t(layer->mode()) + std::uint64_t(layer->loop_mode());
+  if (layer->reference_time().has_value()) g_sink += *layer->reference_time() > 0;
+  if (const JointMask* mask = layer->mask()) {
+    touch(mask->root());
+    if (mask->joints() != nullptr) {
+      for (const MaskJoint* joint : *mask->joints()) {
+        if (joint == nullptr) continue;
+        touch(joint->name());
+        g_sink += joint->weight() > 0;
+      }
+    }
+  }
+  if (const LayerFade* fade = layer->fade()) {
+    g_sink += fade->start() > 0 && fade->duration() > 0 && fade->from_weight() < fade->to_weight();
+    g_sink += std::uint64_t(fade->curve());
+  }
+}
+
+void read_layers(const flatbuffers::Vector<flatbuffers::Offset<CompositionLayer>>* layers) {
+  if (layers == nullptr) return;
+  for (const CompositionLayer* layer : *layers) read_layer(layer);
+}
+
 void read_message(const Envelope& envelope) {
   g_sink += envelope.request_id();
   const Message type = envelope.message_type();
@@ -127,6 +155,25 @@ void read_message(const Envelope& envelope) {
       touch(m.joints());
       g_sink += std::uint64_t(m.loop_mode()) + std::uint64_t(m.space()) + m.paused();
       g_sink += m.rate() == m.rate() && m.send_hz() == m.send_hz() && m.start_time() >= 0;
+      if (const Composition* composition = m.composition()) read_layers(composition->layers());
+      break;
+    }
+    case Message::ChangeComposition: {
+      const ChangeComposition& m = *envelope.message_as_ChangeComposition();
+      g_sink += m.subscription_id() + std::uint64_t(m.change_type());
+      if (const SetLayerWeight* c = m.change_as_SetLayerWeight()) g_sink += c->layer() + (c->weight() > 0);
+      if (const AddLayer* c = m.change_as_AddLayer()) read_layer(c->layer());
+      if (const RemoveLayer* c = m.change_as_RemoveLayer()) g_sink += c->layer();
+      if (const CrossfadeTo* c = m.change_as_CrossfadeTo()) {
+        read_layer(c->layer());
+        g_sink += (c->duration() > 0) + std::uint64_t(c->curve()) + c->restart();
+      }
+      break;
+    }
+    case Message::CompositionChanged: {
+      const CompositionChanged& m = *envelope.message_as_CompositionChanged();
+      g_sink += m.subscription_id() + m.tick() + (m.time() > 0);
+      read_layers(m.layers());
       break;
     }
     case Message::Subscribed: {
@@ -138,6 +185,7 @@ void read_message(const Envelope& envelope) {
       touch_scalars(m.joints());
       touch_structs(m.rest_pose());
       g_sink += m.subscription_id() + m.tick();
+      if (const Composition* composition = m.composition()) read_layers(composition->layers());
       if (m.encoding() == Encoding::Compact) {
         auto scheme = read_compact_scheme(m.compact(), m.joints() ? m.joints()->size() : 0);
         g_compact.scheme.reset();
