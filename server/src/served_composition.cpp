@@ -125,26 +125,14 @@ std::optional<Refusal> resolve_layer(const blend::LayerSpec& spec, const ClipLib
                                clip->name, first_clip->name)};
   }
   const Skeleton& skeleton = clip->skeleton();
-  blend::Layer layer;
-  layer.time_offset_s = spec.time_offset_s;
-  layer.rate = spec.rate;
-  layer.loop = spec.loop;
-  layer.weight = spec.weight;
-  layer.mode = spec.mode;
-  layer.reference_time_s = spec.reference_time_s;
-  layer.fade = spec.fade;
-  if (spec.mask_root || spec.mask_joints) {
-    Result<blend::JointMask> mask = spec.mask_root
-                                        ? blend::mask_of_subtree(skeleton, *spec.mask_root)
-                                        : blend::mask_of_joints(skeleton, *spec.mask_joints);
-    if (!mask) {
-      // An unknown name is the common case; a repeated one is a bad request.
-      const bool unknown = mask.error().message.find("has no joint") != std::string::npos;
-      return Refusal{unknown ? ErrorCode::UnknownJoint : ErrorCode::BadRequest,
-                     fmt::format("mask of clip '{}': {}", clip->name, mask.error().message)};
-    }
-    layer.mask = std::move(*mask);
+  Result<blend::JointMask> mask = blend::mask_of(spec, skeleton);
+  if (!mask) {
+    // An unknown name is the common case; a repeated one is a bad request.
+    const bool unknown = mask.error().message.find("has no joint") != std::string::npos;
+    return Refusal{unknown ? ErrorCode::UnknownJoint : ErrorCode::BadRequest,
+                   fmt::format("mask of clip '{}': {}", clip->name, mask.error().message)};
   }
+  blend::Layer layer = blend::layer_of(spec, 0, std::move(*mask));
   out.reference.clear();
   if (spec.mode == blend::BlendMode::kAdditive) {
     out.reference.resize(skeleton.joint_count());

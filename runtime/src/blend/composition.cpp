@@ -93,10 +93,8 @@ Status check_fade(const Fade& fade) {
 }
 
 Result<Layer> resolve_layer(const LayerSpec& spec, const Asset& asset) {
-  Layer layer;
   Result<std::size_t> clip = find_clip(asset, spec.animation);
   if (!clip) return clip.error();
-  layer.clip_index = *clip;
   if (!std::isfinite(spec.time_offset_s)) return make_error("time_offset is not finite");
   if (!(std::abs(spec.rate) <= 1000.0f)) {
     return make_error("rate ", spec.rate, " is not a finite number within ±1000");
@@ -116,26 +114,32 @@ Result<Layer> resolve_layer(const LayerSpec& spec, const Asset& asset) {
   if (spec.mask_root && spec.mask_joints) {
     return make_error("a mask names either a root or joints, not both");
   }
-  if (spec.mask_root) {
-    Result<JointMask> mask = mask_of_subtree(asset.skeleton, *spec.mask_root);
-    if (!mask) return make_error("mask: ", mask.error().message);
-    layer.mask = std::move(*mask);
-  } else if (spec.mask_joints) {
-    Result<JointMask> mask = mask_of_joints(asset.skeleton, *spec.mask_joints);
-    if (!mask) return make_error("mask: ", mask.error().message);
-    layer.mask = std::move(*mask);
-  }
+  Result<JointMask> mask = mask_of(spec, asset.skeleton);
+  if (!mask) return make_error("mask: ", mask.error().message);
+  return layer_of(spec, *clip, std::move(*mask));
+}
+
+}  // namespace
+
+Result<JointMask> mask_of(const LayerSpec& spec, const Skeleton& skeleton) {
+  if (spec.mask_root) return mask_of_subtree(skeleton, *spec.mask_root);
+  if (spec.mask_joints) return mask_of_joints(skeleton, *spec.mask_joints);
+  return JointMask{};
+}
+
+Layer layer_of(const LayerSpec& spec, std::size_t clip_index, JointMask mask) {
+  Layer layer;
+  layer.clip_index = clip_index;
   layer.time_offset_s = spec.time_offset_s;
   layer.rate = spec.rate;
   layer.loop = spec.loop;
   layer.weight = spec.weight;
   layer.mode = spec.mode;
+  layer.mask = std::move(mask);
   layer.reference_time_s = spec.reference_time_s;
   layer.fade = spec.fade;
   return layer;
 }
-
-}  // namespace
 
 Result<Composition> resolve(std::span<const LayerSpec> layers, const Asset& asset) {
   if (layers.empty()) return make_error("a composition needs at least one layer");

@@ -113,6 +113,13 @@ struct LayerSpec {
   std::optional<Fade> fade;
 };
 
+// The mask spec names, on skeleton (mask_of_subtree or mask_of_joints); empty (every joint 1)
+// when it names none.
+Result<JointMask> mask_of(const LayerSpec& spec, const Skeleton& skeleton);
+// spec's playback, weight, mode, reference time and fade, as a layer of clip clip_index with mask.
+// Checks nothing: resolve() and the server check spec first.
+Layer layer_of(const LayerSpec& spec, std::size_t clip_index, JointMask mask);
+
 // Resolves names against the asset and checks every value: at least one layer, each animation
 // found, weight and rate finite (weight in [0, 1], |rate| ≤ 1000), offsets finite, masks valid.
 // Errors name the layer (1-based) and what is wrong.
