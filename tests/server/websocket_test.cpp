@@ -45,13 +45,7 @@ class RawWebSocket {
   bool send(const flatbuffers::FlatBufferBuilder& builder) {
     const std::span<const std::uint8_t> body = builder.GetBufferSpan().subspan(4);
     const std::array<std::uint8_t, 4> mask{0x11, 0x22, 0x33, 0x44};
-    std::array<std::uint8_t, 14> header;
-    const std::size_t n =
-        websocket::encode_header(websocket::Opcode::kBinary, body.size(), header, &mask);
-    std::vector<std::uint8_t> frame(header.begin(), header.begin() + std::ptrdiff_t(n));
-    frame.insert(frame.end(), body.begin(), body.end());
-    websocket::apply_mask(std::span(frame).subspan(n), mask);
-    return socket_.send(frame);
+    return socket_.send(websocket::whole_frame(websocket::Opcode::kBinary, body, &mask));
   }
 
   // Reads frames until a Close: the binary messages before it, and its code (0: none came).

@@ -174,13 +174,7 @@ class Connection {
     const std::array<std::uint8_t, 4> key{std::uint8_t(mask_state_), std::uint8_t(mask_state_ >> 8),
                                           std::uint8_t(mask_state_ >> 16),
                                           std::uint8_t(mask_state_ >> 24)};
-    std::array<std::uint8_t, 14> header;
-    const std::size_t header_size =
-        websocket::encode_header(websocket::Opcode::kBinary, body.size(), header, &key);
-    std::vector<std::uint8_t> frame(header.begin(), header.begin() + std::ptrdiff_t(header_size));
-    frame.insert(frame.end(), body.begin(), body.end());
-    websocket::apply_mask(std::span(frame).subspan(header_size), key);
-    return frame;
+    return websocket::whole_frame(websocket::Opcode::kBinary, body, &key);
   }
 
   // read_loop for a WebSocket: each binary message gets its size prefix back in the reader's

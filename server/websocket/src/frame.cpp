@@ -239,13 +239,18 @@ std::size_t encode_header(Opcode opcode, std::uint64_t payload_size,
   return at;
 }
 
-std::vector<std::uint8_t> control_frame(Opcode opcode, std::span<const std::uint8_t> payload) {
-  const std::span<const std::uint8_t> body = payload.first(std::min(payload.size(), kMaxControlPayload));
+std::vector<std::uint8_t> whole_frame(Opcode opcode, std::span<const std::uint8_t> payload,
+                                      const std::array<std::uint8_t, 4>* mask) {
   std::array<std::uint8_t, 14> header;
-  const std::size_t header_size = encode_header(opcode, body.size(), header);
+  const std::size_t header_size = encode_header(opcode, payload.size(), header, mask);
   std::vector<std::uint8_t> frame(header.begin(), header.begin() + std::ptrdiff_t(header_size));
-  frame.insert(frame.end(), body.begin(), body.end());
+  frame.insert(frame.end(), payload.begin(), payload.end());
+  if (mask) apply_mask(std::span(frame).subspan(header_size), *mask);
   return frame;
+}
+
+std::vector<std::uint8_t> control_frame(Opcode opcode, std::span<const std::uint8_t> payload) {
+  return whole_frame(opcode, payload.first(std::min(payload.size(), kMaxControlPayload)));
 }
 
 std::vector<std::uint8_t> close_frame(CloseCode code, std::string_view reason) {

@@ -119,6 +119,10 @@ std::size_t encode_header(Opcode opcode, std::uint64_t payload_size,
                           std::span<std::uint8_t, 14> out,
                           const std::array<std::uint8_t, 4>* mask = nullptr);
 
+// A whole unfragmented frame carrying payload, masked with mask when given (a client's frames).
+std::vector<std::uint8_t> whole_frame(Opcode opcode, std::span<const std::uint8_t> payload,
+                                      const std::array<std::uint8_t, 4>* mask = nullptr);
+
 // A whole unmasked Close frame: code, then reason (cut to fit the 125-byte control payload).
 std::vector<std::uint8_t> close_frame(CloseCode code, std::string_view reason);
 // A whole unmasked control frame (Pong, Ping) carrying payload (at most 125 bytes).
