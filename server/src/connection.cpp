@@ -742,15 +742,20 @@ void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedRe
   push_control(copy_of(b));
 }
 
-void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePlayback& change) {
-  auto it = subs_.find(change.subscription_id());
+std::map<std::uint32_t, SubscriptionRef>::iterator Connection::find_subscription(
+    std::uint32_t subscription_id, std::uint32_t rid) {
+  auto it = subs_.find(subscription_id);
   if (it == subs_.end()) {
-    send_error(
-        ErrorCode::UnknownSubscription,
-        "no subscription " + std::to_string(change.subscription_id()) + " on this connection", rid,
-        change.subscription_id());
-    return;
+    send_error(ErrorCode::UnknownSubscription,
+               "no subscription " + std::to_string(subscription_id) + " on this connection", rid,
+               subscription_id);
   }
+  return it;
+}
+
+void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePlayback& change) {
+  auto it = find_subscription(change.subscription_id(), rid);
+  if (it == subs_.end()) return;
   if (!change.paused() && !change.seek_time() && !change.rate()) {
     send_error(ErrorCode::BadRequest,
                "ChangePlayback changes nothing: set paused, seek_time or rate", rid, it->first);
@@ -783,14 +788,8 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
 }
 
 void Connection::on_unsubscribe(std::uint32_t rid, const protocol::Unsubscribe& request) {
-  auto it = subs_.find(request.subscription_id());
-  if (it == subs_.end()) {
-    send_error(
-        ErrorCode::UnknownSubscription,
-        "no subscription " + std::to_string(request.subscription_id()) + " on this connection", rid,
-        request.subscription_id());
-    return;
-  }
+  auto it = find_subscription(request.subscription_id(), rid);
+  if (it == subs_.end()) return;
   server_.log->info("connection {} ({}): subscription {} to {} ended", id_, peer_, it->first,
                     escape_for_log(subscription(it->second).clip->name));
   // No frame of it may follow the answer.
@@ -1010,14 +1009,8 @@ std::optional<Refusal> Connection::apply_change(Subscription& sub,
 
 void Connection::on_change_composition(std::uint32_t rid,
                                        const protocol::ChangeComposition& change) {
-  auto it = subs_.find(change.subscription_id());
-  if (it == subs_.end()) {
-    send_error(
-        ErrorCode::UnknownSubscription,
-        "no subscription " + std::to_string(change.subscription_id()) + " on this connection", rid,
-        change.subscription_id());
-    return;
-  }
+  auto it = find_subscription(change.subscription_id(), rid);
+  if (it == subs_.end()) return;
   Subscription& sub = subscription(it->second);
   if (!sub.composition) {
     send_error(ErrorCode::BadRequest,

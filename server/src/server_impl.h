@@ -113,6 +113,10 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void on_hello(std::uint32_t request_id, const protocol::Hello& hello);
   void on_list_clips(std::uint32_t request_id);
   void on_subscribe(std::uint32_t request_id, const protocol::Subscribe& subscribe);
+  // The client's subscription of that id; else end() after an UnknownSubscription error answering
+  // the request.
+  std::map<std::uint32_t, SubscriptionRef>::iterator find_subscription(std::uint32_t subscription_id,
+                                                                       std::uint32_t request_id);
   void on_change_playback(std::uint32_t request_id, const protocol::ChangePlayback& change);
   void on_unsubscribe(std::uint32_t request_id, const protocol::Unsubscribe& unsubscribe);
   void on_change_composition(std::uint32_t request_id, const protocol::ChangeComposition& change);
