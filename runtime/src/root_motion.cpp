@@ -48,6 +48,21 @@ double yaw_of(const glm::dquat& q) {
   return wrap_angle(2.0 * std::atan2(q.y, q.w));
 }
 
+GroundFrame ground_frame_of(const Transform& root_local) {
+  return {{double(root_local.translation.x), 0.0, double(root_local.translation.z)},
+          yaw_of(glm::dquat(root_local.rotation))};
+}
+
+Transform with_ground_frame(const Transform& root_local, const GroundFrame& ground) {
+  Transform out = root_local;
+  out.translation.x = float(ground.position.x);
+  out.translation.z = float(ground.position.z);
+  const double turn = ground.yaw_rad - yaw_of(glm::dquat(root_local.rotation));
+  const glm::dquat about_y(std::cos(turn / 2.0), 0.0, std::sin(turn / 2.0), 0.0);
+  out.rotation = glm::quat(glm::normalize(about_y * glm::dquat(root_local.rotation)));
+  return out;
+}
+
 Result<std::int32_t> motion_root(const Clip& clip, const Skeleton& skeleton,
                                  std::string_view name) {
   if (!name.empty()) {
@@ -119,13 +134,32 @@ GroundFrame RootMotion::delta(double from_s, double to_s, LoopMode mode) const {
 }
 
 Transform RootMotion::in_place(const Transform& root_local) const {
-  Transform out = root_local;
-  out.translation.x = float(start_.position.x);
-  out.translation.z = float(start_.position.z);
-  const double turn = start_.yaw_rad - yaw_of(glm::dquat(root_local.rotation));
-  const glm::dquat about_y(std::cos(turn / 2.0), 0.0, std::sin(turn / 2.0), 0.0);
-  out.rotation = glm::quat(glm::normalize(about_y * glm::dquat(root_local.rotation)));
-  return out;
+  return with_ground_frame(root_local, start_);
+}
+
+SampledRootMotion::SampledRootMotion(const Transform& root_at_start, const Transform& root_at_end)
+    : start_(ground_frame_of(root_at_start)),
+      start_inverse_(inverse(start_)),
+      cycle_(compose(start_inverse_, ground_frame_of(root_at_end))) {}
+
+GroundFrame SampledRootMotion::within_loop(const Transform& root_local) const {
+  return compose(start_inverse_, ground_frame_of(root_local));
+}
+
+GroundFrame SampledRootMotion::delta(const GroundFrame& from_within, std::int64_t loops,
+                                     const GroundFrame& to_within) const {
+  // Between two frames only the loops between them count, so the figures stay as exact after
+  // hours of playback as in the first loop.
+  const GroundFrame wraps = loops >= 0 ? power(cycle_, loops) : inverse(power(cycle_, -loops));
+  return compose(inverse(from_within), compose(wraps, to_within));
+}
+
+std::int64_t loops_between(double from_playback_s, double from_clip_s, double to_playback_s,
+                           double to_clip_s, double duration_s) {
+  if (!(duration_s > 0.0)) return 0;
+  const double from = std::round((from_playback_s - from_clip_s) / duration_s);
+  const double to = std::round((to_playback_s - to_clip_s) / duration_s);
+  return std::int64_t(to - from);
 }
 
 }  // namespace inbetween

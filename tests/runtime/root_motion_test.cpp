@@ -8,6 +8,8 @@
 #include <numbers>
 #include <random>
 
+#include "inbetween/reference_evaluator.h"
+
 namespace inbetween {
 namespace {
 
@@ -116,6 +118,46 @@ TEST(RootMotion, InPlaceKeepsHeightPitchAndRollAndTakesGroundAndYawFromTheStart)
   EXPECT_NEAR(yaw_of(glm::dquat(still.rotation)), 0.0, 1e-6);
   // What is left is the pitch alone.
   EXPECT_TRUE(same_rotation(still.rotation, quat_from_axis_angle({1, 0, 0}, 0.4f), 1e-6f));
+}
+
+// The server's way (SampledRootMotion, from root transforms sampled at the mapped clip times)
+// against RootMotion's (its own sampling, whole loops from the playback times), over chains of
+// frames that cross wraps forward and backward.
+TEST(SampledRootMotion, EqualsRootMotionOverChainsOfFrames) {
+  const Walker w;
+  const RootMotion motion(w.clip, w.skeleton, 0);
+  auto root_at = [&](double playback_s, LoopMode mode) {
+    Pose pose;
+    reference::sample_clip(w.clip, w.skeleton, playback_s, mode, pose);
+    return pose.local[0];
+  };
+  const SampledRootMotion sampled(root_at(w.clip.start_time(), LoopMode::kClamp),
+                                  root_at(w.clip.end_time(), LoopMode::kClamp));
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> step(-0.4, 0.7);
+  for (const LoopMode mode : {LoopMode::kClamp, LoopMode::kLoop, LoopMode::kPingPong}) {
+    double from = -1.3;
+    for (int frame = 0; frame < 200; ++frame) {
+      const double to = from + step(rng);
+      const double from_clip = map_time(from, w.clip.start_time(), w.clip.duration(), mode);
+      const double to_clip = map_time(to, w.clip.start_time(), w.clip.duration(), mode);
+      const std::int64_t loops =
+          mode == LoopMode::kLoop ? loops_between(from, from_clip, to, to_clip, w.clip.duration())
+                                  : 0;
+      const GroundFrame got = sampled.delta(sampled.within_loop(root_at(from, mode)), loops,
+                                            sampled.within_loop(root_at(to, mode)));
+      const GroundFrame want = motion.delta(from, to, mode);
+      ASSERT_NEAR(got.position.x, want.position.x, 1e-6) << to_string(mode) << " " << from;
+      ASSERT_NEAR(got.position.z, want.position.z, 1e-6) << to_string(mode) << " " << from;
+      ASSERT_NEAR(std::remainder(got.yaw_rad - want.yaw_rad, 2 * kPi), 0.0, 1e-6);
+      from = to;
+    }
+  }
+  // And in place alike.
+  const Transform moved = root_at(0.37, LoopMode::kClamp);
+  const Transform a = motion.in_place(moved), b = sampled.in_place(moved);
+  EXPECT_EQ(a.translation, b.translation);
+  EXPECT_TRUE(same_rotation(a.rotation, b.rotation, 1e-7f));
 }
 
 }  // namespace

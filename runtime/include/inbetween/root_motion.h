@@ -36,6 +36,12 @@ GroundFrame inverse(const GroundFrame& a);
 // twist part (a half turn about a horizontal axis).
 double yaw_of(const glm::dquat& q);
 
+// The ground frame of a root's local transform: its X and Z, and the yaw of its rotation.
+GroundFrame ground_frame_of(const Transform& root_local);
+
+// root_local with its ground frame replaced by ground's: height, pitch and roll stay.
+Transform with_ground_frame(const Transform& root_local, const GroundFrame& ground);
+
 // The motion root: the named joint, or without a name the highest joint (fewest ancestors; the
 // first of equals) that the clip translates. Errors name what is missing.
 Result<std::int32_t> motion_root(const Clip& clip, const Skeleton& skeleton,
@@ -65,5 +71,32 @@ class RootMotion {
   const Track* rotation_ = nullptr;
   GroundFrame start_, start_inverse_, cycle_;  // cycle_: start-to-end motion of one loop
 };
+
+// Root motion from root transforms sampled elsewhere (the server's batch pass samples them with
+// the rest of the pose): the root's local transform at the clip's start and at its end fix one
+// loop's motion; each frame then gives the root's transform at the clip time its playback time
+// mapped to, and the number of whole loops between two frames. Equal to RootMotion on the same
+// samples (tests/runtime/root_motion_test.cpp).
+class SampledRootMotion {
+ public:
+  SampledRootMotion(const Transform& root_at_start, const Transform& root_at_end);
+
+  // Where within a loop a sampled root is: its ground frame relative to the clip's start.
+  GroundFrame within_loop(const Transform& root_local) const;
+  // The motion from one frame to the next, in the frame of the first: loops is the number of
+  // loop wraps between them (positive forward, negative backward; 0 unless the mode is kLoop).
+  GroundFrame delta(const GroundFrame& from_within, std::int64_t loops,
+                    const GroundFrame& to_within) const;
+  // The root with its ground motion taken out (as RootMotion::in_place).
+  Transform in_place(const Transform& root_local) const { return with_ground_frame(root_local, start_); }
+
+ private:
+  GroundFrame start_, start_inverse_, cycle_;
+};
+
+// The loop wraps between two playback times of a clip, from the clip times they were sampled at:
+// the whole loops by which (playback − clip time) differs, 0 for a clip of no duration.
+std::int64_t loops_between(double from_playback_s, double from_clip_s, double to_playback_s,
+                           double to_clip_s, double duration_s);
 
 }  // namespace inbetween
