@@ -2,7 +2,6 @@
 
 #include <array>
 #include <cassert>
-#include <cmath>
 #include <functional>
 
 #include "blend_kernels.h"
@@ -23,45 +22,17 @@ bool overlaps(std::span<T> a, std::span<const Transform> b) {
 bool unit_weight(float w) { return w >= 0.0f && w <= 1.0f; }
 
 // The kernel of the batch evaluator's active target (the portable one where a target has none).
-detail::OverrideBlend active_override_blend() {
-  static const std::array<detail::OverrideBlend, 5> kernels = [] {
-    std::array<detail::OverrideBlend, 5> table{};
-    const detail::OverrideBlend fallback = detail::override_blend_for(batch::SimdTarget::kScalar);
+detail::Blend active_blend() {
+  static const std::array<detail::Blend, 5> kernels = [] {
+    std::array<detail::Blend, 5> table{};
+    const detail::Blend fallback = detail::blend_for(batch::SimdTarget::kScalar);
     for (std::size_t t = 0; t < table.size(); ++t) {
-      table[t] = detail::override_blend_for(batch::SimdTarget(t));
+      table[t] = detail::blend_for(batch::SimdTarget(t));
       if (table[t] == nullptr) table[t] = fallback;
     }
     return table;
   }();
   return kernels[std::size_t(batch::active_simd_target())];
-}
-
-// slerp(identity, d, w) on the shortest arc for a unit quaternion d, as x, y, z, w.
-glm::quat partial_rotation(glm::quat d, float w) {
-  if (d.w < 0.0f) d = -d;
-  const float sin_half = std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
-  if (sin_half == 0.0f) return glm::quat(1.0f, 0.0f, 0.0f, 0.0f);
-  const float half = std::atan2(sin_half, d.w);
-  const float k = std::sin(w * half) / sin_half;
-  return glm::quat(std::cos(w * half), k * d.x, k * d.y, k * d.z);
-}
-
-void apply_additive(const BlendLayer& layer, Transform* out, std::size_t joint_count) {
-  for (std::size_t j = 0; j < joint_count; ++j) {
-    const float w =
-        layer.joint_weights.empty() ? layer.weight : layer.weight * layer.joint_weights[j];
-    if (!(w > 0.0f)) continue;
-    const Transform& x = layer.local[j];
-    const Transform& r = layer.reference[j];
-    Transform& o = out[j];
-    const glm::quat delta = glm::normalize(quat_mul(quat_conjugate(r.rotation), x.rotation));
-    o.rotation = glm::normalize(quat_mul(o.rotation, partial_rotation(delta, w)));
-    o.translation += w * (x.translation - r.translation);
-    for (int k = 0; k < 3; ++k) {
-      const float ratio = r.scale[k] == 0.0f ? 1.0f : x.scale[k] / r.scale[k];
-      o.scale[k] *= 1.0f + w * (ratio - 1.0f);
-    }
-  }
 }
 
 }  // namespace
@@ -106,13 +77,7 @@ Status BlendJob::validate() const {
 
 void BlendJob::run() const {
   assert(validate());
-  const std::size_t n = output.size();
-  active_override_blend()(layers.data(), layers.size(), rest_pose.data(), output.data(), n);
-  for (const BlendLayer& layer : layers) {
-    if (layer.mode == BlendMode::kAdditive && layer.weight > 0.0f) {
-      apply_additive(layer, output.data(), n);
-    }
-  }
+  active_blend()(layers.data(), layers.size(), rest_pose.data(), output.data(), output.size());
 }
 
 }  // namespace inbetween::blend

@@ -1,5 +1,5 @@
-// The override blend's SIMD kernels, one table per target (blend_kernels.cpp), chosen by the
-// batch evaluator's active SIMD target so that forcing a target forces it here too.
+// The blend's SIMD kernels, one per target (blend_kernels.cpp), chosen by the batch evaluator's
+// active SIMD target so that forcing a target forces it here too.
 #pragma once
 
 #include <cstddef>
@@ -9,14 +9,14 @@
 
 namespace inbetween::blend::detail {
 
-// Blends the override layers among layers[0, layer_count) into out[0, joint_count): normalised
-// weighted sums, rotations flipped onto the first contributing layer's hemisphere; rest pose
-// where the total weight is 0. Additive layers are skipped (blend_job.cpp applies them).
-using OverrideBlend = void (*)(const BlendLayer* layers, std::size_t layer_count,
-                               const Transform* rest_pose, Transform* out,
-                               std::size_t joint_count);
+// Blends layers[0, layer_count) into out[0, joint_count) as BlendJob::run() documents: the
+// override layers' normalised weighted sums (rotations flipped onto the first contributing
+// layer's hemisphere; the rest pose where the total weight is 0), then each additive layer in
+// order. The input is trusted (BlendJob::validate()).
+using Blend = void (*)(const BlendLayer* layers, std::size_t layer_count,
+                       const Transform* rest_pose, Transform* out, std::size_t joint_count);
 
 // The kernel of one target, or null when it is not compiled in or this CPU cannot run it.
-OverrideBlend override_blend_for(batch::SimdTarget target);
+Blend blend_for(batch::SimdTarget target);
 
 }  // namespace inbetween::blend::detail
