@@ -7,6 +7,7 @@ add_library(inbetween_server
   src/http_session.cpp
   src/websocket_connection.cpp
   src/frame_encoder.cpp
+  src/frame_extras.cpp
   src/metrics.cpp
   src/outbox.cpp
   src/served_composition.cpp

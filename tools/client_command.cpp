@@ -16,6 +16,8 @@
 //   library file ("DemoRig", or a clip of it such as "DemoRig/walk"), and each layer's animation
 //   is a clip of that file ("walk" becomes "DemoRig/walk"; a full "DemoRig/walk" is kept). Frames
 //   print as for a clip, with the composition time as clip time.
+//   With --root-motion [--root-joint NAME] (protocol 1.5) the root streams in place and each frame
+//   prints its ground motion; events a frame crossed print with it (frame_json.h says how).
 //
 // Other files add subcommands to `client` (record, replay, …): each finds or creates the `client`
 // command (find_or_add_subcommand), so registration order does not matter.
@@ -87,6 +89,8 @@ struct WatchOptions {
   std::vector<std::string> joints;
   std::string encoding = "float32";
   std::string composition;
+  bool root_motion = false;
+  std::string root_joint;
 };
 
 // The layers of a composition file as the client sends them: animations named within the file
@@ -133,6 +137,7 @@ void print_frames(const WatchOptions& options, NextFrame next_frame) {
   // reconnect brings a new subscription.
   std::shared_ptr<const client::SubscriptionInfo> named;  // held, so its address is not reused
   std::vector<std::string> joint_names;
+  std::vector<PrintedFrame::Event> events;
   for (std::uint64_t n = 0; options.count == 0 || n < options.count; ++n) {
     auto next = next_frame(frame_timeout);
     if (!next) fail(next.error().message);
@@ -155,6 +160,17 @@ void print_frames(const WatchOptions& options, NextFrame next_frame) {
     printed.model = frame.model;
     printed.float_names = sub.float_names;
     printed.floats = frame.floats;
+    if (frame.root_motion) {
+      const client::RootMotionDelta& m = *frame.root_motion;
+      printed.root_motion = PrintedFrame::Motion{
+          sub.root_motion_joint >= 0 ? std::string_view(sub.skeleton.joint_names()[std::size_t(
+                                           sub.root_motion_joint)])
+                                     : std::string_view(),
+          m.translation, m.yaw_rad, m.position_x, m.position_z, m.yaw_total_rad};
+    }
+    events.clear();
+    for (const client::FrameEvent& e : frame.events) events.push_back({e.name, e.time_s, e.layer});
+    printed.events = events;
     std::cout << printer.line(printed) << '\n';
     std::cout.flush();
   }
@@ -199,6 +215,7 @@ void run_watch(const WatchOptions& options) {
   if (!options.composition.empty()) {
     subscribe.composition = composition_layers(options.composition, options.clip, *loop);
   }
+  if (options.root_motion) subscribe.root_motion = options.root_joint;
   if (options.reconnect) return run_watch_reconnecting(options, subscribe);
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
@@ -256,6 +273,13 @@ const CommandRegistration registration([](CLI::App& app) {
       ->add_option("--composition", watch->composition,
                    "A blend of CLIP's file's clips, as `sample --composition` reads it (JSON)")
       ->check(CLI::ExistingFile);
+  watch_cmd->add_flag("--root-motion", watch->root_motion,
+                      "Stream the root in place and print its ground motion (protocol 1.5)");
+  watch_cmd
+      ->add_option("--root-joint", watch->root_joint,
+                   "With --root-motion: the motion root (default: the highest joint the clip "
+                   "translates)")
+      ->needs("--root-motion");
   watch_cmd->callback([watch] { run_watch(*watch); });
 });
 

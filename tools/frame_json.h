@@ -10,12 +10,17 @@
 // tick, and the server's monotonic clock at its instant, in nanoseconds); floats names each
 // morph weight and float property by Subscribed.float_names ({} when the clip has none).
 // float32 values are printed by their shortest text ("0.1", not "0.10000000149011612").
+// (1.5) A root-motion frame adds "root_motion": {"joint": NAME, "translation": [x, 0, z], "yaw":
+// RADIANS, "position": [X, 0, Z], "heading": RADIANS} (the motion since the previous frame as
+// `sample --root-motion` prints it, then the sum of every frame's), and a frame that crossed
+// events adds "events": [{"name": NAME, "time": T, "layer": N}, …], both after "floats".
 //
 // Text, one line per frame:
 //   CLIP  seq N  tick N  clip T s  J joints  JOINT t(x, y, z) r(x, y, z, w)  floats NAME=V …
 // JOINT is the one that moved most since the previous line (the first joint on the first line),
 // or every joint when the frame carries only some of the skeleton (`--joints`); in model space
-// it shows p(x, y, z), the joint's position. "floats …" appears when the clip has any.
+// it shows p(x, y, z), the joint's position. "floats …" appears when the clip has any;
+// "motion d(x, z) yaw Y  at (X, Z) heading H" with root motion; "events NAME@T …" when crossed.
 #pragma once
 
 #include <charconv>
@@ -25,6 +30,7 @@
 #include <cstdlib>
 #include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -58,6 +64,21 @@ struct PrintedFrame {
   std::span<const glm::mat4> model;          // model space: one per joint (else empty)
   std::span<const std::string> float_names;  // one per floats entry
   std::span<const float> floats;
+  // (1.5) A root-motion frame's motion and root joint.
+  struct Motion {
+    std::string_view joint;
+    glm::vec3 translation{0.0f};
+    float yaw_rad = 0.0f;
+    double position_x = 0.0, position_z = 0.0, heading_rad = 0.0;
+  };
+  std::optional<Motion> root_motion;
+  // (1.5) Events crossed since the previous frame.
+  struct Event {
+    std::string_view name;
+    double time_s = 0.0;
+    unsigned layer = 0;
+  };
+  std::span<const Event> events;
 };
 
 namespace detail {
@@ -131,6 +152,23 @@ inline std::string frame_json_line(const PrintedFrame& f) {
   out["tick"] = f.tick;
   out["time_ns"] = f.time_ns;
   out["floats"] = std::move(floats);
+  if (f.root_motion) {
+    const PrintedFrame::Motion& m = *f.root_motion;
+    nlohmann::ordered_json motion;
+    motion["joint"] = m.joint;
+    motion["translation"] = detail::triple(m.translation);
+    motion["yaw"] = tidy(m.yaw_rad);
+    motion["position"] = {m.position_x, 0.0, m.position_z};
+    motion["heading"] = m.heading_rad;
+    out["root_motion"] = std::move(motion);
+  }
+  if (!f.events.empty()) {
+    nlohmann::ordered_json events = nlohmann::ordered_json::array();
+    for (const PrintedFrame::Event& e : f.events) {
+      events.push_back({{"name", e.name}, {"time", e.time_s}, {"layer", e.layer}});
+    }
+    out["events"] = std::move(events);
+  }
   return out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
@@ -174,6 +212,20 @@ class FramePrinter {
       for (std::size_t k = 0; k < f.floats.size() && k < f.float_names.size(); ++k) {
         std::snprintf(buffer, sizeof buffer, "=%.3f", f.floats[k]);
         text += " " + f.float_names[k] + buffer;
+      }
+    }
+    if (f.root_motion) {
+      const PrintedFrame::Motion& m = *f.root_motion;
+      std::snprintf(buffer, sizeof buffer, "  motion d(%.4f, %.4f) yaw %.4f  at (%.3f, %.3f) heading %.3f",
+                    m.translation.x, m.translation.z, m.yaw_rad, m.position_x, m.position_z,
+                    m.heading_rad);
+      text += buffer;
+    }
+    if (!f.events.empty()) {
+      text += "  events";
+      for (const PrintedFrame::Event& e : f.events) {
+        std::snprintf(buffer, sizeof buffer, "@%.3f", e.time_s);
+        text += " " + std::string(e.name) + buffer;
       }
     }
     previous_local_.assign(f.local.begin(), f.local.end());

@@ -404,8 +404,10 @@ void encode_compact_pose_frame(flatbuffers::FlatBufferBuilder& b, const FrameHea
   writer.finish();
   flatbuffers::Offset<flatbuffers::Vector<float>> float_vector;
   if (!floats.empty()) float_vector = b.CreateVector(floats.data(), floats.size());
+  const auto events = write_frame_events(b, h);
   PoseFrameBuilder frame(b);
   add_frame_scalars(b, frame, h, fields);
+  add_frame_extras(frame, h, events);
   if (!base.pose.empty()) frame.add_compact_base(base.sequence);
   frame.add_compact(stream);
   frame.add_floats(float_vector);

@@ -1,5 +1,6 @@
 #include "inbetween/protocol/pose_codec.h"
 
+#include <algorithm>
 #include <cassert>
 #include <cstring>
 #include <vector>
@@ -17,8 +18,10 @@ flatbuffers::Offset<PoseFrame> finish_pose_frame(
     flatbuffers::Offset<flatbuffers::Vector<const Transform*>> local,
     flatbuffers::Offset<flatbuffers::Vector<const Affine*>> model,
     flatbuffers::Offset<flatbuffers::Vector<float>> floats, HeaderFields fields) {
+  const auto events = write_frame_events(b, h);
   PoseFrameBuilder frame(b);
   add_frame_scalars(b, frame, h, fields);
+  add_frame_extras(frame, h, events);
   frame.add_floats(floats);
   frame.add_model(model);
   frame.add_local(local);
@@ -39,6 +42,28 @@ void add_frame_scalars(flatbuffers::FlatBufferBuilder& b, PoseFrameBuilder& fram
   } else {
     frame.add_sequence(h.sequence);
   }
+}
+
+flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<FrameEvent>>> write_frame_events(
+    flatbuffers::FlatBufferBuilder& b, const FrameHeader& h) {
+  if (h.extras == nullptr || h.extras->events.empty()) return {};
+  // At most a few per frame (events_crossed caps them): a small array on the stack.
+  constexpr std::size_t kMaxEvents = 256;
+  flatbuffers::Offset<FrameEvent> events[kMaxEvents];
+  const std::size_t n = std::min(h.extras->events.size(), kMaxEvents);
+  for (std::size_t k = 0; k < n; ++k) {
+    const FrameEventView& e = h.extras->events[k];
+    const auto name = b.CreateString(e.name.data(), e.name.size());
+    events[k] = CreateFrameEvent(b, name, e.time_s, e.layer);
+  }
+  return b.CreateVector(events, n);
+}
+
+void add_frame_extras(PoseFrameBuilder& frame, const FrameHeader& h,
+                      flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<FrameEvent>>> events) {
+  if (h.extras == nullptr) return;
+  if (h.extras->root_motion != nullptr) frame.add_root_motion(h.extras->root_motion);
+  if (!events.IsNull()) frame.add_events(events);
 }
 
 void add_frame_subscription_id(flatbuffers::FlatBufferBuilder& b, PoseFrameBuilder& frame,
@@ -185,6 +210,7 @@ void encode_subscribed(flatbuffers::FlatBufferBuilder& b, std::uint32_t request_
   s.add_encoding(c.encoding);
   s.add_compact(compact);
   s.add_composition(c.composition);
+  s.add_root_motion_joint(c.root_motion_joint);
   finish_envelope(b, request_id, s.Finish());
 }
 

@@ -7,6 +7,7 @@
 
 #include "inbetween/demo_rig.h"
 #include "inbetween/loader/load_animation_file.h"
+#include "inbetween/root_motion.h"
 
 namespace inbetween::server {
 
@@ -68,6 +69,9 @@ Result<std::shared_ptr<const LibraryFile>> build_library_file(Asset asset, fs::p
     entry->prepared = std::move(*prepared);
     entry->float_names = float_names_of(clip, *rig);
     entry->compact = compact_scheme_of(*entry->prepared, *rig);
+    const std::span<const ClipEvent> events = events_of(asset, i);
+    entry->events.assign(events.begin(), events.end());
+    if (Result<std::int32_t> root = motion_root(clip, *rig); root) entry->motion_root = *root;
     file->clips.push_back(std::move(entry));
   }
   return std::shared_ptr<const LibraryFile>(std::move(file));

@@ -672,6 +672,14 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
     return;
   }
   sub->composition = std::move(composition);
+  if (const protocol::RootMotionRequest* motion = request.root_motion()) {
+    sub->root_motion = std::make_unique<RootMotionStream>();
+    if (motion->joint()) sub->root_motion->requested_joint = motion->joint()->str();
+    if (std::optional<Refusal> refusal = resolve_root_motion_of(*sub, clip.get())) {
+      send_error(refusal->code, refusal->message, rid);
+      return;
+    }
+  }
   sub->cost = cost_for(*sub, *clip, send_hz);
   bool count_limit = false;
   if (const std::string refusal =
@@ -732,6 +740,7 @@ void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedRe
     content.encoding = protocol::Encoding::Compact;
     content.compact = sub.compact.get();
   }
+  if (sub.root_motion) content.root_motion_joint = sub.root_motion->joint;
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
   if (sub.composition) {
@@ -775,7 +784,11 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
   Subscription& sub = subscription(it->second);
   const std::uint64_t tick = server_.next_tick;
   const double hz = server_.config.tick_hz;
-  if (change.seek_time()) sub.playback.seek(tick, hz, *change.seek_time());
+  // A seek is not motion, nor does it cross events: the next frame starts a chain.
+  if (change.seek_time()) {
+    sub.playback.seek(tick, hz, *change.seek_time());
+    sub.chain.live = false;
+  }
   if (change.rate()) sub.playback.set_rate(tick, hz, *change.rate());
   if (change.paused()) sub.playback.set_paused(tick, hz, *change.paused());
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
@@ -845,6 +858,13 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
       }
     }
     if (status) status = resolve_joints(*next, sub.requested_joints, joints);
+    if (status && sub.root_motion) {
+      // The new version's skeleton may number joints differently: choose the root again.
+      sub.root_motion->joint = -1;
+      if (std::optional<Refusal> refusal = resolve_root_motion_of(sub, next.get())) {
+        status = make_error(refusal->message);
+      }
+    }
     // The unsent frame was built from the old version: it must not follow the new skeleton.
     outbox_.discard_frame(id);
     if (!status) {
@@ -870,6 +890,12 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     if (closed_) return;
     ++it;
   }
+}
+
+std::optional<Refusal> Connection::resolve_root_motion_of(Subscription& sub,
+                                                          const LibraryClip* clip) {
+  if (sub.composition) return resolve_root_motion(clips_of(*sub.composition), *sub.root_motion);
+  return resolve_root_motion(std::span<const LibraryClip* const>(&clip, 1), *sub.root_motion);
 }
 
 SubscriptionCost Connection::cost_for(const Subscription& sub, const LibraryClip& clip,
@@ -1029,6 +1055,11 @@ void Connection::on_change_composition(std::uint32_t rid,
   ServedComposition& composition = *sub.composition;
   prepare_scratch(composition);
   sub.clip = composition.layers.front().clip;
+  if (sub.root_motion) {
+    // Layers of the same skeleton, and the root chosen at subscribe stays: this cannot fail.
+    [[maybe_unused]] const std::optional<Refusal> refusal = resolve_root_motion_of(sub, sub.clip.get());
+    assert(!refusal);
+  }
   if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
   server_.charge(peer_address_, sub.cost, -1);
   sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(hz));

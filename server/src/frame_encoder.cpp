@@ -18,11 +18,17 @@ void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, Buf
                                       : sizeof(protocol::Affine);
   // Big enough for the frame and the builder's scratch: it never grows, and the buffer moves
   // into the SharedFrame as it is.
-  flatbuffers::FlatBufferBuilder b(n * joint_bytes + pose.floats.size() * sizeof(float) + 512,
-                                   &pool);
+  std::size_t extras_bytes = 0;
+  if (fields.extras != nullptr) {
+    extras_bytes = sizeof(protocol::RootMotion) + 8;
+    for (const protocol::FrameEventView& e : fields.extras->events) extras_bytes += e.name.size() + 40;
+  }
+  flatbuffers::FlatBufferBuilder b(
+      n * joint_bytes + pose.floats.size() * sizeof(float) + extras_bytes + 512, &pool);
   // Id and sequence 0 but stored (HeaderFields::kPatchable): every subscriber's frame has this
   // one layout, and head_for() patches the two fields in a copy of the head.
-  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s};
+  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s,
+                                     fields.extras};
   const std::span<const std::uint32_t> joints =
       fields.all_joints ? std::span<const std::uint32_t>() : fields.joints;
   if (fields.compact != nullptr) {

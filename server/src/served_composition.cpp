@@ -272,8 +272,11 @@ void append_instances(ServedComposition& composition, double time_s,
 }
 
 void blend_layers(ServedComposition& composition, double time_s, const TickEvaluator& evaluator,
-                  std::size_t first_instance, bool model_space) {
+                  std::size_t first_instance, bool model_space, RootMotionStream* root_motion,
+                  bool chained) {
   const Skeleton& skeleton = composition.first_clip().skeleton();
+  GroundFrame motion;  // the weighted sum of the override layers' root motions
+  double motion_weight = 0.0;
   for (std::size_t l = 0; l < composition.layers.size(); ++l) {
     const ServedLayer& layer = composition.layers[l];
     blend::BlendLayer& b = composition.blend_layers[l];
@@ -282,11 +285,55 @@ void blend_layers(ServedComposition& composition, double time_s, const TickEvalu
     b.joint_weights = layer.layer.mask.weights;
     b.mode = layer.layer.mode;
     b.reference = layer.reference;
+    if (root_motion == nullptr) continue;
+    // The layer's pose with its root in place, and the root's motion on the layer's time line.
+    std::vector<Transform>& in_place = root_motion->layer_poses[l];
+    std::copy(b.local.begin(), b.local.end(), in_place.begin());
+    const std::size_t j = std::size_t(root_motion->joint);
+    RootTracker& tracker = root_motion->trackers[l];
+    const double layer_time = layer.layer.time_offset_s + double(layer.layer.rate) * time_s;
+    const GroundFrame delta = tracker.advance(
+        in_place[j], layer_time, sampled_time(*layer.clip->prepared, layer_time, layer.layer.loop),
+        layer.layer.loop, layer.clip->clip().duration(), chained);
+    in_place[j] = tracker.motion.in_place(in_place[j]);
+    b.local = in_place;
+    if (layer.layer.mode == blend::BlendMode::kAdditive) continue;
+    const double w = double(b.weight) * (b.joint_weights.empty() ? 1.0 : double(b.joint_weights[j]));
+    motion.position += w * delta.position;
+    motion.yaw_rad += w * delta.yaw_rad;
+    motion_weight += w;
   }
   const blend::BlendJob job{composition.blend_layers, skeleton.rest_pose(), composition.pose};
   assert(job.validate().ok());
   job.run();
   if (model_space) local_to_model(skeleton, composition.pose, composition.model);
+  if (root_motion != nullptr) {
+    if (motion_weight > 0.0) {
+      motion.position /= motion_weight;
+      motion.yaw_rad /= motion_weight;
+    }
+    root_motion->record(motion);
+  }
+}
+
+void append_crossed_events(const ServedComposition& composition, double from_s, double to_s,
+                           std::vector<EventCrossing>& crossings,
+                           std::vector<protocol::FrameEventView>& out) {
+  for (std::size_t l = 0; l < composition.layers.size(); ++l) {
+    const ServedLayer& layer = composition.layers[l];
+    // A layer faded out (a crossfade's source, a weight set to 0) is not seen: nor are its events.
+    if (!(layer.layer.weight_at(to_s) > 0.0f)) continue;
+    const double rate = double(layer.layer.rate);
+    append_crossed_events(*layer.clip, layer.layer.loop, layer.layer.time_offset_s + rate * from_s,
+                          layer.layer.time_offset_s + rate * to_s, std::uint16_t(l), crossings,
+                          out);
+  }
+}
+
+std::vector<const LibraryClip*> clips_of(const ServedComposition& composition) {
+  std::vector<const LibraryClip*> clips;
+  for (const ServedLayer& layer : composition.layers) clips.push_back(layer.clip.get());
+  return clips;
 }
 
 }  // namespace inbetween::server

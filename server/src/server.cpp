@@ -332,16 +332,32 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
     SharedFrame& frame = shared_frames.acquire();
     const std::size_t i = first_instance[k];
     SampledPose pose{evaluator.local(i), evaluator.model(i), evaluator.floats(i)};
+    Subscription& leader = *scheduler.table().find(g.leader);
+    RootMotionStream* root_motion = leader.root_motion.get();
+    const bool model_space = g.space == protocol::Space::Model;
+    frame_events.clear();
     if (g.composition) {
-      ServedComposition& composition = *scheduler.table().find(g.leader)->composition;
-      const bool model_space = g.space == protocol::Space::Model;
-      blend_layers(composition, g.time_s, evaluator, i, model_space);
+      ServedComposition& composition = *leader.composition;
+      blend_layers(composition, g.time_s, evaluator, i, model_space, root_motion, g.chained);
       pose = {composition.pose, model_space ? std::span<const glm::mat4>(composition.model)
                                             : std::span<const glm::mat4>(),
               {}};
+      if (g.chained) append_crossed_events(composition, g.from_s, g.time_s, crossings, frame_events);
+    } else {
+      if (root_motion != nullptr) {
+        put_root_in_place(*root_motion, *g.clip, pose.local, g.time_s, g.clip_time_s, g.loop,
+                          g.chained, model_space);
+        pose.local = root_motion->pose;
+        if (model_space) pose.model = root_motion->model;
+      }
+      if (g.chained) {
+        append_crossed_events(*g.clip, g.loop, g.from_s, g.time_s, 0, crossings, frame_events);
+      }
     }
-    const FrameFields fields{tick,        time_ns,      g.clip_time_s, g.space,
-                             *g.joints,   g.all_joints, g.compact};
+    const protocol::FrameExtras extras{root_motion ? &root_motion->wire : nullptr, frame_events};
+    const bool has_extras = extras.root_motion != nullptr || !frame_events.empty();
+    const FrameFields fields{tick,      time_ns,      g.clip_time_s, g.space,
+                             *g.joints, g.all_joints, g.compact,     has_extras ? &extras : nullptr};
     if (quantized.size() < g.joints->size()) quantized.resize(g.joints->size());
     encode_shared_frame(pose, fields, frame_pool, quantized, frame);
     group_frames[order[k]] = &frame;

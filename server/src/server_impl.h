@@ -125,6 +125,8 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::optional<Refusal> apply_change(Subscription& sub, const protocol::ChangeComposition& change,
                                       double now_s);
   // What a subscription costs the budgets (a composition: the joints every layer samples).
+  // (1.5) Resolves sub.root_motion against its clip (clip) or its composition's layers.
+  std::optional<Refusal> resolve_root_motion_of(Subscription& sub, const LibraryClip* clip);
   SubscriptionCost cost_for(const Subscription& sub, const LibraryClip& clip,
                             double send_hz) const;
   void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
@@ -346,6 +348,9 @@ struct Server::Impl {
   std::vector<SharedFrame*> group_frames;
   // Scratch for a Compact frame's quantised joints.
   std::vector<protocol::QuantizedJoint> quantized;
+  // A frame's event crossings and the events it reports (scratch, grow-only).
+  std::vector<EventCrossing> crossings;
+  std::vector<protocol::FrameEventView> frame_events;
   // Scratch for replies.
   flatbuffers::FlatBufferBuilder reply_builder{4 * 1024};
 };

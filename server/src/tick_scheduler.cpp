@@ -63,8 +63,17 @@ std::uint64_t bits_of(double d) {
 }
 
 // What makes two subscribers' frames equal but for id and sequence.
-bool same_frame(const TickPlan::Group& g, const Subscription& sub, double clip_time_s) {
-  if (g.composition || sub.composition) return false;
+bool same_frame(const TickPlan::Group& g, const Subscription& sub, double time_s,
+                double clip_time_s) {
+  if (g.composition || sub.solo()) return false;
+  // A clip's events are those of the frame's interval: only members with the same interval (the
+  // same previous playback time and mapping, so the same crossings) share a frame.
+  if (!sub.clip->events.empty() &&
+      (g.chained != sub.chain.live || g.loop != sub.loop ||
+       (g.chained && (bits_of(g.from_s) != bits_of(sub.chain.time_s) ||
+                      bits_of(g.time_s) != bits_of(time_s))))) {
+    return false;
+  }
   return g.clip == sub.clip.get() && bits_of(g.clip_time_s) == bits_of(clip_time_s) &&
          g.space == sub.space && g.compact == sub.compact.get() &&
          g.all_joints == sub.requested_joints.empty() && (g.all_joints || *g.joints == sub.joints);
@@ -113,7 +122,10 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
       if (sub->requested_joints.empty()) break;  // every joint: the clip says which
       h = mix(h, j);
     }
-    if (sub->composition) h = mix(h, std::uint64_t(std::uintptr_t(sub)));
+    if (sub->solo()) h = mix(h, std::uint64_t(std::uintptr_t(sub)));
+    if (!sub->clip->events.empty() && sub->chain.live) {
+      h = mix(mix(h, bits_of(sub->chain.time_s)), bits_of(time_s));
+    }
     std::size_t i = std::size_t(h) & mask;
     std::uint32_t group = 0;
     for (;; i = (i + 1) & mask) {
@@ -124,16 +136,19 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
         group_hash_[i] = h;
         plan.groups.push_back({sub->clip.get(), time_s, sub->loop, clip_time_s, sub->space,
                                sub->compact.get(), table_.ref_at(slot), &sub->joints,
-                               sub->requested_joints.empty(), 0, sub->composition != nullptr});
+                               sub->requested_joints.empty(), 0, sub->composition != nullptr,
+                               sub->chain.live, sub->chain.time_s});
         break;
       }
-      if (group_hash_[i] == h && same_frame(plan.groups[entry - 1], *sub, clip_time_s)) {
+      if (group_hash_[i] == h && same_frame(plan.groups[entry - 1], *sub, time_s, clip_time_s)) {
         group = entry - 1;
         break;
       }
     }
     ++plan.groups[group].members;
     plan.due.push_back({table_.ref_at(slot), sub->connection, group});
+    // The next frame's interval starts here (a frame a slow reader then drops is not sent again).
+    sub->chain = {true, time_s};
   }
 }
 

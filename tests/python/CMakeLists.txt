@@ -15,6 +15,13 @@ if(SYSTEM_PYTHON3)
   set_tests_properties(python_composition PROPERTIES
     TIMEOUT 120
     ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;INBETWEEN_BIN=$<TARGET_FILE:inbetween>;PYTHONDONTWRITEBYTECODE=1")
+  # Root motion and events (protocol 1.5) against `inbetween sample --root-motion`.
+  add_test(NAME python_frame_extras
+           COMMAND ${SYSTEM_PYTHON3} -m unittest -v test_frame_extras
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(python_frame_extras PROPERTIES
+    TIMEOUT 120
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;INBETWEEN_BIN=$<TARGET_FILE:inbetween>;PYTHONDONTWRITEBYTECODE=1")
   # The Compact cross-check: decodes the stream compact_stream_fixture (tests/clients) wrote and
   # checked with the C++ decoder, then `watch --encoding compact` of both clients against the
   # real server.

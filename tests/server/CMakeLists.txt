@@ -8,6 +8,7 @@ set(server_test_sources
   composition_reload_test.cpp
   composition_test.cpp
   errors_test.cpp
+  frame_extras_test.cpp
   hostile_peers_test.cpp
   old_client_test.cpp
   outbox_test.cpp

@@ -382,10 +382,8 @@ inline Pose reference_pose(const Clip& clip, const Skeleton& skeleton, double cl
   return pose;
 }
 
-// Checks a local-space frame against the reference evaluator at the frame's clip time.
-inline void expect_frame_matches_reference(const client::Frame& frame, const Clip& clip,
-                                           const Skeleton& skeleton) {
-  const Pose pose = reference_pose(clip, skeleton, frame.clip_time_s);
+// Checks a local-space frame's joints against a pose (one transform per skeleton joint).
+inline void expect_local_pose_near(const client::Frame& frame, const Pose& pose) {
   const client::SubscriptionInfo& sub = *frame.subscription;
   ASSERT_EQ(frame.local.size(), sub.joints.size());
   for (std::size_t k = 0; k < sub.joints.size(); ++k) {
@@ -402,6 +400,13 @@ inline void expect_frame_matches_reference(const client::Frame& frame, const Cli
           << "joint " << sub.joints[k] << " at t=" << frame.clip_time_s;
     }
   }
+}
+
+// Checks a local-space frame against the reference evaluator at the frame's clip time.
+inline void expect_frame_matches_reference(const client::Frame& frame, const Clip& clip,
+                                           const Skeleton& skeleton) {
+  const Pose pose = reference_pose(clip, skeleton, frame.clip_time_s);
+  expect_local_pose_near(frame, pose);
   ASSERT_EQ(frame.floats.size(), pose.floats.size());
   for (std::size_t i = 0; i < pose.floats.size(); ++i) {
     EXPECT_NEAR(frame.floats[i], pose.floats[i], kPositionTolerance) << "float " << i;

@@ -177,6 +177,13 @@ Result<std::shared_ptr<const SubscriptionInfo>> read_subscription(const protocol
                       ", which this client does not know");
   }
   if (s.composition()) info->composition = layers_from_wire(s.composition()->layers());
+  if (s.root_motion_joint() >= 0) {
+    if (std::size_t(s.root_motion_joint()) >= info->skeleton.joint_count()) {
+      return make_error("subscription ", info->id, ": root motion joint ", s.root_motion_joint(),
+                        " is not in its skeleton of ", info->skeleton.joint_count(), " joints");
+    }
+    info->root_motion_joint = s.root_motion_joint();
+  }
   return std::shared_ptr<const SubscriptionInfo>(std::move(info));
 }
 
@@ -383,12 +390,17 @@ Result<std::shared_ptr<const SubscriptionInfo>> Client::subscribe(const Subscrib
     for (const CompositionLayer& layer : o.composition) layers.push_back(layer_to_wire(b, layer));
     composition = protocol::CreateComposition(b, b.CreateVector(layers));
   }
+  flatbuffers::Offset<protocol::RootMotionRequest> root_motion;
+  if (o.root_motion) {
+    root_motion = protocol::CreateRootMotionRequest(
+        b, o.root_motion->empty() ? 0 : b.CreateString(*o.root_motion));
+  }
   const auto subscribe = protocol::CreateSubscribe(
       b, o.composition.empty() ? b.CreateString(o.clip) : 0, o.rate, o.start_time_s, static_cast<protocol::LoopMode>(o.loop),
       o.space == Space::kModel ? protocol::Space::Model : protocol::Space::Local, joints, o.send_hz,
       o.paused,
       o.encoding == Encoding::kCompact ? protocol::Encoding::Compact : protocol::Encoding::Float32,
-      composition);
+      composition, root_motion);
   protocol::finish_envelope(b, rid, subscribe);
   const std::string what = o.composition.empty()
                                ? "Subscribe to '" + o.clip + "'"

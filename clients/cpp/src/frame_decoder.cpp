@@ -38,6 +38,21 @@ Status FrameDecoder::decode(const protocol::PoseFrame& f, Frame& frame) {
     for (const protocol::Affine* a : *f.model()) frame.model.push_back(protocol::from_wire(*a));
   }
   if (f.floats()) frame.floats.assign(f.floats()->begin(), f.floats()->end());
+  frame.root_motion.reset();
+  if (const protocol::RootMotion* m = f.root_motion()) {
+    frame.root_motion = RootMotionDelta{{m->delta_translation().x(), m->delta_translation().y(),
+                                         m->delta_translation().z()},
+                                        m->delta_yaw(),
+                                        m->position_x(),
+                                        m->position_z(),
+                                        m->yaw()};
+  }
+  frame.events.clear();
+  if (f.events()) {
+    for (const protocol::FrameEvent* e : *f.events()) {
+      frame.events.push_back({e->name() ? e->name()->str() : std::string(), e->time(), e->layer()});
+    }
+  }
   return {};
 }
 

@@ -23,7 +23,9 @@ try:
         # 1.4: compositions
         Composition, CompositionLayer, JointMask, MaskJoint, LayerFade, BlendMode, FadeCurve,
         ChangeComposition, CompositionChange, SetLayerWeight, AddLayer, RemoveLayer,
-        CrossfadeTo, CompositionChanged)
+        CrossfadeTo, CompositionChanged,
+        # 1.5: root motion and events
+        RootMotionRequest, RootMotion, FrameEvent)
 except ImportError as error:  # pragma: no cover - depends on the build
     raise ImportError(
         "the generated protocol code (package inbetween.protocol) was not found: "

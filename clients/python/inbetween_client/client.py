@@ -28,7 +28,7 @@ from . import _generated as g
 from . import compact
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 4
+PROTOCOL_MINOR = 5
 FILE_IDENTIFIER = b"INBT"
 # The largest message this client accepts; bigger prefixes are refused before reading.
 MAX_MESSAGE_BYTES = 64 * 1024 * 1024
@@ -156,6 +156,29 @@ class Subscription:
     compact: Optional[compact.CompactScheme] = None  # the quantisation of Compact frames
     # 1.4: a composition subscription's layers (dicts, as CompositionState.layers); else empty.
     composition: List[dict] = dataclasses.field(default_factory=list)
+    # 1.5: a root-motion subscription's motion root (skeleton index), else -1.
+    root_motion_joint: int = -1
+
+
+@dataclasses.dataclass
+class RootMotion:
+    """1.5: a frame's ground motion. translation (y 0) and yaw: since the previous frame, in
+    the facing at it (what to apply to the character's capsule); position_x, position_z and
+    heading: the sum since the subscription's first frame."""
+    translation: Tuple[float, float, float]
+    yaw: float
+    position_x: float
+    position_z: float
+    heading: float
+
+
+@dataclasses.dataclass
+class FrameEvent:
+    """1.5: an event the frame's interval crossed: its name, its time on its clip's time
+    line, and (a composition) the layer whose clip has it."""
+    name: str
+    time: float
+    layer: int = 0
 
 
 @dataclasses.dataclass
@@ -171,6 +194,8 @@ class Frame:
     floats: List[float]
     model: List[ModelJoint] = dataclasses.field(default_factory=list)
     subscription: Optional[Subscription] = None  # the skeleton this frame was sampled with
+    root_motion: Optional[RootMotion] = None  # 1.5: a root-motion subscription's frames
+    events: List[FrameEvent] = dataclasses.field(default_factory=list)  # 1.5: crossed, in order
 
 
 @dataclasses.dataclass
@@ -315,6 +340,10 @@ def _subscription(s) -> Subscription:
     c = s.Composition()
     if c is not None:
         sub.composition = [_layer_from_wire(c.Layers(i)) for i in range(c.LayersLength())]
+    sub.root_motion_joint = s.RootMotionJoint()
+    if sub.root_motion_joint >= len(sub.joint_names):
+        raise ProtocolError(f"subscription {sub.id}: root motion joint {sub.root_motion_joint} "
+                            f"is not in its skeleton of {len(sub.joint_names)} joints")
     if sub.encoding == "compact":
         if sub.space != "local":
             raise ProtocolError(f"subscription {sub.id} is Compact in model space, which the "
@@ -363,8 +392,18 @@ class FrameDecoder:
                                     f"model matrices, expected {n}")
             model = [ModelJoint(name(i), _matrix(f.Model(i))) for i in range(n)]
         floats = [f.Floats(i) for i in range(f.FloatsLength())]
-        return Frame(f.SubscriptionId(), f.Sequence(), f.Tick(), f.TimeNs(), f.ClipTime(),
-                     joints, floats, model, sub)
+        frame = Frame(f.SubscriptionId(), f.Sequence(), f.Tick(), f.TimeNs(), f.ClipTime(),
+                      joints, floats, model, sub)
+        m = f.RootMotion()
+        if m is not None:
+            d = m.DeltaTranslation(g.Vec3.Vec3())
+            frame.root_motion = RootMotion((d.X(), d.Y(), d.Z()), m.DeltaYaw(), m.PositionX(),
+                                           m.PositionZ(), m.Yaw())
+        for i in range(f.EventsLength()):
+            e = f.Events(i)
+            frame.events.append(FrameEvent((e.Name() or b"").decode(errors="replace"), e.Time(),
+                                           e.Layer()))
+        return frame
 
     def _decode_compact(self, f):
         sub = self.subscription
@@ -587,7 +626,8 @@ class Client:
                   loop: str = "loop", space: str = "local",
                   joints: Optional[Sequence[str]] = None, send_hz: float = 0.0,
                   paused: bool = False, encoding: str = "float32",
-                  composition: Optional[Sequence[dict]] = None) -> Subscription:
+                  composition: Optional[Sequence[dict]] = None,
+                  root_motion: Optional[str] = None) -> Subscription:
         """encoding: "float32" or "compact" (protocol 1.3, space "local" only); a server
         older than 1.3 sends float32 whatever was asked, as Subscription.encoding says.
 
@@ -597,7 +637,11 @@ class Client:
         "additive", "time_offset": 0.1, "rate": 1.0, "loop": "loop", "mask": {"root": JOINT}
         or {"joints": {JOINT: WEIGHT}}, "reference_time": T, "fade": {"start", "duration",
         "from", "to", "curve"}}. rate, start_time and paused then drive the composition's
-        time, which Frame.clip_time reports."""
+        time, which Frame.clip_time reports.
+
+        root_motion (protocol 1.5): stream the motion root in place and its ground motion in
+        Frame.root_motion; the joint's name, or "" for the one the server chooses (the
+        highest joint the clip translates)."""
         if clip is None and not composition:
             raise InbetweenError("subscribe needs a clip or a composition")
         if loop not in LOOP_MODES:
@@ -618,6 +662,13 @@ class Client:
             g.Composition.Start(b)
             g.Composition.AddLayers(b, vector)
             composition_offset = g.Composition.End(b)
+        root_motion_offset = None
+        if root_motion is not None:
+            joint_offset = b.CreateString(root_motion) if root_motion else None
+            g.RootMotionRequest.Start(b)
+            if joint_offset is not None:
+                g.RootMotionRequest.AddJoint(b, joint_offset)
+            root_motion_offset = g.RootMotionRequest.End(b)
         joints_offset = None
         if joints:
             names = [b.CreateString(j) for j in joints]
@@ -630,6 +681,8 @@ class Client:
             g.Subscribe.AddClip(b, clip_offset)
         if composition_offset is not None:
             g.Subscribe.AddComposition(b, composition_offset)
+        if root_motion_offset is not None:
+            g.Subscribe.AddRootMotion(b, root_motion_offset)
         g.Subscribe.AddRate(b, rate)
         g.Subscribe.AddStartTime(b, start_time)
         g.Subscribe.AddLoopMode(b, LOOP_MODES[loop])

@@ -41,6 +41,20 @@ namespace inbetween::protocol {
 
 struct CompactScheme;  // compact_codec.h
 
+// (1.5) An event a frame reports (FrameEvent). name must outlive the encoding.
+struct FrameEventView {
+  std::string_view name;
+  double time_s = 0.0;
+  std::uint16_t layer = 0;
+};
+
+// (1.5) What one subscription's frame carries beyond its pose: its root motion (null: none) and
+// the events its interval crossed. Not owned.
+struct FrameExtras {
+  const RootMotion* root_motion = nullptr;
+  std::span<const FrameEventView> events;
+};
+
 // The scalar fields of a PoseFrame (see schema/inbetween.fbs for their meaning).
 struct FrameHeader {
   std::uint32_t subscription_id = 0;
@@ -50,6 +64,8 @@ struct FrameHeader {
   std::int64_t time_ns = 0;
   // The sampled time on the clip's own time line (after loop mapping), seconds.
   double clip_time_s = 0.0;
+  // (1.5) Root motion and events; null for a frame with neither.
+  const FrameExtras* extras = nullptr;
 };
 
 // How the per-subscriber fields are stored.
@@ -91,6 +107,11 @@ void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeade
 // encoder shares. Called by encode_pose_frame() and encode_compact_pose_frame().
 void add_frame_scalars(flatbuffers::FlatBufferBuilder& builder, PoseFrameBuilder& frame,
                        const FrameHeader& header, HeaderFields fields);
+// The extras' vectors (built before the PoseFrame table starts), then the fields themselves.
+flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<FrameEvent>>> write_frame_events(
+    flatbuffers::FlatBufferBuilder& builder, const FrameHeader& header);
+void add_frame_extras(PoseFrameBuilder& frame, const FrameHeader& header,
+                      flatbuffers::Offset<flatbuffers::Vector<flatbuffers::Offset<FrameEvent>>> events);
 void add_frame_subscription_id(flatbuffers::FlatBufferBuilder& builder, PoseFrameBuilder& frame,
                                const FrameHeader& header, HeaderFields fields);
 
@@ -149,6 +170,8 @@ struct SubscribedContent {
   // (1.4) A composition subscription's layers, built in the same builder before
   // encode_subscribed(); null (the default) leaves the field out.
   flatbuffers::Offset<Composition> composition;
+  // (1.5) A root-motion subscription's motion root (skeleton index); -1: none.
+  std::int32_t root_motion_joint = -1;
 };
 
 // Builds a Subscribed message in an envelope with request_id, finished size-prefixed, into an

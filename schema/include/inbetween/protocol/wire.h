@@ -22,7 +22,7 @@ namespace inbetween::protocol {
 // The version schema/inbetween.fbs describes. A major version change breaks compatibility (the
 // server refuses other majors); a minor version counts backward-compatible additions.
 inline constexpr std::uint16_t kProtocolMajor = 1;
-inline constexpr std::uint16_t kProtocolMinor = 4;
+inline constexpr std::uint16_t kProtocolMinor = 5;
 
 // The port `inbetween serve` listens on unless told otherwise.
 inline constexpr std::uint16_t kDefaultPort = 7450;

@@ -54,6 +54,10 @@ struct LibraryClip {
   // The Compact quantisation of a frame of every joint (skeleton order): the range of each
   // joint's sampled translation and scale over the clip (compact_ranges_of()), the default bits.
   protocol::CompactScheme compact;
+  // (1.5) Its events, sorted by time (clip_events.h), and its motion root: the highest joint it
+  // translates (root_motion.h's motion_root), or -1 when it translates none.
+  std::vector<ClipEvent> events;
+  std::int32_t motion_root = -1;
 
   const ClipTimeline& clip() const { return timeline; }
   const Skeleton& skeleton() const { return *rig; }

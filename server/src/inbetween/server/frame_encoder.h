@@ -35,6 +35,8 @@ struct FrameFields {
   bool all_joints = true;
   // Encoding Compact (space Local): the quantisation, one range per frame joint. Null: Float32.
   const protocol::CompactScheme* compact = nullptr;
+  // (1.5) Root motion and events (null: none).
+  const protocol::FrameExtras* extras = nullptr;
 };
 
 // Encodes the frame into out.bytes (a size-prefixed envelope, built in pool) with subscription

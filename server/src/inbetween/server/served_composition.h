@@ -23,18 +23,14 @@
 #include "inbetween/protocol/compact_codec.h"
 #include "inbetween/protocol/wire.h"
 #include "inbetween/server/clip_library.h"
+#include "inbetween/server/frame_extras.h"
+#include "inbetween/server/refusal.h"
 #include "inbetween/server/tick_evaluator.h"
 
 namespace inbetween::server {
 
 // The most layers one composition may have.
 inline constexpr std::size_t kMaxCompositionLayers = 16;
-
-// Why a request was refused: the code and message of the Error the client gets.
-struct Refusal {
-  protocol::ErrorCode code = protocol::ErrorCode::BadRequest;
-  std::string message;
-};
 
 struct ServedLayer {
   // The layer as requested (spec.animation is the full clip name, "DemoRig/walk").
@@ -98,7 +94,20 @@ void append_instances(ServedComposition& composition, double time_s,
 // The tick, after the batch pass: blends the layers' poses (instances first_instance … of the
 // pass, as append_instances() put them) at composition time time_s into composition.pose, and
 // into composition.model too when model_space. Allocates nothing.
+// (1.5) With root_motion, each layer's root is put in place before the blend and the frame's
+// root motion is the override layers' motions since the previous frame (chained) averaged by their
+// weights at the root (layer weight × mask weight); additive layers add none.
 void blend_layers(ServedComposition& composition, double time_s, const TickEvaluator& evaluator,
-                  std::size_t first_instance, bool model_space);
+                  std::size_t first_instance, bool model_space,
+                  RootMotionStream* root_motion = nullptr, bool chained = false);
+
+// (1.5) Appends the events the composition's layers crossed from composition time from_s to
+// to_s: each layer's own, on its own time line, for the layers of non-zero weight at to_s.
+void append_crossed_events(const ServedComposition& composition, double from_s, double to_s,
+                           std::vector<EventCrossing>& crossings,
+                           std::vector<protocol::FrameEventView>& out);
+
+// The clips of the layers, in order (for resolve_root_motion).
+std::vector<const LibraryClip*> clips_of(const ServedComposition& composition);
 
 }  // namespace inbetween::server

@@ -28,6 +28,7 @@
 #include "inbetween/clip.h"
 #include "inbetween/protocol/wire.h"
 #include "inbetween/server/clip_library.h"
+#include "inbetween/server/frame_extras.h"
 #include "inbetween/server/playback.h"
 #include "inbetween/server/served_composition.h"
 #include "inbetween/server/tick_evaluator.h"
@@ -68,6 +69,14 @@ struct Subscription {
   // (the skeleton every layer shares), playback drives the composition time, state is unused,
   // and its frames are never shared (each has its own layers).
   std::unique_ptr<ServedComposition> composition;
+  // (1.5) The previous frame's playback time: what events and root motion are measured from.
+  FrameChain chain;
+  // (1.5) A root-motion subscription's motion root and state, else null. Its frames are never
+  // shared (each has its own motion).
+  std::unique_ptr<RootMotionStream> root_motion;
+
+  // Its frames are its own: a composition's layers or a root motion are no one else's.
+  bool solo() const { return composition != nullptr || root_motion != nullptr; }
 };
 
 struct SubscriptionRef {
@@ -130,6 +139,10 @@ struct TickPlan {
     // (1.4) The leader is a composition subscription: time_s is its composition time (also the
     // frame's clip_time), and the group has that one member.
     bool composition = false;
+    // (1.5) The interval the frame covers: from the members' previous frame at from_s (when
+    // chained; equal for every member of a clip with events, see plan()) to time_s.
+    bool chained = false;
+    double from_s = 0.0;
   };
   struct Due {
     SubscriptionRef ref;

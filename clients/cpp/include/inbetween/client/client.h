@@ -110,6 +110,9 @@ struct SubscribeOptions {
   // (1.4) Non-empty: subscribe to the blend of these layers (clip is then not sent); rate,
   // start_time_s and paused drive the composition's time line, which Frame::clip_time_s reports.
   std::vector<CompositionLayer> composition;
+  // (1.5) Set: stream the motion root in place and its ground motion (Frame::root_motion); the
+  // string names the root joint, empty for the one the server chooses (the highest translated).
+  std::optional<std::string> root_motion;
 };
 
 // A subscription as the server described it in Subscribed. Immutable; a reload replaces it with
@@ -136,6 +139,23 @@ struct SubscriptionInfo {
   std::optional<protocol::CompactScheme> compact;
   // (1.4) A composition subscription's layers as the server resolved them; empty for a clip.
   std::vector<CompositionLayer> composition;
+  // (1.5) A root-motion subscription's motion root (skeleton index), else -1.
+  std::int32_t root_motion_joint = -1;
+};
+
+// (1.5) A root-motion frame's ground motion (protocol RootMotion): since the previous frame, in
+// the facing at it (what to apply to the character's capsule), and in all since the first frame.
+struct RootMotionDelta {
+  glm::vec3 translation{0.0f};  // y is 0
+  float yaw_rad = 0.0f;
+  double position_x = 0.0, position_z = 0.0, yaw_total_rad = 0.0;
+};
+
+// (1.5) An event the frame's interval crossed.
+struct FrameEvent {
+  std::string name;
+  double time_s = 0.0;  // on its clip's time line
+  std::uint16_t layer = 0;  // a composition's layer, else 0
 };
 
 struct Frame {
@@ -149,6 +169,10 @@ struct Frame {
   std::vector<Transform> local;
   std::vector<glm::mat4> model;
   std::vector<float> floats;
+  // (1.5) Set for a root-motion subscription.
+  std::optional<RootMotionDelta> root_motion;
+  // (1.5) Crossed since the previous frame, in order.
+  std::vector<FrameEvent> events;
 };
 
 // A subscription as a Subscribed message describes it, validated: the skeleton, the frame joints
