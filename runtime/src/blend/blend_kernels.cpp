@@ -9,6 +9,11 @@
 //   lanes); the rotation lanes come along and are overwritten on the way out.
 // - in pieces: each joint's rotation in a 128-bit block of its own (two vectors per block), where
 //   a quaternion's dot products, products and normalisation are a few in-block shuffles.
+//   On AVX-512 the rotations are held as structure of arrays instead, [x | y] and [z | w] of the
+//   block's 8 joints (four loads and four two-source permutes in, five out), so a layer's
+//   hemisphere test, its weights and the normalisation take one cross-half shuffle each rather
+//   than two in-block shuffles per vector and a table lookup, and the additive math runs 8 joints
+//   a vector instead of 4 lanes per joint.
 // Blocks hold the whole blend, override and additive, in registers: the output is written once.
 // The joints after the last whole block take the same blend in plain float, one at a time.
 #ifndef HWY_COMPILE_ALL_ATTAINABLE
@@ -131,6 +136,10 @@ struct LaneTables {
   // Signs (as −0.0f) of the quaternion product's terms in ax, ay, az, and of a conjugate.
   alignas(64) float sign_x[kLanes], sign_y[kLanes], sign_z[kLanes], sign_conjugate[kLanes];
   alignas(64) std::int32_t is_w[kLanes];
+  // AVX-512: where each flat lane's rotation component lies in [x | y] (0–15), [z | w] (16–31);
+  // and which flat lanes are rotation lanes.
+  alignas(64) std::int32_t flat_rotation_source[kFlatVectors][kLanes];
+  alignas(64) std::int32_t flat_is_rotation[kFlatVectors][kLanes];
 };
 
 constexpr LaneTables MakeLaneTables() {
@@ -139,7 +148,12 @@ constexpr LaneTables MakeLaneTables() {
     for (std::size_t l = 0; l < kLanes; ++l) {
       const std::size_t f = v * kLanes + l;
       t.flat_joint[v][l] = std::int32_t(f / kFloatsPerJoint);
-      t.flat_is_scale[v][l] = f % kFloatsPerJoint >= 7 ? -1 : 0;
+      const std::size_t component = f % kFloatsPerJoint;
+      t.flat_is_scale[v][l] = component >= 7 ? -1 : 0;
+      const bool rotation = component >= 3 && component < 7;
+      t.flat_is_rotation[v][l] = rotation ? -1 : 0;
+      t.flat_rotation_source[v][l] =
+          rotation ? std::int32_t((component - 3) * kBlockJoints + f / kFloatsPerJoint) : 0;
     }
   }
   for (std::size_t p = 0; p < kPieceVectors; ++p) {
@@ -163,6 +177,14 @@ constexpr LaneTables MakeLaneTables() {
 
 constexpr LaneTables kTables = MakeLaneTables();
 
+// AVX-512 (and its later variants) holds rotations as structure of arrays (see the top).
+#undef INBETWEEN_SOA_ROTATIONS
+#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
+#define INBETWEEN_SOA_ROTATIONS 1
+#else
+#define INBETWEEN_SOA_ROTATIONS 0
+#endif
+
 HWY_INLINE Indices FlatJoint(std::size_t v) { return hn::SetTableIndices(D(), kTables.flat_joint[v]); }
 HWY_INLINE Indices PieceJoint(std::size_t p) {
   return hn::SetTableIndices(D(), kTables.piece_joint[p]);
@@ -170,6 +192,147 @@ HWY_INLINE Indices PieceJoint(std::size_t p) {
 HWY_INLINE M MaskOf(const std::int32_t* lanes) {
   return hn::RebindMask(D(), hn::Ne(hn::Load(DI(), lanes), hn::Zero(DI())));
 }
+
+// 1 / x and 1 / √x. On x86 the hardware estimates (≤ 2⁻¹² relative, 2⁻¹⁴ on AVX-512) plus one
+// Newton step are good to about 1e-7 at any magnitude, where a 16-lane division or square root
+// costs ten or more cycles. NEON's estimates are coarser, so elsewhere the exact operations.
+template <class VV>
+HWY_INLINE VV Reciprocal(VV x) {
+  const hn::DFromV<VV> d;
+#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128
+  const VV r = hn::ApproximateReciprocal(x);
+  return hn::Mul(r, hn::NegMulAdd(x, r, hn::Set(d, 2.0f)));
+#else
+  return hn::Div(hn::Set(d, 1.0f), x);
+#endif
+}
+
+template <class VV>
+HWY_INLINE VV ReciprocalSqrt(VV x) {
+  const hn::DFromV<VV> d;
+#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128
+  const VV r = hn::ApproximateReciprocalSqrt(x);
+  return hn::Mul(r, hn::NegMulAdd(hn::Mul(x, hn::Set(d, 0.5f)), hn::Mul(r, r), hn::Set(d, 1.5f)));
+#else
+  return hn::Div(hn::Set(d, 1.0f), hn::Sqrt(x));
+#endif
+}
+
+// For a partial slerp slerp(identity, d, w) = (k · d.xyz, cos_a) of a unit quaternion d on the
+// positive hemisphere (cos_half = d.w ≥ 0, sin_half = |d.xyz|) and w in [0, 1]. The half angle
+// θ = atan2(sin_half, cos_half) is in [0, π/2], so wθ is too, where a Taylor series to the 11th
+// (sin) and 12th (cos) power is good to 6e-8.
+template <class VV>
+HWY_INLINE void PartialRotationFactors(VV cos_half, VV sin_half, VV w, VV& k, VV& cos_a) {
+  const hn::DFromV<VV> d;
+  const VV zero = hn::Zero(d), one = hn::Set(d, 1.0f);
+  // atan2(s, c) for s, c ≥ 0 from atan of a ratio in [0, 1].
+  const VV small = hn::Min(sin_half, cos_half), large = hn::Max(sin_half, cos_half);
+  const VV atan_ratio = hn::Atan(d, hn::Div(small, large));
+  const VV half = hn::IfThenElse(hn::Gt(sin_half, cos_half),
+                                 hn::Sub(hn::Set(d, 1.57079632679489662f), atan_ratio),
+                                 atan_ratio);
+  const VV a = hn::Mul(w, half), a2 = hn::Mul(a, a);
+  VV sin_poly = hn::Set(d, -1.0f / 39916800.0f);
+  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, 1.0f / 362880.0f));
+  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, -1.0f / 5040.0f));
+  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, 1.0f / 120.0f));
+  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, -1.0f / 6.0f));
+  sin_poly = hn::MulAdd(sin_poly, a2, one);
+  const VV sin_a = hn::Mul(sin_poly, a);
+  cos_a = hn::Set(d, 1.0f / 479001600.0f);
+  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, -1.0f / 3628800.0f));
+  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, 1.0f / 40320.0f));
+  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, -1.0f / 720.0f));
+  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, 1.0f / 24.0f));
+  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, -0.5f));
+  cos_a = hn::MulAdd(cos_a, a2, one);
+  // sin(wθ) / sin θ; where sin θ is 0 the axis is 0 too and any finite factor will do.
+  const auto no_axis = hn::Eq(sin_half, zero);
+  k = hn::IfThenZeroElse(no_axis, hn::Div(sin_a, hn::IfThenElse(no_axis, one, sin_half)));
+}
+
+// The block's joint weights of a masked layer (layer weight × mask weight) in lanes
+// [0, kBlockJoints), and on AVX-512 again in [8, 16) (the layout of Rotations' halves).
+HWY_INLINE V BlockWeights(const BlendLayer& layer, std::size_t first) {
+  const D d;
+  const float* mask = layer.joint_weights.data() + first;
+#if INBETWEEN_SOA_ROTATIONS
+  const V weights{_mm512_broadcast_f32x8(_mm256_loadu_ps(mask))};
+#else
+  const hn::Half<D> dh;
+  const V weights = hn::ZeroExtendVector(d, hn::LoadU(dh, mask));
+#endif
+  return hn::Mul(hn::Set(d, layer.weight), weights);
+}
+
+#if INBETWEEN_SOA_ROTATIONS
+
+// The block's rotations: [x of joints 0–7 | y of joints 0–7] and [z | w].
+struct Rotations {
+  V xy, zw;
+};
+// Per-joint values in the layout of Rotations' halves: joint k in lanes k and 8 + k.
+using RotationWeights = V;
+
+HWY_INLINE RotationWeights SpreadWeights(V weights) { return weights; }
+HWY_INLINE RotationWeights UniformWeights(V weight) { return weight; }
+HWY_INLINE Rotations ZeroRotations() { return {hn::Zero(D()), hn::Zero(D())}; }
+
+HWY_INLINE Rotations LoadRotations(const float* p) {
+  // Joint 0's rotation in lanes 0–3 of a, joint 1's in 10–13; 2 and 3 in b, and so on. The last
+  // load ends at float 79, the block's last.
+  const __m512 a = _mm512_loadu_ps(p + 3), b = _mm512_loadu_ps(p + 23);
+  const __m512 c = _mm512_loadu_ps(p + 43), e = _mm512_loadu_ps(p + 63);
+  const __m512i by_component =
+      _mm512_setr_epi32(0, 10, 16, 26, 1, 11, 17, 27, 2, 12, 18, 28, 3, 13, 19, 29);
+  const __m512 lo = _mm512_permutex2var_ps(a, by_component, b);  // x, y, z, w of joints 0–3
+  const __m512 hi = _mm512_permutex2var_ps(c, by_component, e);  // … of joints 4–7
+  const __m512i xy = _mm512_setr_epi32(0, 1, 2, 3, 16, 17, 18, 19, 4, 5, 6, 7, 20, 21, 22, 23);
+  const __m512i zw =
+      _mm512_setr_epi32(8, 9, 10, 11, 24, 25, 26, 27, 12, 13, 14, 15, 28, 29, 30, 31);
+  return {V{_mm512_permutex2var_ps(lo, xy, hi)}, V{_mm512_permutex2var_ps(lo, zw, hi)}};
+}
+
+// The rotations into the flat vectors' rotation lanes.
+HWY_INLINE void MergeRotations(const Rotations& r, V* flat) {
+  const DI di;
+  for (std::size_t v = 0; v < kFlatVectors; ++v) {
+    const auto source = hn::Load(di, kTables.flat_rotation_source[v]);
+    const V rotation{_mm512_permutex2var_ps(r.xy.raw, source.raw, r.zw.raw)};
+    flat[v] = hn::IfThenElse(MaskOf(kTables.flat_is_rotation[v]), rotation, flat[v]);
+  }
+}
+
+HWY_INLINE V SwapHalves(V v) { return V{_mm512_shuffle_f32x4(v.raw, v.raw, 0x4E)}; }
+
+// Each joint's 4-component dot product, in both of its lanes.
+HWY_INLINE V Dot(const Rotations& a, const Rotations& b) {
+  const V p = hn::MulAdd(a.zw, b.zw, hn::Mul(a.xy, b.xy));
+  return hn::Add(p, SwapHalves(p));
+}
+
+#else
+
+// The block's rotations, kPieceJoints to a vector, one per 128-bit block.
+struct Rotations {
+  V piece[kPieceVectors];
+};
+// Per-joint values spread over each joint's 128-bit block.
+struct RotationWeights {
+  V piece[kPieceVectors];
+};
+
+HWY_INLINE RotationWeights SpreadWeights(V weights) {
+  RotationWeights w;
+  for (std::size_t k = 0; k < kPieceVectors; ++k) {
+    w.piece[k] = hn::TableLookupLanes(weights, PieceJoint(k));
+  }
+  return w;
+}
+
+HWY_INLINE RotationWeights UniformWeights(V weight) { return {{weight, weight}}; }
+HWY_INLINE Rotations ZeroRotations() { return {{hn::Zero(D()), hn::Zero(D())}}; }
 
 // The 4-lane piece at `offset` of joints p[0], p[1], …, one per 128-bit block.
 template <class DD>
@@ -197,37 +360,12 @@ HWY_INLINE void StorePieces(DD d, hn::Vec<DD> v, float* p, std::size_t offset) {
   }
 }
 
-// A block of joints as the kernel holds it (see the top of the file).
-struct Block {
-  V flat[kFlatVectors];
-  V rotation[kPieceVectors];
-};
-
-HWY_INLINE void LoadBlock(const Transform* pose, std::size_t first, Block& b) {
-  const D d;
-  const float* p = &pose[first].translation.x;
-  for (std::size_t v = 0; v < kFlatVectors; ++v) b.flat[v] = hn::LoadU(d, p + v * kLanes);
+HWY_INLINE Rotations LoadRotations(const float* p) {
+  Rotations r;
   for (std::size_t k = 0; k < kPieceVectors; ++k) {
-    b.rotation[k] = LoadPieces(d, p + k * kPieceJoints * kFloatsPerJoint, 3);
+    r.piece[k] = LoadPieces(D(), p + k * kPieceJoints * kFloatsPerJoint, 3);
   }
-}
-
-HWY_INLINE void StoreBlock(const Block& b, Transform* pose, std::size_t first) {
-  const D d;
-  float* p = &pose[first].translation.x;
-  for (std::size_t v = 0; v < kFlatVectors; ++v) hn::StoreU(b.flat[v], d, p + v * kLanes);
-  // Over the stray rotation lanes the flat stores wrote.
-  for (std::size_t k = 0; k < kPieceVectors; ++k) {
-    StorePieces(d, b.rotation[k], p + k * kPieceJoints * kFloatsPerJoint, 3);
-  }
-}
-
-// The block's joint weights of a layer (layer weight × mask weight) in lanes [0, kBlockJoints).
-HWY_INLINE V BlockWeights(const BlendLayer& layer, std::size_t first) {
-  const D d;
-  const hn::Half<D> dh;
-  const V mask = hn::ZeroExtendVector(d, hn::LoadU(dh, layer.joint_weights.data() + first));
-  return hn::Mul(hn::Set(d, layer.weight), mask);
+  return r;
 }
 
 // The 4-lane dot product of each block, in every lane of that block.
@@ -235,37 +373,6 @@ HWY_INLINE V BlockDot(V a, V b) {
   V p = hn::Mul(a, b);
   p = hn::Add(p, hn::Shuffle2301(p));
   return hn::Add(p, hn::Shuffle1032(p));
-}
-
-// 1 / x and 1 / √x. On x86 the hardware estimates (≤ 2⁻¹² relative, 2⁻¹⁴ on AVX-512) plus one
-// Newton step are good to about 1e-7 at any magnitude, where a 16-lane division or square root
-// costs ten or more cycles. NEON's estimates are coarser, so elsewhere the exact operations.
-HWY_INLINE V Reciprocal(V x) {
-  const D d;
-#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128
-  const V r = hn::ApproximateReciprocal(x);
-  return hn::Mul(r, hn::NegMulAdd(x, r, hn::Set(d, 2.0f)));
-#else
-  return hn::Div(hn::Set(d, 1.0f), x);
-#endif
-}
-
-HWY_INLINE V ReciprocalSqrt(V x) {
-  const D d;
-#if HWY_ARCH_X86 && HWY_TARGET != HWY_EMU128
-  const V r = hn::ApproximateReciprocalSqrt(x);
-  return hn::Mul(r, hn::NegMulAdd(hn::Mul(x, hn::Set(d, 0.5f)), hn::Mul(r, r), hn::Set(d, 1.5f)));
-#else
-  return hn::Div(hn::Set(d, 1.0f), hn::Sqrt(x));
-#endif
-}
-
-HWY_INLINE V Normalized(V q) { return hn::Mul(q, ReciprocalSqrt(BlockDot(q, q))); }
-
-// w with the sign of the dot product of the hemisphere's rotation and q: flipped where the
-// dot's sign bit is set.
-HWY_INLINE V SignedWeight(V w, V hemisphere, V q) {
-  return hn::Xor(w, hn::And(BlockDot(hemisphere, q), hn::SignBit(D())));
 }
 
 // a · b for the quaternion of each 128-bit block (x, y, z, w).
@@ -278,41 +385,165 @@ HWY_INLINE V QuatMul(V a, V b) {
                     r);
 }
 
-// slerp(identity, d, w) for the unit quaternion d of each block and w in [0, 1]: the vector
-// form of partial_rotation. The half angle θ = atan2(|d.xyz|, d.w) is in [0, π/2] once d is on
-// the positive hemisphere, so wθ is too, where a Taylor series to the 11th (sin) and 12th (cos)
-// power is good to 6e-8.
-HWY_INLINE V PartialRotation(V delta, V w) {
+HWY_INLINE V NormalizedPieces(V q) { return hn::Mul(q, ReciprocalSqrt(BlockDot(q, q))); }
+
+#endif
+
+// A block of joints as the kernel holds it (see the top of the file).
+struct Block {
+  V flat[kFlatVectors];
+  Rotations rotation;
+};
+
+HWY_INLINE void LoadBlock(const Transform* pose, std::size_t first, Block& b) {
   const D d;
-  const V zero = hn::Zero(d), one = hn::Set(d, 1.0f);
-  delta = hn::Xor(delta, hn::And(hn::Broadcast<3>(delta), hn::SignBit(d)));
+  const float* p = &pose[first].translation.x;
+  for (std::size_t v = 0; v < kFlatVectors; ++v) b.flat[v] = hn::LoadU(d, p + v * kLanes);
+  b.rotation = LoadRotations(p);
+}
+
+HWY_INLINE void StoreBlock(Block& b, Transform* pose, std::size_t first) {
+  const D d;
+  float* p = &pose[first].translation.x;
+#if INBETWEEN_SOA_ROTATIONS
+  MergeRotations(b.rotation, b.flat);
+  for (std::size_t v = 0; v < kFlatVectors; ++v) hn::StoreU(b.flat[v], d, p + v * kLanes);
+#else
+  for (std::size_t v = 0; v < kFlatVectors; ++v) hn::StoreU(b.flat[v], d, p + v * kLanes);
+  // Over the stray rotation lanes the flat stores wrote.
+  for (std::size_t k = 0; k < kPieceVectors; ++k) {
+    StorePieces(d, b.rotation.piece[k], p + k * kPieceJoints * kFloatsPerJoint, 3);
+  }
+#endif
+}
+
+// acc += w x, w with the sign of the dot product of the joint's hemisphere rotation and x
+// (flipped where the dot's sign bit is set). With kTrackFirst, joints that had no contributor
+// yet and have one in x (w > 0) take x as their hemisphere.
+template <bool kTrackFirst>
+HWY_INLINE void AccumulateRotations(const RotationWeights& w, const Rotations& x,
+                                    Rotations& hemisphere, Rotations& have_first,
+                                    Rotations& acc) {
+  const V sign = hn::SignBit(D());
+#if INBETWEEN_SOA_ROTATIONS
+  if constexpr (kTrackFirst) {
+    // have_first holds 0 or all-ones lanes (a mask kept as a vector, in both halves).
+    const auto take = hn::AndNot(hn::MaskFromVec(have_first.xy), hn::Gt(w, hn::Zero(D())));
+    hemisphere.xy = hn::IfThenElse(take, x.xy, hemisphere.xy);
+    hemisphere.zw = hn::IfThenElse(take, x.zw, hemisphere.zw);
+    have_first.xy = hn::Or(have_first.xy, hn::VecFromMask(D(), take));
+  }
+  const V signed_w = hn::Xor(w, hn::And(Dot(hemisphere, x), sign));
+  acc.xy = hn::MulAdd(signed_w, x.xy, acc.xy);
+  acc.zw = hn::MulAdd(signed_w, x.zw, acc.zw);
+#else
+  for (std::size_t k = 0; k < kPieceVectors; ++k) {
+    if constexpr (kTrackFirst) {
+      const auto take =
+          hn::AndNot(hn::MaskFromVec(have_first.piece[k]), hn::Gt(w.piece[k], hn::Zero(D())));
+      hemisphere.piece[k] = hn::IfThenElse(take, x.piece[k], hemisphere.piece[k]);
+      have_first.piece[k] = hn::Or(have_first.piece[k], hn::VecFromMask(D(), take));
+    }
+    const V signed_w =
+        hn::Xor(w.piece[k], hn::And(BlockDot(hemisphere.piece[k], x.piece[k]), sign));
+    acc.piece[k] = hn::MulAdd(signed_w, x.piece[k], acc.piece[k]);
+  }
+#endif
+}
+
+HWY_INLINE Rotations MulRotations(const RotationWeights& w, const Rotations& x) {
+#if INBETWEEN_SOA_ROTATIONS
+  return {hn::Mul(w, x.xy), hn::Mul(w, x.zw)};
+#else
+  Rotations r;
+  for (std::size_t k = 0; k < kPieceVectors; ++k) r.piece[k] = hn::Mul(w.piece[k], x.piece[k]);
+  return r;
+#endif
+}
+
+HWY_INLINE void Normalize(Rotations& q) {
+#if INBETWEEN_SOA_ROTATIONS
+  const V inverse = ReciprocalSqrt(Dot(q, q));
+  q.xy = hn::Mul(q.xy, inverse);
+  q.zw = hn::Mul(q.zw, inverse);
+#else
+  for (std::size_t k = 0; k < kPieceVectors; ++k) q.piece[k] = NormalizedPieces(q.piece[k]);
+#endif
+}
+
+// a where the joint's `select` value is > 0, else b.
+HWY_INLINE void SelectWherePositive(const RotationWeights& select, const Rotations& a,
+                                    Rotations& b) {
+  const V zero = hn::Zero(D());
+#if INBETWEEN_SOA_ROTATIONS
+  const auto positive = hn::Gt(select, zero);
+  b.xy = hn::IfThenElse(positive, a.xy, b.xy);
+  b.zw = hn::IfThenElse(positive, a.zw, b.zw);
+#else
+  for (std::size_t k = 0; k < kPieceVectors; ++k) {
+    b.piece[k] = hn::IfThenElse(hn::Gt(select.piece[k], zero), a.piece[k], b.piece[k]);
+  }
+#endif
+}
+
+// out · slerp(identity, r⁻¹ x, w), normalised: an additive layer's rotations.
+HWY_INLINE Rotations AdditiveRotations(const RotationWeights& w, const Rotations& x,
+                                       const Rotations& r, const Rotations& out) {
+#if INBETWEEN_SOA_ROTATIONS
+  using D8 = hn::Half<D>;
+  using V8 = hn::Vec<D8>;
+  const D8 d8;
+  struct Quat {
+    V8 x, y, z, w;
+  };
+  auto split = [&](const Rotations& q) {
+    return Quat{hn::LowerHalf(d8, q.xy), hn::UpperHalf(d8, q.xy), hn::LowerHalf(d8, q.zw),
+                hn::UpperHalf(d8, q.zw)};
+  };
+  // a · b.
+  auto mul = [](const Quat& a, const Quat& b) {
+    return Quat{hn::MulAdd(a.w, b.x, hn::MulAdd(a.x, b.w, hn::NegMulAdd(a.z, b.y, hn::Mul(a.y, b.z)))),
+                hn::MulAdd(a.w, b.y, hn::MulAdd(a.y, b.w, hn::NegMulAdd(a.x, b.z, hn::Mul(a.z, b.x)))),
+                hn::MulAdd(a.w, b.z, hn::MulAdd(a.z, b.w, hn::NegMulAdd(a.y, b.x, hn::Mul(a.x, b.y)))),
+                hn::NegMulAdd(a.x, b.x, hn::NegMulAdd(a.y, b.y, hn::NegMulAdd(a.z, b.z, hn::Mul(a.w, b.w))))};
+  };
+  auto normalized = [](const Quat& q) {
+    const V8 n = ReciprocalSqrt(
+        hn::MulAdd(q.x, q.x, hn::MulAdd(q.y, q.y, hn::MulAdd(q.z, q.z, hn::Mul(q.w, q.w)))));
+    return Quat{hn::Mul(q.x, n), hn::Mul(q.y, n), hn::Mul(q.z, n), hn::Mul(q.w, n)};
+  };
+  Quat conjugate = split(r);
+  conjugate.x = hn::Neg(conjugate.x);
+  conjugate.y = hn::Neg(conjugate.y);
+  conjugate.z = hn::Neg(conjugate.z);
+  Quat delta = normalized(mul(conjugate, split(x)));
+  // Onto the positive hemisphere: the shortest arc.
+  const V8 flip = hn::And(delta.w, hn::SignBit(d8));
+  delta = {hn::Xor(delta.x, flip), hn::Xor(delta.y, flip), hn::Xor(delta.z, flip),
+           hn::Xor(delta.w, flip)};
+  const V8 sin_half =
+      hn::Sqrt(hn::MulAdd(delta.x, delta.x, hn::MulAdd(delta.y, delta.y, hn::Mul(delta.z, delta.z))));
+  V8 k, cos_a;
+  PartialRotationFactors(delta.w, sin_half, hn::LowerHalf(d8, w), k, cos_a);
+  const Quat partial{hn::Mul(k, delta.x), hn::Mul(k, delta.y), hn::Mul(k, delta.z), cos_a};
+  const Quat q = normalized(mul(split(out), partial));
+  return {hn::Combine(D(), q.y, q.x), hn::Combine(D(), q.w, q.z)};
+#else
+  const D d;
+  const V conjugate_sign = hn::Load(d, kTables.sign_conjugate);
   const M is_w = MaskOf(kTables.is_w);
-  const V cos_half = hn::Broadcast<3>(delta);
-  const V sin_half = hn::Sqrt(BlockDot(hn::IfThenZeroElse(is_w, delta), delta));
-  // atan2(s, c) for s, c ≥ 0 from atan of a ratio in [0, 1].
-  const V small = hn::Min(sin_half, cos_half), large = hn::Max(sin_half, cos_half);
-  const V atan_ratio = hn::Atan(d, hn::Div(small, large));
-  const V half = hn::IfThenElse(hn::Gt(sin_half, cos_half),
-                                hn::Sub(hn::Set(d, 1.57079632679489662f), atan_ratio), atan_ratio);
-  const V a = hn::Mul(w, half), a2 = hn::Mul(a, a);
-  V sin_poly = hn::Set(d, -1.0f / 39916800.0f);
-  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, 1.0f / 362880.0f));
-  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, -1.0f / 5040.0f));
-  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, 1.0f / 120.0f));
-  sin_poly = hn::MulAdd(sin_poly, a2, hn::Set(d, -1.0f / 6.0f));
-  sin_poly = hn::MulAdd(sin_poly, a2, one);
-  const V sin_a = hn::Mul(sin_poly, a);
-  V cos_a = hn::Set(d, 1.0f / 479001600.0f);
-  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, -1.0f / 3628800.0f));
-  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, 1.0f / 40320.0f));
-  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, -1.0f / 720.0f));
-  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, 1.0f / 24.0f));
-  cos_a = hn::MulAdd(cos_a, a2, hn::Set(d, -0.5f));
-  cos_a = hn::MulAdd(cos_a, a2, one);
-  // sin(wθ) / sin θ; where sin θ is 0 the axis is 0 too and any finite factor will do.
-  const auto no_axis = hn::Eq(sin_half, zero);
-  const V k = hn::IfThenZeroElse(no_axis, hn::Div(sin_a, hn::IfThenElse(no_axis, one, sin_half)));
-  return hn::IfThenElse(is_w, cos_a, hn::Mul(k, delta));
+  Rotations result;
+  for (std::size_t k = 0; k < kPieceVectors; ++k) {
+    V delta = NormalizedPieces(QuatMul(hn::Xor(r.piece[k], conjugate_sign), x.piece[k]));
+    delta = hn::Xor(delta, hn::And(hn::Broadcast<3>(delta), hn::SignBit(d)));
+    const V sin_half = hn::Sqrt(BlockDot(hn::IfThenZeroElse(is_w, delta), delta));
+    V factor, cos_a;
+    PartialRotationFactors(hn::Broadcast<3>(delta), sin_half, w.piece[k], factor, cos_a);
+    const V partial = hn::IfThenElse(is_w, cos_a, hn::Mul(factor, delta));
+    result.piece[k] = NormalizedPieces(QuatMul(out.piece[k], partial));
+  }
+  return result;
+#endif
 }
 
 // Applies additive layer `layer` to the block's blended pose (joints from `first`).
@@ -330,19 +561,15 @@ HWY_INLINE void ApplyAdditive(const BlendLayer& layer, std::size_t first, Block&
     const V w = masked ? hn::TableLookupLanes(weights, FlatJoint(v)) : weights;
     const auto zero_reference = hn::Eq(r.flat[v], zero);
     const V ratio = hn::Div(x.flat[v], hn::IfThenElse(zero_reference, one, r.flat[v]));
-    const V scale_step = hn::Mul(b.flat[v], hn::IfThenZeroElse(zero_reference, hn::Sub(ratio, one)));
+    const V scale_step =
+        hn::Mul(b.flat[v], hn::IfThenZeroElse(zero_reference, hn::Sub(ratio, one)));
     const V step = hn::IfThenElse(MaskOf(kTables.flat_is_scale[v]), scale_step,
                                   hn::Sub(x.flat[v], r.flat[v]));
     b.flat[v] = hn::MulAdd(w, step, b.flat[v]);
   }
-  const V conjugate = hn::Load(d, kTables.sign_conjugate);
-  for (std::size_t k = 0; k < kPieceVectors; ++k) {
-    const V w = masked ? hn::TableLookupLanes(weights, PieceJoint(k)) : weights;
-    const V delta = Normalized(QuatMul(hn::Xor(r.rotation[k], conjugate), x.rotation[k]));
-    const V rotated = Normalized(QuatMul(b.rotation[k], PartialRotation(delta, w)));
-    // Joints the layer does not reach keep their rotation exactly, as the reference's do.
-    b.rotation[k] = hn::IfThenElse(hn::Gt(w, zero), rotated, b.rotation[k]);
-  }
+  const RotationWeights w = masked ? SpreadWeights(weights) : UniformWeights(weights);
+  // Joints the layer does not reach keep their rotation exactly, as the reference's do.
+  SelectWherePositive(w, AdditiveRotations(w, x.rotation, r.rotation, b.rotation), b.rotation);
 }
 
 // Joints [first, first + kBlockJoints). With kUniformFirst, layer `first_layer` is an unmasked
@@ -357,8 +584,7 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
   const D d;
   const V zero = hn::Zero(d);
   Block acc, x;
-  V hemisphere[kPieceVectors];
-  hn::Mask<D> have_first[kPieceVectors];
+  Rotations hemisphere, have_first;
   V total = zero;  // per joint, lanes [0, kBlockJoints)
   std::size_t i = first_layer;
   if constexpr (kUniformFirst) {
@@ -366,17 +592,12 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
     const V w = hn::Set(d, layer.weight);
     LoadBlock(layer.local.data(), first, x);
     for (std::size_t v = 0; v < kFlatVectors; ++v) acc.flat[v] = hn::Mul(w, x.flat[v]);
-    for (std::size_t k = 0; k < kPieceVectors; ++k) {
-      hemisphere[k] = x.rotation[k];
-      acc.rotation[k] = hn::Mul(w, x.rotation[k]);
-    }
+    hemisphere = x.rotation;
+    acc.rotation = MulRotations(UniformWeights(w), x.rotation);
     total = w;
   } else {
     for (std::size_t v = 0; v < kFlatVectors; ++v) acc.flat[v] = zero;
-    for (std::size_t k = 0; k < kPieceVectors; ++k) {
-      acc.rotation[k] = hemisphere[k] = zero;
-      have_first[k] = hn::FirstN(d, 0);
-    }
+    acc.rotation = hemisphere = have_first = ZeroRotations();
   }
   for (; i < layer_count; ++i) {
     const BlendLayer& layer = layers[i];
@@ -384,32 +605,20 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
     LoadBlock(layer.local.data(), first, x);
     if (layer.joint_weights.empty()) {
       const V w = hn::Set(d, layer.weight);
-      for (std::size_t v = 0; v < kFlatVectors; ++v) acc.flat[v] = hn::MulAdd(w, x.flat[v], acc.flat[v]);
-      for (std::size_t k = 0; k < kPieceVectors; ++k) {
-        if constexpr (!kUniformFirst) {
-          hemisphere[k] = hn::IfThenElse(have_first[k], hemisphere[k], x.rotation[k]);
-          have_first[k] = hn::Not(hn::FirstN(d, 0));
-        }
-        acc.rotation[k] =
-            hn::MulAdd(SignedWeight(w, hemisphere[k], x.rotation[k]), x.rotation[k], acc.rotation[k]);
+      for (std::size_t v = 0; v < kFlatVectors; ++v) {
+        acc.flat[v] = hn::MulAdd(w, x.flat[v], acc.flat[v]);
       }
+      AccumulateRotations<!kUniformFirst>(UniformWeights(w), x.rotation, hemisphere, have_first,
+                                          acc.rotation);
       total = hn::Add(total, w);
     } else {
       const V weights = BlockWeights(layer, first);
       for (std::size_t v = 0; v < kFlatVectors; ++v) {
-        acc.flat[v] = hn::MulAdd(hn::TableLookupLanes(weights, FlatJoint(v)), x.flat[v], acc.flat[v]);
+        acc.flat[v] =
+            hn::MulAdd(hn::TableLookupLanes(weights, FlatJoint(v)), x.flat[v], acc.flat[v]);
       }
-      for (std::size_t k = 0; k < kPieceVectors; ++k) {
-        const V w = hn::TableLookupLanes(weights, PieceJoint(k));
-        if constexpr (!kUniformFirst) {
-          const auto contributes = hn::Gt(w, zero);
-          hemisphere[k] =
-              hn::IfThenElse(hn::AndNot(have_first[k], contributes), x.rotation[k], hemisphere[k]);
-          have_first[k] = hn::Or(have_first[k], contributes);
-        }
-        acc.rotation[k] =
-            hn::MulAdd(SignedWeight(w, hemisphere[k], x.rotation[k]), x.rotation[k], acc.rotation[k]);
-      }
+      AccumulateRotations<!kUniformFirst>(SpreadWeights(weights), x.rotation, hemisphere,
+                                          have_first, acc.rotation);
       total = hn::Add(total, weights);
     }
   }
@@ -418,7 +627,7 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
   for (std::size_t v = 0; v < kFlatVectors; ++v) {
     acc.flat[v] = hn::Mul(acc.flat[v], hn::TableLookupLanes(inverse, FlatJoint(v)));
   }
-  for (std::size_t k = 0; k < kPieceVectors; ++k) acc.rotation[k] = Normalized(acc.rotation[k]);
+  Normalize(acc.rotation);
   if constexpr (!kUniformFirst) {
     // Joints no override layer reaches: their lanes above are 0 / 0.
     Block rest;
@@ -427,10 +636,8 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
       const auto reached = hn::Gt(hn::TableLookupLanes(total, FlatJoint(v)), zero);
       acc.flat[v] = hn::IfThenElse(reached, acc.flat[v], rest.flat[v]);
     }
-    for (std::size_t k = 0; k < kPieceVectors; ++k) {
-      const auto reached = hn::Gt(hn::TableLookupLanes(total, PieceJoint(k)), zero);
-      acc.rotation[k] = hn::IfThenElse(reached, acc.rotation[k], rest.rotation[k]);
-    }
+    SelectWherePositive(SpreadWeights(total), acc.rotation, rest.rotation);
+    acc.rotation = rest.rotation;
   }
   if (has_additive) {
     for (std::size_t l = 0; l < layer_count; ++l) {
