@@ -120,6 +120,89 @@ TEST_P(EveryTarget, AdditiveLayersEqualTheReference) {
   expect_blend_equals_reference(rng, {1, 5, 16, 33}, {2, 3, 4}, true, 1e-5f);
 }
 
+// Every joint count from 1 to 67 (every tail after whole blocks of 2, 4 or 8 joints), with the
+// layers the kernel takes different paths for: all unmasked (every joint reached, the first
+// layer every joint's hemisphere), a masked first layer (per-joint hemispheres, some joints left
+// to the rest pose), an unmasked layer at weight 0 first, and additive layers on top of each.
+TEST_P(EveryTarget, EveryJointCountAndLayerPathEqualsTheReference) {
+  std::mt19937 rng(19);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  for (std::size_t joints = 1; joints <= 67; ++joints) {
+    std::vector<std::vector<Transform>> poses(4), references(4);
+    for (std::size_t i = 0; i < 4; ++i) {
+      for (std::size_t j = 0; j < joints; ++j) {
+        poses[i].push_back(random_transform(rng));
+        references[i].push_back(random_transform(rng));
+      }
+    }
+    std::vector<float> mask, sparse_mask;
+    for (std::size_t j = 0; j < joints; ++j) {
+      mask.push_back(unit(rng));
+      sparse_mask.push_back(j % 3 == 1 ? 0.0f : unit(rng));
+    }
+    std::vector<Transform> rest;
+    for (std::size_t j = 0; j < joints; ++j) rest.push_back(random_transform(rng));
+    const BlendLayer additive{poses[3], 0.7f, mask, BlendMode::kAdditive, references[3]};
+    const BlendLayer unmasked_additive{poses[2], 0.4f, {}, BlendMode::kAdditive, references[2]};
+    const std::vector<std::pair<std::string, std::vector<BlendLayer>>> cases = {
+        {"unmasked", {over(poses[0], 0.6f), over(poses[1], 0.9f)}},
+        {"unmasked then masked", {over(poses[0], 0.6f), over(poses[1], 0.9f, mask)}},
+        {"masked first", {over(poses[0], 0.8f, sparse_mask), over(poses[1], 0.5f, mask)}},
+        {"masked only", {over(poses[0], 0.8f, sparse_mask)}},
+        {"weight 0 first", {over(poses[2], 0.0f), over(poses[0], 0.3f), over(poses[1], 0.2f, mask)}},
+        {"additive", {over(poses[0], 0.6f), over(poses[1], 0.9f, mask), additive, unmasked_additive}},
+        {"masked first, additive", {over(poses[0], 0.8f, sparse_mask), additive}},
+        {"additive only", {unmasked_additive, additive}},
+    };
+    for (const auto& [name, layers] : cases) {
+      std::vector<LayerPose> reference_layers;
+      bool with_additive = false;
+      for (const BlendLayer& l : layers) {
+        reference_layers.push_back({l.local, l.weight, l.joint_weights, l.mode, l.reference});
+        with_additive = with_additive || l.mode == BlendMode::kAdditive;
+      }
+      std::vector<Transform> out(joints), want(joints);
+      const BlendJob job{layers, rest, out};
+      ASSERT_TRUE(job.validate().ok());
+      job.run();
+      reference_blend(reference_layers, rest, want);
+      for (std::size_t j = 0; j < joints; ++j) {
+        expect_close(out[j], want[j], with_additive ? 1e-5f : kTolerance,
+                     name + ", " + std::to_string(joints) + " joints, joint " + std::to_string(j));
+      }
+    }
+  }
+}
+
+// Partial rotations over the whole range of angles (to a half-turn and its opposite sign), small
+// ones where sin θ / θ matters, and none at all (reference equal to the clip).
+TEST_P(EveryTarget, AdditiveRotationsOfEveryAngleEqualTheReference) {
+  constexpr std::size_t kJoints = 64;
+  std::vector<Transform> base(kJoints), clip(kJoints), reference(kJoints), rest(kJoints);
+  std::vector<float> mask(kJoints);
+  for (std::size_t j = 0; j < kJoints; ++j) {
+    const float angle = j == 0 ? 0.0f : j < 8 ? 1e-4f * float(j) : 6.2831853f * float(j) / kJoints;
+    base[j].rotation = quat_from_axis_angle({0.3f, -1.0f, 0.5f}, 0.01f * float(j));
+    reference[j].rotation = quat_from_axis_angle({1.0f, 2.0f, 3.0f}, 0.5f);
+    clip[j].rotation = quat_mul(reference[j].rotation, quat_from_axis_angle({-2, 1, 1}, angle));
+    if (j % 2 == 1) clip[j].rotation = -clip[j].rotation;
+    mask[j] = float(j % 5) / 4.0f;
+  }
+  for (const float weight : {1.0f, 0.5f, 0.05f}) {
+    const BlendLayer layers[] = {over(base, 1.0f),
+                                 {clip, weight, mask, BlendMode::kAdditive, reference}};
+    std::vector<Transform> out(kJoints), want(kJoints);
+    BlendJob{layers, rest, out}.run();
+    reference_blend(std::vector<LayerPose>{{base, 1.0f, {}, BlendMode::kOverride, {}},
+                                           {clip, weight, mask, BlendMode::kAdditive, reference}},
+                    rest, want);
+    for (std::size_t j = 0; j < kJoints; ++j) {
+      expect_close(out[j], want[j], 1e-5f,
+                   "weight " + std::to_string(weight) + ", joint " + std::to_string(j));
+    }
+  }
+}
+
 // Opposite quaternions of one rotation blend to that rotation, not to a zero sum.
 TEST_P(EveryTarget, OppositeSignsOfOneRotationBlendToIt) {
   std::vector<Transform> a(8), b(8), rest(8), out(8);
