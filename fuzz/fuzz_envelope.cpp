@@ -156,6 +156,7 @@ void read_message(const Envelope& envelope) {
       g_sink += std::uint64_t(m.loop_mode()) + std::uint64_t(m.space()) + m.paused();
       g_sink += m.rate() == m.rate() && m.send_hz() == m.send_hz() && m.start_time() >= 0;
       if (const Composition* composition = m.composition()) read_layers(composition->layers());
+      if (const RootMotionRequest* motion = m.root_motion()) touch(motion->joint());
       break;
     }
     case Message::ChangeComposition: {
@@ -184,7 +185,7 @@ void read_message(const Envelope& envelope) {
       touch_scalars(m.parents());
       touch_scalars(m.joints());
       touch_structs(m.rest_pose());
-      g_sink += m.subscription_id() + m.tick();
+      g_sink += m.subscription_id() + m.tick() + std::uint64_t(m.root_motion_joint());
       if (const Composition* composition = m.composition()) read_layers(composition->layers());
       if (m.encoding() == Encoding::Compact) {
         auto scheme = read_compact_scheme(m.compact(), m.joints() ? m.joints()->size() : 0);
@@ -229,6 +230,15 @@ void read_message(const Envelope& envelope) {
       touch_structs(m.model());
       touch_floats(m.floats());
       read_compact(m);
+      if (const RootMotion* motion = m.root_motion()) {
+        g_sink += motion->delta_yaw() > 0 && motion->position_x() > motion->delta_translation().x();
+      }
+      if (m.events()) {
+        for (const FrameEvent* event : *m.events()) {
+          touch(event->name());
+          g_sink += event->layer() + (event->time() > 0);
+        }
+      }
       break;
     }
     case Message::Error: {
