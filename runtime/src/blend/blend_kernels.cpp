@@ -9,11 +9,11 @@
 //   lanes); the rotation lanes come along and are overwritten on the way out.
 // - in pieces: each joint's rotation in a 128-bit block of its own (two vectors per block), where
 //   a quaternion's dot products, products and normalisation are a few in-block shuffles.
-//   On AVX-512 the rotations are held as structure of arrays instead, [x | y] and [z | w] of the
-//   block's 8 joints (four loads and four two-source permutes in, five out), so a layer's
-//   hemisphere test, its weights and the normalisation take one cross-half shuffle each rather
-//   than two in-block shuffles per vector and a table lookup, and the additive math runs 8 joints
-//   a vector instead of 4 lanes per joint.
+// Additive layers' rotations on AVX-512 go through structure of arrays ([x | y], [z | w] of the
+// block's 8 joints, a permute each way), so their partial slerp runs 8 joints a vector instead of
+// 4 lanes per joint. The override blend stays in pieces there too: on the AMD EPYC it was measured on,
+// lane-crossing permutes cost more than the 128-bit inserts and stores they would replace, and
+// masked loads, stores and broadcasts more still (each tried, each slower).
 // Blocks hold the whole blend, override and additive, in registers: the output is written once.
 // The joints after the last whole block take the same blend in plain float, one at a time.
 #ifndef HWY_COMPILE_ALL_ATTAINABLE
@@ -136,10 +136,6 @@ struct LaneTables {
   // Signs (as −0.0f) of the quaternion product's terms in ax, ay, az, and of a conjugate.
   alignas(64) float sign_x[kLanes], sign_y[kLanes], sign_z[kLanes], sign_conjugate[kLanes];
   alignas(64) std::int32_t is_w[kLanes];
-  // AVX-512: where each flat lane's rotation component lies in [x | y] (0–15), [z | w] (16–31);
-  // and which flat lanes are rotation lanes.
-  alignas(64) std::int32_t flat_rotation_source[kFlatVectors][kLanes];
-  alignas(64) std::int32_t flat_is_rotation[kFlatVectors][kLanes];
 };
 
 constexpr LaneTables MakeLaneTables() {
@@ -150,10 +146,6 @@ constexpr LaneTables MakeLaneTables() {
       t.flat_joint[v][l] = std::int32_t(f / kFloatsPerJoint);
       const std::size_t component = f % kFloatsPerJoint;
       t.flat_is_scale[v][l] = component >= 7 ? -1 : 0;
-      const bool rotation = component >= 3 && component < 7;
-      t.flat_is_rotation[v][l] = rotation ? -1 : 0;
-      t.flat_rotation_source[v][l] =
-          rotation ? std::int32_t((component - 3) * kBlockJoints + f / kFloatsPerJoint) : 0;
     }
   }
   for (std::size_t p = 0; p < kPieceVectors; ++p) {
@@ -177,12 +169,12 @@ constexpr LaneTables MakeLaneTables() {
 
 constexpr LaneTables kTables = MakeLaneTables();
 
-// AVX-512 (and its later variants) holds rotations as structure of arrays (see the top).
-#undef INBETWEEN_SOA_ROTATIONS
+// AVX-512 and its later variants, where the kernel uses a few intrinsics Highway 1.0 lacks.
+#undef INBETWEEN_AVX512
 #if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
-#define INBETWEEN_SOA_ROTATIONS 1
+#define INBETWEEN_AVX512 1
 #else
-#define INBETWEEN_SOA_ROTATIONS 0
+#define INBETWEEN_AVX512 0
 #endif
 
 HWY_INLINE Indices FlatJoint(std::size_t v) { return hn::SetTableIndices(D(), kTables.flat_joint[v]); }
@@ -253,11 +245,11 @@ HWY_INLINE void PartialRotationFactors(VV cos_half, VV sin_half, VV w, VV& k, VV
 }
 
 // The block's joint weights of a masked layer (layer weight × mask weight) in lanes
-// [0, kBlockJoints), and on AVX-512 again in [8, 16) (the layout of Rotations' halves).
+// [0, kBlockJoints), and on AVX-512 again in [8, 16) (the layout of the additive math's halves).
 HWY_INLINE V BlockWeights(const BlendLayer& layer, std::size_t first) {
   const D d;
   const float* mask = layer.joint_weights.data() + first;
-#if INBETWEEN_SOA_ROTATIONS
+#if INBETWEEN_AVX512
   const V weights{_mm512_broadcast_f32x8(_mm256_loadu_ps(mask))};
 #else
   const hn::Half<D> dh;
@@ -265,54 +257,6 @@ HWY_INLINE V BlockWeights(const BlendLayer& layer, std::size_t first) {
 #endif
   return hn::Mul(hn::Set(d, layer.weight), weights);
 }
-
-#if INBETWEEN_SOA_ROTATIONS
-
-// The block's rotations: [x of joints 0–7 | y of joints 0–7] and [z | w].
-struct Rotations {
-  V xy, zw;
-};
-// Per-joint values in the layout of Rotations' halves: joint k in lanes k and 8 + k.
-using RotationWeights = V;
-
-HWY_INLINE RotationWeights SpreadWeights(V weights) { return weights; }
-HWY_INLINE RotationWeights UniformWeights(V weight) { return weight; }
-HWY_INLINE Rotations ZeroRotations() { return {hn::Zero(D()), hn::Zero(D())}; }
-
-HWY_INLINE Rotations LoadRotations(const float* p) {
-  // Joint 0's rotation in lanes 0–3 of a, joint 1's in 10–13; 2 and 3 in b, and so on. The last
-  // load ends at float 79, the block's last.
-  const __m512 a = _mm512_loadu_ps(p + 3), b = _mm512_loadu_ps(p + 23);
-  const __m512 c = _mm512_loadu_ps(p + 43), e = _mm512_loadu_ps(p + 63);
-  const __m512i by_component =
-      _mm512_setr_epi32(0, 10, 16, 26, 1, 11, 17, 27, 2, 12, 18, 28, 3, 13, 19, 29);
-  const __m512 lo = _mm512_permutex2var_ps(a, by_component, b);  // x, y, z, w of joints 0–3
-  const __m512 hi = _mm512_permutex2var_ps(c, by_component, e);  // … of joints 4–7
-  const __m512i xy = _mm512_setr_epi32(0, 1, 2, 3, 16, 17, 18, 19, 4, 5, 6, 7, 20, 21, 22, 23);
-  const __m512i zw =
-      _mm512_setr_epi32(8, 9, 10, 11, 24, 25, 26, 27, 12, 13, 14, 15, 28, 29, 30, 31);
-  return {V{_mm512_permutex2var_ps(lo, xy, hi)}, V{_mm512_permutex2var_ps(lo, zw, hi)}};
-}
-
-// The rotations into the flat vectors' rotation lanes.
-HWY_INLINE void MergeRotations(const Rotations& r, V* flat) {
-  const DI di;
-  for (std::size_t v = 0; v < kFlatVectors; ++v) {
-    const auto source = hn::Load(di, kTables.flat_rotation_source[v]);
-    const V rotation{_mm512_permutex2var_ps(r.xy.raw, source.raw, r.zw.raw)};
-    flat[v] = hn::IfThenElse(MaskOf(kTables.flat_is_rotation[v]), rotation, flat[v]);
-  }
-}
-
-HWY_INLINE V SwapHalves(V v) { return V{_mm512_shuffle_f32x4(v.raw, v.raw, 0x4E)}; }
-
-// Each joint's 4-component dot product, in both of its lanes.
-HWY_INLINE V Dot(const Rotations& a, const Rotations& b) {
-  const V p = hn::MulAdd(a.zw, b.zw, hn::Mul(a.xy, b.xy));
-  return hn::Add(p, SwapHalves(p));
-}
-
-#else
 
 // The block's rotations, kPieceJoints to a vector, one per 128-bit block.
 struct Rotations {
@@ -334,36 +278,36 @@ HWY_INLINE RotationWeights SpreadWeights(V weights) {
 HWY_INLINE RotationWeights UniformWeights(V weight) { return {{weight, weight}}; }
 HWY_INLINE Rotations ZeroRotations() { return {{hn::Zero(D()), hn::Zero(D())}}; }
 
-// The 4-lane piece at `offset` of joints p[0], p[1], …, one per 128-bit block.
+// The 4 floats at p[0], p[10], p[20], … (one joint's rotation each), one per 128-bit block.
 template <class DD>
-HWY_INLINE hn::Vec<DD> LoadPieces(DD d, const float* p, std::size_t offset) {
+HWY_INLINE hn::Vec<DD> LoadPieces(DD d, const float* p) {
   if constexpr (hn::MaxLanes(DD()) == 4) {
-    return hn::LoadU(d, p + offset);
+    return hn::LoadU(d, p);
   } else {
     const hn::Half<DD> dh;
     constexpr std::size_t half_joints = hn::MaxLanes(DD()) / 8;
-    return hn::Combine(d, LoadPieces(dh, p + half_joints * kFloatsPerJoint, offset),
-                       LoadPieces(dh, p, offset));
+    return hn::Combine(d, LoadPieces(dh, p + half_joints * kFloatsPerJoint), LoadPieces(dh, p));
   }
 }
 
-// Stores each 128-bit block of v at `offset` of its joint.
+// Stores each 128-bit block of v at p[0], p[10], p[20], ….
 template <class DD>
-HWY_INLINE void StorePieces(DD d, hn::Vec<DD> v, float* p, std::size_t offset) {
+HWY_INLINE void StorePieces(DD d, hn::Vec<DD> v, float* p) {
   if constexpr (hn::MaxLanes(DD()) == 4) {
-    hn::StoreU(v, d, p + offset);
+    hn::StoreU(v, d, p);
   } else {
     const hn::Half<DD> dh;
     constexpr std::size_t half_joints = hn::MaxLanes(DD()) / 8;
-    StorePieces(dh, hn::LowerHalf(dh, v), p, offset);
-    StorePieces(dh, hn::UpperHalf(dh, v), p + half_joints * kFloatsPerJoint, offset);
+    StorePieces(dh, hn::LowerHalf(dh, v), p);
+    StorePieces(dh, hn::UpperHalf(dh, v), p + half_joints * kFloatsPerJoint);
   }
 }
+
 
 HWY_INLINE Rotations LoadRotations(const float* p) {
   Rotations r;
   for (std::size_t k = 0; k < kPieceVectors; ++k) {
-    r.piece[k] = LoadPieces(D(), p + k * kPieceJoints * kFloatsPerJoint, 3);
+    r.piece[k] = LoadPieces(D(), p + k * kPieceJoints * kFloatsPerJoint + 3);
   }
   return r;
 }
@@ -387,8 +331,6 @@ HWY_INLINE V QuatMul(V a, V b) {
 
 HWY_INLINE V NormalizedPieces(V q) { return hn::Mul(q, ReciprocalSqrt(BlockDot(q, q))); }
 
-#endif
-
 // A block of joints as the kernel holds it (see the top of the file).
 struct Block {
   V flat[kFlatVectors];
@@ -405,38 +347,22 @@ HWY_INLINE void LoadBlock(const Transform* pose, std::size_t first, Block& b) {
 HWY_INLINE void StoreBlock(Block& b, Transform* pose, std::size_t first) {
   const D d;
   float* p = &pose[first].translation.x;
-#if INBETWEEN_SOA_ROTATIONS
-  MergeRotations(b.rotation, b.flat);
-  for (std::size_t v = 0; v < kFlatVectors; ++v) hn::StoreU(b.flat[v], d, p + v * kLanes);
-#else
   for (std::size_t v = 0; v < kFlatVectors; ++v) hn::StoreU(b.flat[v], d, p + v * kLanes);
   // Over the stray rotation lanes the flat stores wrote.
   for (std::size_t k = 0; k < kPieceVectors; ++k) {
-    StorePieces(d, b.rotation.piece[k], p + k * kPieceJoints * kFloatsPerJoint, 3);
+    StorePieces(d, b.rotation.piece[k], p + k * kPieceJoints * kFloatsPerJoint + 3);
   }
-#endif
 }
 
 // acc += w x, w with the sign of the dot product of the joint's hemisphere rotation and x
 // (flipped where the dot's sign bit is set). With kTrackFirst, joints that had no contributor
-// yet and have one in x (w > 0) take x as their hemisphere.
+// yet and have one in x (w > 0) take x as their hemisphere; have_first holds lanes of 0 or
+// all ones (a mask kept as a vector).
 template <bool kTrackFirst>
 HWY_INLINE void AccumulateRotations(const RotationWeights& w, const Rotations& x,
                                     Rotations& hemisphere, Rotations& have_first,
                                     Rotations& acc) {
   const V sign = hn::SignBit(D());
-#if INBETWEEN_SOA_ROTATIONS
-  if constexpr (kTrackFirst) {
-    // have_first holds 0 or all-ones lanes (a mask kept as a vector, in both halves).
-    const auto take = hn::AndNot(hn::MaskFromVec(have_first.xy), hn::Gt(w, hn::Zero(D())));
-    hemisphere.xy = hn::IfThenElse(take, x.xy, hemisphere.xy);
-    hemisphere.zw = hn::IfThenElse(take, x.zw, hemisphere.zw);
-    have_first.xy = hn::Or(have_first.xy, hn::VecFromMask(D(), take));
-  }
-  const V signed_w = hn::Xor(w, hn::And(Dot(hemisphere, x), sign));
-  acc.xy = hn::MulAdd(signed_w, x.xy, acc.xy);
-  acc.zw = hn::MulAdd(signed_w, x.zw, acc.zw);
-#else
   for (std::size_t k = 0; k < kPieceVectors; ++k) {
     if constexpr (kTrackFirst) {
       const auto take =
@@ -448,48 +374,36 @@ HWY_INLINE void AccumulateRotations(const RotationWeights& w, const Rotations& x
         hn::Xor(w.piece[k], hn::And(BlockDot(hemisphere.piece[k], x.piece[k]), sign));
     acc.piece[k] = hn::MulAdd(signed_w, x.piece[k], acc.piece[k]);
   }
-#endif
 }
 
 HWY_INLINE Rotations MulRotations(const RotationWeights& w, const Rotations& x) {
-#if INBETWEEN_SOA_ROTATIONS
-  return {hn::Mul(w, x.xy), hn::Mul(w, x.zw)};
-#else
   Rotations r;
   for (std::size_t k = 0; k < kPieceVectors; ++k) r.piece[k] = hn::Mul(w.piece[k], x.piece[k]);
   return r;
-#endif
 }
 
 HWY_INLINE void Normalize(Rotations& q) {
-#if INBETWEEN_SOA_ROTATIONS
-  const V inverse = ReciprocalSqrt(Dot(q, q));
-  q.xy = hn::Mul(q.xy, inverse);
-  q.zw = hn::Mul(q.zw, inverse);
-#else
   for (std::size_t k = 0; k < kPieceVectors; ++k) q.piece[k] = NormalizedPieces(q.piece[k]);
-#endif
 }
 
 // a where the joint's `select` value is > 0, else b.
 HWY_INLINE void SelectWherePositive(const RotationWeights& select, const Rotations& a,
                                     Rotations& b) {
   const V zero = hn::Zero(D());
-#if INBETWEEN_SOA_ROTATIONS
-  const auto positive = hn::Gt(select, zero);
-  b.xy = hn::IfThenElse(positive, a.xy, b.xy);
-  b.zw = hn::IfThenElse(positive, a.zw, b.zw);
-#else
   for (std::size_t k = 0; k < kPieceVectors; ++k) {
     b.piece[k] = hn::IfThenElse(hn::Gt(select.piece[k], zero), a.piece[k], b.piece[k]);
   }
-#endif
 }
 
-// out · slerp(identity, r⁻¹ x, w), normalised: an additive layer's rotations.
-HWY_INLINE Rotations AdditiveRotations(const RotationWeights& w, const Rotations& x,
+// out · slerp(identity, r⁻¹ x, w), normalised: an additive layer's rotations. `weights` are the
+// joints' weights as BlockWeights gives them, `w` the same spread over the pieces.
+HWY_INLINE Rotations AdditiveRotations(V weights, const RotationWeights& w, const Rotations& x,
                                        const Rotations& r, const Rotations& out) {
-#if INBETWEEN_SOA_ROTATIONS
+#if INBETWEEN_AVX512
+  // As structure of arrays, 8 joints a vector rather than 4 lanes per joint: the partial slerp's
+  // atan, sin and cos are most of the work. [x | y] and [z | w] of the 8 joints to and from the
+  // pieces are a permute each.
+  (void)w;
   using D8 = hn::Half<D>;
   using V8 = hn::Vec<D8>;
   const D8 d8;
@@ -497,15 +411,23 @@ HWY_INLINE Rotations AdditiveRotations(const RotationWeights& w, const Rotations
     V8 x, y, z, w;
   };
   auto split = [&](const Rotations& q) {
-    return Quat{hn::LowerHalf(d8, q.xy), hn::UpperHalf(d8, q.xy), hn::LowerHalf(d8, q.zw),
-                hn::UpperHalf(d8, q.zw)};
+    const __m512i xy_of_pieces =
+        _mm512_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28, 1, 5, 9, 13, 17, 21, 25, 29);
+    const __m512i zw_of_pieces =
+        _mm512_setr_epi32(2, 6, 10, 14, 18, 22, 26, 30, 3, 7, 11, 15, 19, 23, 27, 31);
+    const V xy{_mm512_permutex2var_ps(q.piece[0].raw, xy_of_pieces, q.piece[1].raw)};
+    const V zw{_mm512_permutex2var_ps(q.piece[0].raw, zw_of_pieces, q.piece[1].raw)};
+    return Quat{hn::LowerHalf(d8, xy), hn::UpperHalf(d8, xy), hn::LowerHalf(d8, zw),
+                hn::UpperHalf(d8, zw)};
   };
   // a · b.
   auto mul = [](const Quat& a, const Quat& b) {
-    return Quat{hn::MulAdd(a.w, b.x, hn::MulAdd(a.x, b.w, hn::NegMulAdd(a.z, b.y, hn::Mul(a.y, b.z)))),
-                hn::MulAdd(a.w, b.y, hn::MulAdd(a.y, b.w, hn::NegMulAdd(a.x, b.z, hn::Mul(a.z, b.x)))),
-                hn::MulAdd(a.w, b.z, hn::MulAdd(a.z, b.w, hn::NegMulAdd(a.y, b.x, hn::Mul(a.x, b.y)))),
-                hn::NegMulAdd(a.x, b.x, hn::NegMulAdd(a.y, b.y, hn::NegMulAdd(a.z, b.z, hn::Mul(a.w, b.w))))};
+    return Quat{
+        hn::MulAdd(a.w, b.x, hn::MulAdd(a.x, b.w, hn::NegMulAdd(a.z, b.y, hn::Mul(a.y, b.z)))),
+        hn::MulAdd(a.w, b.y, hn::MulAdd(a.y, b.w, hn::NegMulAdd(a.x, b.z, hn::Mul(a.z, b.x)))),
+        hn::MulAdd(a.w, b.z, hn::MulAdd(a.z, b.w, hn::NegMulAdd(a.y, b.x, hn::Mul(a.x, b.y)))),
+        hn::NegMulAdd(a.x, b.x,
+                      hn::NegMulAdd(a.y, b.y, hn::NegMulAdd(a.z, b.z, hn::Mul(a.w, b.w))))};
   };
   auto normalized = [](const Quat& q) {
     const V8 n = ReciprocalSqrt(
@@ -521,14 +443,23 @@ HWY_INLINE Rotations AdditiveRotations(const RotationWeights& w, const Rotations
   const V8 flip = hn::And(delta.w, hn::SignBit(d8));
   delta = {hn::Xor(delta.x, flip), hn::Xor(delta.y, flip), hn::Xor(delta.z, flip),
            hn::Xor(delta.w, flip)};
-  const V8 sin_half =
-      hn::Sqrt(hn::MulAdd(delta.x, delta.x, hn::MulAdd(delta.y, delta.y, hn::Mul(delta.z, delta.z))));
-  V8 k, cos_a;
-  PartialRotationFactors(delta.w, sin_half, hn::LowerHalf(d8, w), k, cos_a);
-  const Quat partial{hn::Mul(k, delta.x), hn::Mul(k, delta.y), hn::Mul(k, delta.z), cos_a};
+  const V8 sin_half = hn::Sqrt(
+      hn::MulAdd(delta.x, delta.x, hn::MulAdd(delta.y, delta.y, hn::Mul(delta.z, delta.z))));
+  V8 factor, cos_a;
+  PartialRotationFactors(delta.w, sin_half, hn::LowerHalf(d8, weights), factor, cos_a);
+  const Quat partial{hn::Mul(factor, delta.x), hn::Mul(factor, delta.y),
+                     hn::Mul(factor, delta.z), cos_a};
   const Quat q = normalized(mul(split(out), partial));
-  return {hn::Combine(D(), q.y, q.x), hn::Combine(D(), q.w, q.z)};
+  const V xy = hn::Combine(D(), q.y, q.x), zw = hn::Combine(D(), q.w, q.z);
+  // Joint m's x, y, z, w in block m % 4 of piece m / 4.
+  const __m512i piece0 =
+      _mm512_setr_epi32(0, 8, 16, 24, 1, 9, 17, 25, 2, 10, 18, 26, 3, 11, 19, 27);
+  const __m512i piece1 =
+      _mm512_setr_epi32(4, 12, 20, 28, 5, 13, 21, 29, 6, 14, 22, 30, 7, 15, 23, 31);
+  return {{V{_mm512_permutex2var_ps(xy.raw, piece0, zw.raw)},
+           V{_mm512_permutex2var_ps(xy.raw, piece1, zw.raw)}}};
 #else
+  (void)weights;
   const D d;
   const V conjugate_sign = hn::Load(d, kTables.sign_conjugate);
   const M is_w = MaskOf(kTables.is_w);
@@ -569,7 +500,8 @@ HWY_INLINE void ApplyAdditive(const BlendLayer& layer, std::size_t first, Block&
   }
   const RotationWeights w = masked ? SpreadWeights(weights) : UniformWeights(weights);
   // Joints the layer does not reach keep their rotation exactly, as the reference's do.
-  SelectWherePositive(w, AdditiveRotations(w, x.rotation, r.rotation, b.rotation), b.rotation);
+  SelectWherePositive(w, AdditiveRotations(weights, w, x.rotation, r.rotation, b.rotation),
+                      b.rotation);
 }
 
 // Joints [first, first + kBlockJoints). With kUniformFirst, layer `first_layer` is an unmasked
