@@ -266,9 +266,10 @@ TEST(KnownMessages, AreExactlyTheSchemaUnionMembers) {
   EXPECT_FALSE(is_known_message(Message::NONE));
   int known = 0;
   for (int tag = 0; tag < 256; ++tag) known += is_known_message(static_cast<Message>(tag));
-  // Hello … Error, Ack (1.3), ChangeComposition and CompositionChanged (1.4) in
-  // schema/inbetween.fbs.
-  EXPECT_EQ(known, 17);
+  // Hello … Error, Ack (1.3), ChangeComposition and CompositionChanged (1.4), Heartbeat (1.5)
+  // in schema/inbetween.fbs.
+  EXPECT_EQ(known, 18);
+  EXPECT_TRUE(is_known_message(Message::Heartbeat));
   EXPECT_TRUE(is_known_message(Message::Hello));
   EXPECT_TRUE(is_known_message(Message::Error));
   EXPECT_TRUE(is_known_message(Message::Ack));
