@@ -331,6 +331,15 @@ HWY_INLINE V QuatMul(V a, V b) {
 
 HWY_INLINE V NormalizedPieces(V q) { return hn::Mul(q, ReciprocalSqrt(BlockDot(q, q))); }
 
+// The dot products of both piece vectors' quaternions in one vector: block k holds those of a
+// and b's block k as [a · b of piece 0, of piece 1, piece 0, piece 1]. One reduction for the two
+// (interleave, add, shuffle, add) rather than two shuffles and two adds each.
+HWY_INLINE V PairDot(const Rotations& a, const Rotations& b) {
+  const V p0 = hn::Mul(a.piece[0], b.piece[0]), p1 = hn::Mul(a.piece[1], b.piece[1]);
+  const V q = hn::Add(hn::InterleaveLower(p0, p1), hn::InterleaveUpper(D(), p0, p1));
+  return hn::Add(q, hn::Shuffle1032(q));
+}
+
 // A block of joints as the kernel holds it (see the top of the file).
 struct Block {
   V flat[kFlatVectors];
@@ -363,17 +372,17 @@ HWY_INLINE void AccumulateRotations(const RotationWeights& w, const Rotations& x
                                     Rotations& hemisphere, Rotations& have_first,
                                     Rotations& acc) {
   const V sign = hn::SignBit(D());
-  for (std::size_t k = 0; k < kPieceVectors; ++k) {
-    if constexpr (kTrackFirst) {
+  if constexpr (kTrackFirst) {
+    for (std::size_t k = 0; k < kPieceVectors; ++k) {
       const auto take =
           hn::AndNot(hn::MaskFromVec(have_first.piece[k]), hn::Gt(w.piece[k], hn::Zero(D())));
       hemisphere.piece[k] = hn::IfThenElse(take, x.piece[k], hemisphere.piece[k]);
       have_first.piece[k] = hn::Or(have_first.piece[k], hn::VecFromMask(D(), take));
     }
-    const V signed_w =
-        hn::Xor(w.piece[k], hn::And(BlockDot(hemisphere.piece[k], x.piece[k]), sign));
-    acc.piece[k] = hn::MulAdd(signed_w, x.piece[k], acc.piece[k]);
   }
+  const V dots = hn::And(PairDot(hemisphere, x), sign);
+  acc.piece[0] = hn::MulAdd(hn::Xor(w.piece[0], hn::Broadcast<0>(dots)), x.piece[0], acc.piece[0]);
+  acc.piece[1] = hn::MulAdd(hn::Xor(w.piece[1], hn::Broadcast<1>(dots)), x.piece[1], acc.piece[1]);
 }
 
 HWY_INLINE Rotations MulRotations(const RotationWeights& w, const Rotations& x) {
@@ -383,7 +392,9 @@ HWY_INLINE Rotations MulRotations(const RotationWeights& w, const Rotations& x) 
 }
 
 HWY_INLINE void Normalize(Rotations& q) {
-  for (std::size_t k = 0; k < kPieceVectors; ++k) q.piece[k] = NormalizedPieces(q.piece[k]);
+  const V inverse = ReciprocalSqrt(PairDot(q, q));
+  q.piece[0] = hn::Mul(q.piece[0], hn::Broadcast<0>(inverse));
+  q.piece[1] = hn::Mul(q.piece[1], hn::Broadcast<1>(inverse));
 }
 
 // a where the joint's `select` value is > 0, else b.
