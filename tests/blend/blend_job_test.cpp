@@ -123,7 +123,8 @@ TEST_P(EveryTarget, AdditiveLayersEqualTheReference) {
 // Every joint count from 1 to 67 (every tail after whole blocks of 2, 4 or 8 joints), with the
 // layers the kernel takes different paths for: all unmasked (every joint reached, the first
 // layer every joint's hemisphere), a masked first layer (per-joint hemispheres, some joints left
-// to the rest pose), an unmasked layer at weight 0 first, and additive layers on top of each.
+// to the rest pose), an unmasked layer at weight 0 first, masks that leave out whole blocks (the
+// kernel skips those), and additive layers on top of each.
 TEST_P(EveryTarget, EveryJointCountAndLayerPathEqualsTheReference) {
   std::mt19937 rng(19);
   std::uniform_real_distribution<float> unit(0.0f, 1.0f);
@@ -135,10 +136,13 @@ TEST_P(EveryTarget, EveryJointCountAndLayerPathEqualsTheReference) {
         references[i].push_back(random_transform(rng));
       }
     }
-    std::vector<float> mask, sparse_mask;
+    std::vector<float> mask, sparse_mask, upper_body, striped;
     for (std::size_t j = 0; j < joints; ++j) {
       mask.push_back(unit(rng));
       sparse_mask.push_back(j % 3 == 1 ? 0.0f : unit(rng));
+      upper_body.push_back(j < joints / 2 ? 1.0f : 0.0f);
+      // Zero over runs of 8 joints from a multiple of 8: whole blocks on every target.
+      striped.push_back((j / 8) % 2 == 1 ? 0.0f : unit(rng));
     }
     std::vector<Transform> rest;
     for (std::size_t j = 0; j < joints; ++j) rest.push_back(random_transform(rng));
@@ -153,6 +157,11 @@ TEST_P(EveryTarget, EveryJointCountAndLayerPathEqualsTheReference) {
         {"additive", {over(poses[0], 0.6f), over(poses[1], 0.9f, mask), additive, unmasked_additive}},
         {"masked first, additive", {over(poses[0], 0.8f, sparse_mask), additive}},
         {"additive only", {unmasked_additive, additive}},
+        {"upper body", {over(poses[0], 0.6f), over(poses[1], 0.9f, upper_body)}},
+        {"striped first", {over(poses[0], 0.8f, striped), over(poses[1], 0.4f, upper_body)}},
+        {"striped additive",
+         {over(poses[0], 0.6f), {poses[3], 0.8f, striped, BlendMode::kAdditive, references[3]},
+          {poses[2], 0.5f, upper_body, BlendMode::kAdditive, references[2]}}},
     };
     for (const auto& [name, layers] : cases) {
       std::vector<LayerPose> reference_layers;

@@ -491,12 +491,14 @@ HWY_INLINE Rotations AdditiveRotations(V weights, const RotationWeights& w, cons
 // Applies additive layer `layer` to the block's blended pose (joints from `first`).
 HWY_INLINE void ApplyAdditive(const BlendLayer& layer, std::size_t first, Block& b) {
   const D d;
+  const V zero = hn::Zero(d), one = hn::Set(d, 1.0f);
+  const bool masked = !layer.joint_weights.empty();
+  const V weights = masked ? BlockWeights(layer, first) : hn::Set(d, layer.weight);
+  // A mask that leaves out the whole block changes nothing in it.
+  if (masked && hn::AllFalse(d, hn::Gt(weights, zero))) return;
   Block x, r;
   LoadBlock(layer.local.data(), first, x);
   LoadBlock(layer.reference.data(), first, r);
-  const bool masked = !layer.joint_weights.empty();
-  const V weights = masked ? BlockWeights(layer, first) : hn::Set(d, layer.weight);
-  const V zero = hn::Zero(d), one = hn::Set(d, 1.0f);
   // Translations: t + w (x − r). Scales: s · (1 + w (x / r − 1)) = s + w · s (x / r − 1), with
   // x / r taken as 1 where r is 0.
   for (std::size_t v = 0; v < kFlatVectors; ++v) {
@@ -545,8 +547,8 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
   for (; i < layer_count; ++i) {
     const BlendLayer& layer = layers[i];
     if (layer.mode != BlendMode::kOverride || !(layer.weight > 0.0f)) continue;
-    LoadBlock(layer.local.data(), first, x);
     if (layer.joint_weights.empty()) {
+      LoadBlock(layer.local.data(), first, x);
       const V w = hn::Set(d, layer.weight);
       for (std::size_t v = 0; v < kFlatVectors; ++v) {
         acc.flat[v] = hn::MulAdd(w, x.flat[v], acc.flat[v]);
@@ -556,6 +558,10 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
       total = hn::Add(total, w);
     } else {
       const V weights = BlockWeights(layer, first);
+      // A mask that leaves out the whole block (a lower-body joint under an upper-body mask)
+      // contributes nothing, as the reference skips a joint of weight 0.
+      if (hn::AllFalse(d, hn::Gt(weights, zero))) continue;
+      LoadBlock(layer.local.data(), first, x);
       for (std::size_t v = 0; v < kFlatVectors; ++v) {
         acc.flat[v] =
             hn::MulAdd(hn::TableLookupLanes(weights, FlatJoint(v)), x.flat[v], acc.flat[v]);
