@@ -1,14 +1,17 @@
 // BlendJob: blends sampled layer poses into one pose, the semantics of composition.h, in float
 // with SIMD (the batch evaluator's targets: SSE4, AVX2, AVX-512, NEON, a portable fallback).
 // Results equal reference_blend to 2e-6 per translation/scale component (relative beyond
-// magnitude 1) and per rotation component; tests/blend checks that on every target.
+// magnitude 1) and per rotation component with override layers only, 1e-5 with additive ones;
+// tests/blend checks that on every target.
 //
 // Shaped like ozz's BlendingJob: the caller owns every buffer, validate() once, then run() never
 // allocates, locks, logs or throws (it trusts its input; asserts in debug builds only).
 //
-// Override layers are the vector path (a joint's 10 floats as three 4-lane loads, one or more
-// joints per vector); additive layers take a scalar float path per joint, since each needs a
-// quaternion product and a partial slerp.
+// The kernel (blend_kernels.cpp) works on blocks of 2, 4 or 8 joints (SSE4/NEON, AVX2, AVX-512):
+// translations and scales as the block's floats lie in memory, rotations one per 128-bit block,
+// the override layers and then the additive ones (their partial slerps vectorised too) applied
+// in registers, the output written once. Joints past the last whole block take plain float. A
+// masked layer is skipped over a block its mask leaves out entirely.
 #pragma once
 
 #include <span>
