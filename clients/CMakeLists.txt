@@ -2,6 +2,7 @@
 add_subdirectory(cpp)
 add_subdirectory(characters)
 add_subdirectory(load)
+add_subdirectory(nats)
 add_subdirectory(record)
 add_subdirectory(python)
 add_subdirectory(web)

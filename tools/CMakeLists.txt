@@ -15,6 +15,7 @@ target_link_libraries(inbetween PRIVATE CLI11::CLI11 inbetween::runtime nlohmann
 target_link_libraries(inbetween PRIVATE inbetween::loader inbetween::blend_json)
 target_link_libraries(inbetween PRIVATE inbetween::gltf inbetween::demo inbetween::batch
                                         inbetween::server inbetween::client inbetween::load
-                                        inbetween::characters inbetween::record)
+                                        inbetween::characters inbetween::record
+                                        inbetween::nats_client)
 target_compile_definitions(inbetween PRIVATE INBETWEEN_VERSION="${PROJECT_VERSION}")
 inbetween_warnings(inbetween)

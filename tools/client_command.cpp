@@ -18,6 +18,13 @@
 //   print as for a clip, with the composition time as clip time.
 //   With --root-motion [--root-joint NAME] (protocol 1.5) the root streams in place and each frame
 //   prints its ground motion; events a frame crossed print with it (frame_json.h says how).
+// `inbetween client list --nats URL[,URL…] [--nats-prefix P]`
+// `inbetween client watch NAME --nats URL[,URL…] [--nats-prefix P] [--create CLIP] [options]`
+//   The same against a cluster on NATS (schema/README.md, "A cluster on NATS"), printed the same
+//   way: list asks whichever server answers; watch prints the frames of character NAME, which
+//   --create first creates from CLIP (with --loop, --rate, --space, --joints, --encoding and
+//   --root-motion as for a clip) and removes again at the end. A takeover by another server or a
+//   reload is followed without a word; --reconnect and --composition are TCP only.
 //
 // Other files add subcommands to `client` (record, replay, …): each finds or creates the `client`
 // command (find_or_add_subcommand), so registration order does not matter.
@@ -32,6 +39,7 @@
 #include "inbetween/blend/composition_json.h"
 #include "inbetween/client/client.h"
 #include "inbetween/client/reconnecting_client.h"
+#include "inbetween/nats/nats_client.h"
 
 namespace inbetween::tools {
 namespace {
@@ -55,25 +63,51 @@ client::Client connect_or_fail(const std::string& server, double timeout_s) {
   return std::move(*connected);
 }
 
+nats::NatsClient connect_nats_or_fail(const std::string& servers, const std::string& prefix,
+                                      double timeout_s) {
+  nats::NatsOptions options;
+  options.servers = servers;
+  options.prefix = prefix;
+  options.client_name = "inbetween-client-cli";
+  options.connect_timeout = client::Duration(std::int64_t(timeout_s * 1000.0));
+  options.request_timeout = options.connect_timeout;
+  Result<nats::NatsClient> connected = nats::NatsClient::connect(options);
+  if (!connected) fail(connected.error().message);
+  return std::move(*connected);
+}
+
+void print_clips(const std::vector<client::ClipInfo>& clips, const std::string& where) {
+  if (clips.empty()) {
+    // Not on stdout, which stays one clip per line for scripts.
+    std::fprintf(stderr, "inbetween client: %s serves no clips\n", where.c_str());
+    return;
+  }
+  for (const client::ClipInfo& clip : clips) {
+    std::printf("%s\t%s\t%u\t%u\n", clip.name.c_str(), float_text(float(clip.duration_s)).c_str(),
+                clip.joint_count, clip.float_count);
+  }
+}
+
 struct ListOptions {
   std::string server = "127.0.0.1:7450";
+  std::string nats;  // set: the cluster on NATS at these URLs instead of --server
+  std::string nats_prefix = "inbetween";
   double timeout_s = 5.0;
 };
 
 void run_list(const ListOptions& options) {
+  if (!options.nats.empty()) {
+    nats::NatsClient client = connect_nats_or_fail(options.nats, options.nats_prefix,
+                                                   options.timeout_s);
+    Result<std::vector<client::ClipInfo>> clips = client.list_clips();
+    if (!clips) fail(clips.error().message);
+    print_clips(*clips, "the cluster '" + options.nats_prefix + "' at " + options.nats);
+    return;
+  }
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::vector<client::ClipInfo>> clips = client.list_clips();
   if (!clips) fail(clips.error().message);
-  if (clips->empty()) {
-    // Not on stdout, which stays one clip per line for scripts.
-    std::fprintf(stderr, "inbetween client: the server at %s serves no clips\n",
-                 client.stream().peer().c_str());
-    return;
-  }
-  for (const client::ClipInfo& clip : *clips) {
-    std::printf("%s\t%s\t%u\t%u\n", clip.name.c_str(), float_text(float(clip.duration_s)).c_str(),
-                clip.joint_count, clip.float_count);
-  }
+  print_clips(*clips, "the server at " + client.stream().peer());
 }
 
 struct WatchOptions {
@@ -91,6 +125,9 @@ struct WatchOptions {
   std::string composition;
   bool root_motion = false;
   std::string root_joint;
+  std::string nats;  // set: clip names a character of the cluster on NATS at these URLs
+  std::string nats_prefix = "inbetween";
+  std::string create;  // with nats: create the character from this clip first
 };
 
 // The layers of a composition file as the client sends them: animations named within the file
@@ -201,6 +238,25 @@ void run_watch_reconnecting(const WatchOptions& options,
   (void)client.unsubscribe(*handle);
 }
 
+void run_watch_nats(const WatchOptions& options, client::SubscribeOptions subscribe) {
+  if (options.reconnect) fail("--reconnect is for --server; NATS follows a takeover by itself");
+  if (!options.composition.empty()) fail("--composition is for --server, not --nats");
+  nats::NatsClient client = connect_nats_or_fail(options.nats, options.nats_prefix,
+                                                 options.timeout_s);
+  const std::string& name = options.clip;
+  if (!options.create.empty()) {
+    subscribe.clip = options.create;
+    Result<nats::Character> created = client.create(subscribe, name);
+    if (!created) fail(created.error().message);
+  }
+  Result<nats::CharacterWatch> watch = client.watch(name);
+  if (!watch) fail(watch.error().message);
+  print_frames(options, [&](client::Duration timeout) { return watch->next_frame(timeout); });
+  if (!options.create.empty()) {
+    if (Status removed = client.remove(name); !removed) fail(removed.error().message);
+  }
+}
+
 void run_watch(const WatchOptions& options) {
   Result<LoopMode> loop = parse_loop_mode(options.loop);
   if (!loop) fail(loop.error().message);
@@ -216,6 +272,7 @@ void run_watch(const WatchOptions& options) {
     subscribe.composition = composition_layers(options.composition, options.clip, *loop);
   }
   if (options.root_motion) subscribe.root_motion = options.root_joint;
+  if (!options.nats.empty()) return run_watch_nats(options, subscribe);
   if (options.reconnect) return run_watch_reconnecting(options, subscribe);
   client::Client client = connect_or_fail(options.server, options.timeout_s);
   Result<std::shared_ptr<const client::SubscriptionInfo>> sub = client.subscribe(subscribe);
@@ -230,7 +287,17 @@ const CommandRegistration registration([](CLI::App& app) {
 
   auto list = std::make_shared<ListOptions>();
   CLI::App* list_cmd = client->add_subcommand("list", "List the clips a server serves");
-  list_cmd->add_option("--server", list->server, "HOST:PORT of the server")->capture_default_str();
+  CLI::Option* list_server =
+      list_cmd->add_option("--server", list->server, "HOST:PORT of the server")
+          ->capture_default_str();
+  list_cmd
+      ->add_option("--nats", list->nats,
+                   "NATS URL(s) of a cluster (nats://HOST:PORT, comma-separated), instead of "
+                   "--server")
+      ->excludes(list_server);
+  list_cmd->add_option("--nats-prefix", list->nats_prefix, "The cluster's subject prefix")
+      ->needs("--nats")
+      ->capture_default_str();
   list_cmd->add_option("--timeout", list->timeout_s, "Seconds to wait for the server")
       ->check(positive())
       ->capture_default_str();
@@ -238,9 +305,25 @@ const CommandRegistration registration([](CLI::App& app) {
 
   auto watch = std::make_shared<WatchOptions>();
   CLI::App* watch_cmd = client->add_subcommand("watch", "Subscribe to a clip and print its frames");
-  watch_cmd->add_option("clip", watch->clip, "Clip name, as `client list` prints it")->required();
-  watch_cmd->add_option("--server", watch->server, "HOST:PORT of the server")
+  watch_cmd
+      ->add_option("clip", watch->clip,
+                   "Clip name, as `client list` prints it (with --nats: the character's name)")
+      ->required();
+  CLI::Option* watch_server =
+      watch_cmd->add_option("--server", watch->server, "HOST:PORT of the server")
+          ->capture_default_str();
+  watch_cmd
+      ->add_option("--nats", watch->nats,
+                   "NATS URL(s) of a cluster (nats://HOST:PORT, comma-separated): watch the "
+                   "character named, instead of a clip on --server")
+      ->excludes(watch_server);
+  watch_cmd->add_option("--nats-prefix", watch->nats_prefix, "The cluster's subject prefix")
+      ->needs("--nats")
       ->capture_default_str();
+  watch_cmd
+      ->add_option("--create", watch->create,
+                   "With --nats: create the character from this clip first (removed at the end)")
+      ->needs("--nats");
   watch_cmd->add_option("--count", watch->count, "Frames to print (0: until interrupted)")
       ->capture_default_str();
   watch_cmd->add_flag("--json", watch->json, "One JSON object per frame and line");

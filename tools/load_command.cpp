@@ -2,6 +2,10 @@
 // terminal and a final summary (text, or one JSON object with --json). SIGINT (Ctrl-C) or
 // SIGTERM ends the measurement early: the summary of the time measured so far is printed all the
 // same, marked interrupted, with exit status 0.
+// `inbetween load --nats URL[,URL…] [--nats-prefix P] --characters N --watchers-per-character M`
+// loads a cluster on NATS instead (clients/nats, nats_load.h): N characters created through the
+// servers' queue group, M watchers of each over --connections NATS connections; the summary has
+// the same format (connections are the watchers' NATS connections, subscriptions the watchers).
 #include <signal.h>
 #include <unistd.h>
 
@@ -11,6 +15,7 @@
 
 #include "command_registry.h"
 #include "inbetween/load/load_generator.h"
+#include "inbetween/nats/nats_load.h"
 #include "inbetween/protocol/host_port.h"
 
 namespace inbetween::tools {
@@ -22,6 +27,10 @@ struct LoadArgs {
   std::string clips;
   std::string encoding = "float32";
   bool json = false;
+  std::string nats;  // set: load the cluster on NATS at these URLs instead of --server
+  std::string nats_prefix = "inbetween";
+  int characters = 1;
+  int watchers_per_character = 1;
 };
 
 // "HOST:PORT" into options (the parser every command shares); false with a message on stderr.
@@ -73,9 +82,27 @@ class StopOnSignals {
   struct sigaction previous_term_ = {};
 };
 
+// The options of a NATS run, from the same arguments as a TCP one.
+nats::NatsLoadOptions nats_options(const LoadArgs& args) {
+  nats::NatsLoadOptions o;
+  o.servers = args.nats;
+  o.prefix = args.nats_prefix;
+  o.characters = args.characters;
+  o.watchers_per_character = args.watchers_per_character;
+  o.connections = args.options.connections;
+  o.clips = args.options.clips;
+  o.compact = args.options.compact;
+  o.seconds = args.options.seconds;
+  o.warmup_s = args.options.warmup_s;
+  o.connect_timeout_s = args.options.connect_timeout_s;
+  o.max_message_bytes = args.options.max_message_bytes;
+  o.stop = args.options.stop;
+  return o;
+}
+
 void run(const LoadArgs& args_in) {
   LoadArgs args = args_in;
-  if (!parse_server(args.server, args.options)) throw CLI::RuntimeError(1);
+  if (args.nats.empty() && !parse_server(args.server, args.options)) throw CLI::RuntimeError(1);
   std::size_t start = 0;
   while (!args.clips.empty() && start <= args.clips.size()) {
     const std::size_t comma = std::min(args.clips.find(',', start), args.clips.size());
@@ -93,7 +120,8 @@ void run(const LoadArgs& args_in) {
   args.options.stop = &interrupted;
   Result<load::LoadReport> report = [&] {
     const StopOnSignals stop_on_signals;
-    return load::run_load(args.options, progress);
+    return args.nats.empty() ? load::run_load(args.options, progress)
+                             : nats::run_nats_load(nats_options(args), progress);
   }();
   if (terminal) std::fprintf(stderr, "\n");
   if (!report) {
@@ -109,13 +137,31 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "load", "Load-test a server: many connections and subscriptions, then frame rate, drops, "
               "latency and bandwidth");
-  cmd->add_option("--server", args->server,
+  CLI::Option* server = cmd->add_option("--server", args->server,
                   "HOST:PORT of the server, or ws://HOST:PORT/ws for its WebSocket")->capture_default_str();
-  cmd->add_option("--connections", args->options.connections, "TCP connections to open")
+  cmd->add_option("--nats", args->nats,
+                  "NATS URL(s) of a cluster (nats://HOST:PORT, comma-separated), instead of "
+                  "--server")
+      ->excludes(server);
+  cmd->add_option("--nats-prefix", args->nats_prefix, "the cluster's subject prefix")
+      ->needs("--nats")
+      ->capture_default_str();
+  cmd->add_option("--characters", args->characters, "with --nats: characters to create")
+      ->needs("--nats")
+      ->check(in_range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--watchers-per-character", args->watchers_per_character,
+                  "with --nats: NATS subscriptions to each character's frames")
+      ->needs("--nats")
+      ->check(in_range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--connections", args->options.connections,
+                  "TCP connections to open (with --nats: NATS connections the watchers share)")
       ->check(in_range(1, 100000))
       ->capture_default_str();
   cmd->add_option("--subscriptions-per-connection", args->options.subscriptions_per_connection,
                   "subscriptions on each connection")
+      ->excludes("--nats")
       ->check(in_range(1, 100000))
       ->capture_default_str();
   cmd->add_option("--clips", args->clips,

@@ -1,0 +1,19 @@
+# inbetween::nats_client — the C++ client of a pose-server cluster on NATS (schema/README.md,
+# "A cluster on NATS"): clips, characters (create, describe, playback, remove), their frames, and
+# the NATS load generator. On cnats (Debian libnats-dev).
+# Debian's cnats-config.cmake names a static library the package does not ship, so
+# find_package(cnats) fails; the shared library and its header are found directly.
+find_library(INBETWEEN_CNATS_LIBRARY NAMES nats REQUIRED)
+find_path(INBETWEEN_CNATS_INCLUDE_DIR nats/nats.h REQUIRED)
+add_library(inbetween_nats_client
+  src/nats_client.cpp
+  src/nats_load.cpp
+)
+add_library(inbetween::nats_client ALIAS inbetween_nats_client)
+target_include_directories(inbetween_nats_client PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(inbetween_nats_client
+  PUBLIC inbetween::client inbetween::load
+  PRIVATE ${INBETWEEN_CNATS_LIBRARY})
+target_include_directories(inbetween_nats_client PRIVATE ${INBETWEEN_CNATS_INCLUDE_DIR})
+inbetween_warnings(inbetween_nats_client)
