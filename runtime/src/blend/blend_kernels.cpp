@@ -133,6 +133,9 @@ struct LaneTables {
   alignas(64) std::int32_t flat_joint[kFlatVectors][kLanes];
   alignas(64) std::int32_t flat_is_scale[kFlatVectors][kLanes];
   alignas(64) std::int32_t piece_joint[kPieceVectors][kLanes];
+  // The layout of PairDot: block k holds joint k (of piece 0) in lanes 0 and 2, joint
+  // kPieceJoints + k (of piece 1) in lanes 1 and 3.
+  alignas(64) std::int32_t pair_joint[kLanes];
   // Signs (as −0.0f) of the quaternion product's terms in ax, ay, az, and of a conjugate.
   alignas(64) float sign_x[kLanes], sign_y[kLanes], sign_z[kLanes], sign_conjugate[kLanes];
   alignas(64) std::int32_t is_w[kLanes];
@@ -152,6 +155,9 @@ constexpr LaneTables MakeLaneTables() {
     for (std::size_t l = 0; l < kLanes; ++l) {
       t.piece_joint[p][l] = std::int32_t(p * kPieceJoints + l / 4);
     }
+  }
+  for (std::size_t l = 0; l < kLanes; ++l) {
+    t.pair_joint[l] = std::int32_t(l % 2 == 0 ? l / 4 : kPieceJoints + l / 4);
   }
   constexpr float kSignX[4] = {0.0f, -0.0f, 0.0f, -0.0f};
   constexpr float kSignY[4] = {0.0f, 0.0f, -0.0f, -0.0f};
@@ -364,25 +370,26 @@ HWY_INLINE void StoreBlock(Block& b, Transform* pose, std::size_t first) {
 }
 
 // acc += w x, w with the sign of the dot product of the joint's hemisphere rotation and x
-// (flipped where the dot's sign bit is set). With kTrackFirst, joints that had no contributor
-// yet and have one in x (w > 0) take x as their hemisphere; have_first holds lanes of 0 or
-// all ones (a mask kept as a vector).
+// (flipped where the dot's sign bit is set); the weights come in PairDot's layout, so that one
+// sign operation serves both piece vectors. With kTrackFirst, joints that had no contributor yet
+// and have one in x (w > 0) take x as their hemisphere; have_first holds lanes of 0 or all ones
+// (a mask kept as a vector).
 template <bool kTrackFirst>
-HWY_INLINE void AccumulateRotations(const RotationWeights& w, const Rotations& x,
-                                    Rotations& hemisphere, Rotations& have_first,
-                                    Rotations& acc) {
-  const V sign = hn::SignBit(D());
+HWY_INLINE void AccumulateRotations(V pair_weights, const Rotations& x, Rotations& hemisphere,
+                                    Rotations& have_first, Rotations& acc) {
   if constexpr (kTrackFirst) {
+    const V w[kPieceVectors] = {hn::Broadcast<0>(pair_weights), hn::Broadcast<1>(pair_weights)};
     for (std::size_t k = 0; k < kPieceVectors; ++k) {
       const auto take =
-          hn::AndNot(hn::MaskFromVec(have_first.piece[k]), hn::Gt(w.piece[k], hn::Zero(D())));
+          hn::AndNot(hn::MaskFromVec(have_first.piece[k]), hn::Gt(w[k], hn::Zero(D())));
       hemisphere.piece[k] = hn::IfThenElse(take, x.piece[k], hemisphere.piece[k]);
       have_first.piece[k] = hn::Or(have_first.piece[k], hn::VecFromMask(D(), take));
     }
   }
-  const V dots = hn::And(PairDot(hemisphere, x), sign);
-  acc.piece[0] = hn::MulAdd(hn::Xor(w.piece[0], hn::Broadcast<0>(dots)), x.piece[0], acc.piece[0]);
-  acc.piece[1] = hn::MulAdd(hn::Xor(w.piece[1], hn::Broadcast<1>(dots)), x.piece[1], acc.piece[1]);
+  const V signed_w =
+      hn::Xor(pair_weights, hn::And(PairDot(hemisphere, x), hn::SignBit(D())));
+  acc.piece[0] = hn::MulAdd(hn::Broadcast<0>(signed_w), x.piece[0], acc.piece[0]);
+  acc.piece[1] = hn::MulAdd(hn::Broadcast<1>(signed_w), x.piece[1], acc.piece[1]);
 }
 
 HWY_INLINE Rotations MulRotations(const RotationWeights& w, const Rotations& x) {
@@ -553,8 +560,7 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
       for (std::size_t v = 0; v < kFlatVectors; ++v) {
         acc.flat[v] = hn::MulAdd(w, x.flat[v], acc.flat[v]);
       }
-      AccumulateRotations<!kUniformFirst>(UniformWeights(w), x.rotation, hemisphere, have_first,
-                                          acc.rotation);
+      AccumulateRotations<!kUniformFirst>(w, x.rotation, hemisphere, have_first, acc.rotation);
       total = hn::Add(total, w);
     } else {
       const V weights = BlockWeights(layer, first);
@@ -566,8 +572,9 @@ HWY_INLINE void BlendBlock(const BlendLayer* layers, std::size_t first_layer,
         acc.flat[v] =
             hn::MulAdd(hn::TableLookupLanes(weights, FlatJoint(v)), x.flat[v], acc.flat[v]);
       }
-      AccumulateRotations<!kUniformFirst>(SpreadWeights(weights), x.rotation, hemisphere,
-                                          have_first, acc.rotation);
+      AccumulateRotations<!kUniformFirst>(
+          hn::TableLookupLanes(weights, hn::SetTableIndices(d, kTables.pair_joint)), x.rotation,
+          hemisphere, have_first, acc.rotation);
       total = hn::Add(total, weights);
     }
   }
