@@ -1,5 +1,6 @@
 // `inbetween serve [--library DIR|FILE…] [--listen HOST:PORT] [--tick-hz N] [--threads N]
-//                  [--log-level L] [--watch] [--bvh-scale S]`: the pose server.
+//                  [--log-level L] [--watch] [--bvh-scale S] [--nats URL[,URL…]]
+//                  [--nats-prefix P]`: the pose server (and, with --nats, a node of a cluster).
 //
 // Its first line on stdout is always
 //   inbetween serve: listening on HOST:PORT (N clips, HZ Hz)
@@ -42,6 +43,9 @@ struct ServeOptions {
   server::ServerConfig limits;  // the per-peer limits and budgets, at their defaults
   double request_timeout_s = 30.0;
   double stats_interval_s = 10.0;
+  // (1.5) The NATS cluster to join: its URLs, comma-separated; empty: none.
+  std::string nats;
+  std::string nats_prefix = "inbetween";
 };
 
 [[noreturn]] void fail(const std::string& message) {
@@ -133,6 +137,20 @@ void run_serve(const ServeOptions& options) {
     config.web_root =
         options.web_root.empty() ? default_web_root() : std::filesystem::path(options.web_root);
   }
+  if (!options.nats.empty()) {
+    std::string::size_type begin = 0;
+    while (begin <= options.nats.size()) {
+      const std::string::size_type end =
+          std::min(options.nats.find(',', begin), options.nats.size());
+      const std::string url = options.nats.substr(begin, end - begin);
+      if (url.empty()) {
+        fail("--nats wants URL[,URL…] with no empty entry, got '" + options.nats + "'");
+      }
+      config.nats_servers.push_back(url);
+      begin = end + 1;
+    }
+    config.nats_prefix = options.nats_prefix;
+  }
   config.handle_signals = true;
   config.logger = logger;
   const std::size_t clip_count = library.size();
@@ -158,6 +176,10 @@ void run_serve(const ServeOptions& options) {
         protocol::host_port_text((*server)->http_host(), (*server)->http_port());
     std::printf("viewer:        http://%s/  (WebSocket: ws://%s/ws)\n", viewer.c_str(),
                 viewer.c_str());
+  }
+  if (!options.nats.empty()) {
+    std::printf("NATS:          %s, subjects %s.* (schema/README.md, \"A cluster on NATS\")\n",
+                options.nats.c_str(), options.nats_prefix.c_str());
   }
   std::printf("stop with Ctrl-C; the protocol is described in schema/README.md\n");
   std::fflush(stdout);
@@ -245,6 +267,13 @@ const CommandRegistration registration([](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--stats-interval", options->stats_interval_s, "Seconds between stats log lines")
       ->check(positive())
+      ->capture_default_str();
+  cmd->add_option("--nats", options->nats,
+                  "Join a NATS cluster at URL[,URL…] (nats://HOST:PORT): serve characters on "
+                  "PREFIX.create and publish their frames (schema/README.md, \"A cluster on "
+                  "NATS\")");
+  cmd->add_option("--nats-prefix", options->nats_prefix,
+                  "The cluster's subject prefix (one token: letters, digits, '-', '_')")
       ->capture_default_str();
   cmd->callback([options] { run_serve(*options); });
 });

@@ -185,6 +185,9 @@ void encode_subscribed(flatbuffers::FlatBufferBuilder& b, std::uint32_t request_
   const auto joints = b.CreateVector(c.joints.data(), c.joints.size());
   const auto float_names = b.CreateVectorOfStrings(c.float_names.begin(), c.float_names.end());
   const auto clip_name = b.CreateString(c.clip.data(), c.clip.size());
+  const auto character = c.character.empty()
+                             ? flatbuffers::Offset<flatbuffers::String>()
+                             : b.CreateString(c.character.data(), c.character.size());
   flatbuffers::Offset<CompactLayout> compact;
   if (c.encoding == Encoding::Compact) {
     assert(c.compact != nullptr && c.compact->joint_count() == c.joints.size());
@@ -211,6 +214,7 @@ void encode_subscribed(flatbuffers::FlatBufferBuilder& b, std::uint32_t request_
   s.add_compact(compact);
   s.add_composition(c.composition);
   s.add_root_motion_joint(c.root_motion_joint);
+  s.add_character(character);
   finish_envelope(b, request_id, s.Finish());
 }
 

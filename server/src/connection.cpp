@@ -558,8 +558,9 @@ void Connection::on_list_clips(std::uint32_t rid) {
   push_control(copy_of(b));
 }
 
-Status Connection::resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
-                                  std::vector<std::uint32_t>& joints, bool* repeated) {
+Status Server::Impl::resolve_joints(const LibraryClip& clip,
+                                    const std::vector<std::string>& names,
+                                    std::vector<std::uint32_t>& joints, bool* repeated) {
   const Skeleton& skeleton = clip.skeleton();
   joints.clear();
   if (names.empty()) {
@@ -580,74 +581,87 @@ Status Connection::resolve_joints(const LibraryClip& clip, const std::vector<std
 }
 
 void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& request) {
-  const double tick_hz = server_.config.tick_hz;
+  Subscription sub;
+  if (std::optional<Refusal> refusal = server_.subscription_for(
+          request, peer_address_, subs_.size(), server_.config.max_subscriptions_per_connection,
+          sub)) {
+    send_error(refusal->code, refusal->message, rid);
+    return;
+  }
+  sub.connection = id_;
+  sub.id = next_subscription_id_++;
+  server_.log->info("connection {} ({}): subscription {} to {}{} ({} joints, {}, {}, rate {})",
+                    id_, peer_, sub.id,
+                    sub.composition ? fmt::format("a composition of {} layers, the first ",
+                                                  sub.composition->layers.size())
+                                    : std::string(),
+                    escape_for_log(sub.clip->name), sub.joints.size(),
+                    protocol::space_name(sub.space),
+                    protocol::loop_mode_name(static_cast<protocol::LoopMode>(sub.loop)),
+                    sub.playback.rate());
+  send_subscribed(sub, protocol::SubscribedReason::Subscribed, rid);
+  add_subscription(std::move(sub));
+}
+
+std::optional<Refusal> Server::Impl::subscription_for(const protocol::Subscribe& request,
+                                                      const std::string& peer_address,
+                                                      std::size_t owner_subscriptions,
+                                                      std::size_t owner_limit,
+                                                      Subscription& sub_out) {
+  const double tick_hz = config.tick_hz;
   std::shared_ptr<const LibraryClip> clip;
   std::unique_ptr<ServedComposition> composition;
   if (request.composition() != nullptr) {
     composition = std::make_unique<ServedComposition>();
     if (std::optional<Refusal> refusal =
-            build_composition(*request.composition(), server_.library, *composition)) {
-      send_error(refusal->code, "composition: " + refusal->message, rid);
-      return;
+            build_composition(*request.composition(), library, *composition)) {
+      return Refusal{refusal->code, "composition: " + refusal->message};
     }
     clip = composition->layers.front().clip;
   } else {
     if (request.clip() == nullptr || request.clip()->size() == 0) {
-      send_error(ErrorCode::BadRequest, "Subscribe needs a clip name (or a composition)", rid);
-      return;
+      return Refusal{ErrorCode::BadRequest, "Subscribe needs a clip name (or a composition)"};
     }
     const std::string name(request.clip()->string_view());
-    clip = server_.library.find(name);
+    clip = library.find(name);
     if (!clip) {
-      send_error(ErrorCode::UnknownClip,
-                 "no clip named '" + printable(name, 200) + "' (" +
-                     std::to_string(server_.library.size()) +
-                     " clips served; ListClips lists them)",
-                 rid);
-      return;
+      return Refusal{ErrorCode::UnknownClip, "no clip named '" + printable(name, 200) + "' (" +
+                                                 std::to_string(library.size()) +
+                                                 " clips served; ListClips lists them)"};
     }
   }
   const float rate = request.rate();
   if (!std::isfinite(rate) || std::fabs(rate) > kMaxRate) {
-    send_error(ErrorCode::BadRate,
-               "playback rate must be finite with |rate| <= 1000, got " + std::to_string(rate),
-               rid);
-    return;
+    return Refusal{ErrorCode::BadRate,
+                   "playback rate must be finite with |rate| <= 1000, got " + std::to_string(rate)};
   }
   const double send_hz = request.send_hz();
   // 0 means every tick, so a positive rate too small to print (5e-324) must not pass for it.
   if (!std::isfinite(send_hz) || send_hz < 0.0 || send_hz > tick_hz ||
       (send_hz > 0.0 && send_hz < kMinSendHz)) {
-    send_error(ErrorCode::BadRate,
-               fmt::format("send rate must be 0 (every tick) or from {} Hz to the tick rate {} Hz, "
-                           "got {:g}",
-                           kMinSendHz, tick_hz, send_hz),
-               rid);
-    return;
+    return Refusal{ErrorCode::BadRate,
+                   fmt::format("send rate must be 0 (every tick) or from {} Hz to the tick rate "
+                               "{} Hz, got {:g}",
+                               kMinSendHz, tick_hz, send_hz)};
   }
   if (!std::isfinite(request.start_time())) {
-    send_error(ErrorCode::BadRequest, "start time must be finite", rid);
-    return;
+    return Refusal{ErrorCode::BadRequest, "start time must be finite"};
   }
   const auto loop = request.loop_mode();
   if (std::uint8_t(loop) > std::uint8_t(protocol::LoopMode::MAX)) {
-    send_error(ErrorCode::BadRequest, "unknown loop mode " + std::to_string(unsigned(loop)), rid);
-    return;
+    return Refusal{ErrorCode::BadRequest, "unknown loop mode " + std::to_string(unsigned(loop))};
   }
   const auto space = request.space();
   if (std::uint8_t(space) > std::uint8_t(protocol::Space::MAX)) {
-    send_error(ErrorCode::BadRequest, "unknown space " + std::to_string(unsigned(space)), rid);
-    return;
+    return Refusal{ErrorCode::BadRequest, "unknown space " + std::to_string(unsigned(space))};
   }
   const auto encoding = request.encoding();
   if (std::uint8_t(encoding) > std::uint8_t(protocol::Encoding::MAX)) {
-    send_error(ErrorCode::BadRequest, "unknown encoding " + std::to_string(unsigned(encoding)),
-               rid);
-    return;
+    return Refusal{ErrorCode::BadRequest,
+                   "unknown encoding " + std::to_string(unsigned(encoding))};
   }
   if (encoding == protocol::Encoding::Compact && space != protocol::Space::Local) {
-    send_error(ErrorCode::BadRequest, "the Compact encoding needs space local", rid);
-    return;
+    return Refusal{ErrorCode::BadRequest, "the Compact encoding needs space local"};
   }
   Subscription sub_value;
   Subscription* sub = &sub_value;
@@ -659,40 +673,32 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
   bool repeated = false;
   if (Status status = resolve_joints(*clip, sub->requested_joints, sub->joints, &repeated);
       !status) {
-    send_error(repeated ? ErrorCode::BadRequest : ErrorCode::UnknownJoint, status.error().message,
-               rid);
-    return;
+    return Refusal{repeated ? ErrorCode::BadRequest : ErrorCode::UnknownJoint,
+                   status.error().message};
   }
-  if (subs_.size() >= server_.config.max_subscriptions_per_connection) {
-    ++server_.refused_subscriptions;
-    send_error(
-        ErrorCode::TooManySubscriptions,
-        "this connection already has " + std::to_string(subs_.size()) + " subscriptions, the limit",
-        rid);
-    return;
+  if (owner_subscriptions >= owner_limit) {
+    ++refused_subscriptions;
+    return Refusal{ErrorCode::TooManySubscriptions,
+                   "this connection already has " + std::to_string(owner_subscriptions) +
+                       " subscriptions, the limit"};
   }
   sub->composition = std::move(composition);
   if (const protocol::RootMotionRequest* motion = request.root_motion()) {
     sub->root_motion = std::make_unique<RootMotionStream>();
     if (motion->joint()) sub->root_motion->requested_joint = motion->joint()->str();
     if (std::optional<Refusal> refusal = resolve_root_motion_of(*sub, clip.get())) {
-      send_error(refusal->code, refusal->message, rid);
-      return;
+      return refusal;
     }
   }
   sub->cost = cost_for(*sub, *clip, send_hz);
   bool count_limit = false;
-  if (const std::string refusal =
-          server_.subscription_refusal(peer_address_, sub->cost, &count_limit);
+  if (const std::string refusal = subscription_refusal(peer_address, sub->cost, &count_limit);
       !refusal.empty()) {
-    ++server_.refused_subscriptions;
-    send_error(count_limit ? ErrorCode::TooManySubscriptions : ErrorCode::OverBudget, refusal,
-               rid);
-    return;
+    ++refused_subscriptions;
+    return Refusal{count_limit ? ErrorCode::TooManySubscriptions : ErrorCode::OverBudget,
+                   refusal};
   }
-  const std::uint64_t tick = server_.next_tick;
-  sub->connection = id_;
-  sub->id = next_subscription_id_++;
+  const std::uint64_t tick = next_tick;
   sub->clip = clip;
   sub->playback = Playback(tick, request.start_time(), rate, request.paused());
   sub->schedule = SendSchedule(tick, send_hz, tick_hz);
@@ -703,19 +709,18 @@ void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& requ
   }
   sub->start_tick = tick;
   if (!sub->composition) sub->state.prepare(*clip->prepared);
-  server_.log->info("connection {} ({}): subscription {} to {}{} ({} joints, {}, {}, rate {})",
-                    id_, peer_, sub->id,
-                    sub->composition ? fmt::format("a composition of {} layers, the first ",
-                                                   sub->composition->layers.size())
-                                     : std::string(),
-                    escape_for_log(clip->name), sub->joints.size(), protocol::space_name(space),
-                    protocol::loop_mode_name(loop), rate);
-  send_subscribed(*sub, protocol::SubscribedReason::Subscribed, rid);
-  add_subscription(std::move(sub_value));
+  sub_out = std::move(sub_value);
+  return std::nullopt;
 }
 
 void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
                                  std::uint32_t rid) {
+  server_.encode_subscribed(sub, reason, rid);
+  push_control(copy_of(server_.reply_builder));
+}
+
+void Server::Impl::encode_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
+                                     std::uint32_t rid, std::string_view character) {
   const LibraryClip& clip = *sub.clip;
   const Skeleton& skeleton = clip.skeleton();
   protocol::SubscribedContent content;
@@ -732,7 +737,7 @@ void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedRe
   content.joints = sub.joints;
   // Composition frames carry no floats (composition.h blends them; the server does not yet).
   if (!sub.composition) content.float_names = clip.float_names;
-  content.send_hz = sub.schedule.send_hz(server_.config.tick_hz);
+  content.send_hz = sub.schedule.send_hz(config.tick_hz);
   content.rate = float(sub.playback.rate());
   content.paused = sub.playback.paused();
   content.tick = sub.start_tick;
@@ -741,14 +746,14 @@ void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedRe
     content.compact = sub.compact.get();
   }
   if (sub.root_motion) content.root_motion_joint = sub.root_motion->joint;
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  content.character = character;
+  flatbuffers::FlatBufferBuilder& b = reply_builder;
   b.Clear();
   if (sub.composition) {
     content.composition =
         protocol::CreateComposition(b, layers_to_wire(b, *sub.composition));
   }
   protocol::encode_subscribed(b, rid, content);
-  push_control(copy_of(b));
 }
 
 std::map<std::uint32_t, SubscriptionRef>::iterator Connection::find_subscription(
@@ -765,25 +770,30 @@ std::map<std::uint32_t, SubscriptionRef>::iterator Connection::find_subscription
 void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePlayback& change) {
   auto it = find_subscription(change.subscription_id(), rid);
   if (it == subs_.end()) return;
-  if (!change.paused() && !change.seek_time() && !change.rate()) {
-    send_error(ErrorCode::BadRequest,
-               "ChangePlayback changes nothing: set paused, seek_time or rate", rid, it->first);
+  Subscription& sub = subscription(it->second);
+  if (std::optional<Refusal> refusal = server_.change_playback(sub, change)) {
+    send_error(refusal->code, refusal->message, rid, it->first);
     return;
+  }
+  server_.encode_playback_changed(sub, rid);
+  push_control(copy_of(server_.reply_builder));
+}
+
+std::optional<Refusal> Server::Impl::change_playback(Subscription& sub,
+                                                     const protocol::ChangePlayback& change) {
+  if (!change.paused() && !change.seek_time() && !change.rate()) {
+    return Refusal{ErrorCode::BadRequest,
+                   "ChangePlayback changes nothing: set paused, seek_time or rate"};
   }
   if (change.rate() && (!std::isfinite(*change.rate()) || std::fabs(*change.rate()) > kMaxRate)) {
-    send_error(
-        ErrorCode::BadRate,
-        "playback rate must be finite with |rate| <= 1000, got " + std::to_string(*change.rate()),
-        rid, it->first);
-    return;
+    return Refusal{ErrorCode::BadRate, "playback rate must be finite with |rate| <= 1000, got " +
+                                           std::to_string(*change.rate())};
   }
   if (change.seek_time() && !std::isfinite(*change.seek_time())) {
-    send_error(ErrorCode::BadRequest, "seek time must be finite", rid, it->first);
-    return;
+    return Refusal{ErrorCode::BadRequest, "seek time must be finite"};
   }
-  Subscription& sub = subscription(it->second);
-  const std::uint64_t tick = server_.next_tick;
-  const double hz = server_.config.tick_hz;
+  const std::uint64_t tick = next_tick;
+  const double hz = config.tick_hz;
   // A seek is not motion, nor does it cross events: the next frame starts a chain.
   if (change.seek_time()) {
     sub.playback.seek(tick, hz, *change.seek_time());
@@ -791,13 +801,17 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
   }
   if (change.rate()) sub.playback.set_rate(tick, hz, *change.rate());
   if (change.paused()) sub.playback.set_paused(tick, hz, *change.paused());
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  return std::nullopt;
+}
+
+void Server::Impl::encode_playback_changed(const Subscription& sub, std::uint32_t rid) {
+  const std::uint64_t tick = next_tick;
+  flatbuffers::FlatBufferBuilder& b = reply_builder;
   b.Clear();
-  const auto changed =
-      protocol::CreatePlaybackChanged(b, sub.id, tick, sub.playback.time_at(tick, hz),
-                                      float(sub.playback.rate()), sub.playback.paused());
+  const auto changed = protocol::CreatePlaybackChanged(
+      b, sub.id, tick, sub.playback.time_at(tick, config.tick_hz), float(sub.playback.rate()),
+      sub.playback.paused());
   protocol::finish_envelope(b, rid, changed);
-  push_control(copy_of(b));
 }
 
 void Connection::on_unsubscribe(std::uint32_t rid, const protocol::Unsubscribe& request) {
@@ -857,11 +871,11 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
                             "' is no longer served: its file was deleted or no longer has it");
       }
     }
-    if (status) status = resolve_joints(*next, sub.requested_joints, joints);
+    if (status) status = server_.resolve_joints(*next, sub.requested_joints, joints);
     if (status && sub.root_motion) {
       // The new version's skeleton may number joints differently: choose the root again.
       sub.root_motion->joint = -1;
-      if (std::optional<Refusal> refusal = resolve_root_motion_of(sub, next.get())) {
+      if (std::optional<Refusal> refusal = server_.resolve_root_motion_of(sub, next.get())) {
         status = make_error(refusal->message);
       }
     }
@@ -882,7 +896,7 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
     // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
     server_.charge(peer_address_, sub.cost, -1);
-    sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(server_.config.tick_hz));
+    sub.cost = server_.cost_for(sub, *sub.clip, sub.schedule.send_hz(server_.config.tick_hz));
     server_.charge(peer_address_, sub.cost, +1);
     if (!sub.composition) sub.state.prepare(*sub.clip->prepared);
     sub.start_tick = server_.next_tick;
@@ -892,19 +906,18 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
   }
 }
 
-std::optional<Refusal> Connection::resolve_root_motion_of(Subscription& sub,
-                                                          const LibraryClip* clip) {
+std::optional<Refusal> Server::Impl::resolve_root_motion_of(Subscription& sub,
+                                                            const LibraryClip* clip) {
   if (sub.composition) return resolve_root_motion(clips_of(*sub.composition), *sub.root_motion);
   return resolve_root_motion(std::span<const LibraryClip* const>(&clip, 1), *sub.root_motion);
 }
 
-SubscriptionCost Connection::cost_for(const Subscription& sub, const LibraryClip& clip,
-                                     double send_hz) const {
-  if (!sub.composition) return server_.cost_of(sub.joints.size(), clip.float_names.size(), send_hz);
+SubscriptionCost Server::Impl::cost_for(const Subscription& sub, const LibraryClip& clip,
+                                       double send_hz) const {
+  if (!sub.composition) return cost_of(sub.joints.size(), clip.float_names.size(), send_hz);
   // A composition's frame is one pose, but every layer samples the whole skeleton.
-  SubscriptionCost cost = server_.cost_of(sub.joints.size(), 0, send_hz);
-  cost.joints_per_tick =
-      server_.cost_of(sub.composition->sampled_joints(), 0, send_hz).joints_per_tick;
+  SubscriptionCost cost = cost_of(sub.joints.size(), 0, send_hz);
+  cost.joints_per_tick = cost_of(sub.composition->sampled_joints(), 0, send_hz).joints_per_tick;
   return cost;
 }
 
@@ -1057,12 +1070,13 @@ void Connection::on_change_composition(std::uint32_t rid,
   sub.clip = composition.layers.front().clip;
   if (sub.root_motion) {
     // Layers of the same skeleton, and the root chosen at subscribe stays: this cannot fail.
-    [[maybe_unused]] const std::optional<Refusal> refusal = resolve_root_motion_of(sub, sub.clip.get());
+    [[maybe_unused]] const std::optional<Refusal> refusal =
+        server_.resolve_root_motion_of(sub, sub.clip.get());
     assert(!refusal);
   }
   if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
   server_.charge(peer_address_, sub.cost, -1);
-  sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(hz));
+  sub.cost = server_.cost_for(sub, *sub.clip, sub.schedule.send_hz(hz));
   server_.charge(peer_address_, sub.cost, +1);
   server_.log->debug("connection {} ({}): subscription {} now has {} layers", id_, peer_, sub.id,
                      composition.layers.size());

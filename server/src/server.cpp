@@ -7,6 +7,7 @@
 
 #include "inbetween/log_escape.h"
 #include "inbetween/server/frame_encoder.h"
+#include "nats_node.h"
 #include "server_impl.h"
 
 namespace inbetween::server {
@@ -58,6 +59,10 @@ Server::Impl::Impl(ServerConfig config_in, ClipLibrary library_in)
       log(config.logger ? config.logger : spdlog::default_logger()),
       library(std::move(library_in)),
       evaluator(config.threads) {}
+
+Server::Impl::~Impl() = default;
+
+bool Server::Impl::ticking() const { return !stopping || (nats && nats->busy()); }
 
 Clock::time_point Server::Impl::tick_time(std::uint64_t n) const {
   // From the tick number, never by accumulating periods: the schedule cannot drift.
@@ -132,6 +137,11 @@ Result<std::unique_ptr<Server>> Server::create(ServerConfig config, ClipLibrary 
       impl->http_acceptor.close(ec);
     }
   }
+  if (!impl->config.nats_servers.empty()) {
+    Result<std::unique_ptr<NatsNode>> node = NatsNode::connect(*impl);
+    if (!node) return node.error();
+    impl->nats = std::move(*node);
+  }
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
 
@@ -176,6 +186,7 @@ void Server::run() {
       m.begin_shutdown();
     };
   };
+  if (m.nats) m.nats->start();
   asio::co_spawn(m.io, m.accept_loop(), log_failure("accept loop"));
   if (m.config.http) asio::co_spawn(m.io, m.http_accept_loop(), log_failure("HTTP accept loop"));
   asio::co_spawn(m.io, m.tick_loop(), log_failure("tick loop"));
@@ -257,11 +268,12 @@ void Server::Impl::adopt_connection(tcp::socket socket, Transport transport,
 }
 
 asio::awaitable<void> Server::Impl::tick_loop() {
-  while (!stopping) {
+  while (ticking()) {
     tick_timer.expires_at(tick_time(next_tick));
     std::error_code ec;
     co_await tick_timer.async_wait(asio::redirect_error(asio::use_awaitable, ec));
-    if (stopping) co_return;
+    if (!ticking()) co_return;
+    if (ec == asio::error::operation_aborted) continue;  // the shutdown began; a drain goes on
     const Clock::time_point woke = Clock::now();
     // A server that fell a whole tick behind (a stalled machine) skips to the current tick
     // rather than evaluating a burst of stale ones.
@@ -371,6 +383,12 @@ void Server::Impl::deliver_frames() {
     if (connection != nullptr) connection->flush();
   };
   for (const TickPlan::Due& due : plan.due) {
+    if (due.connection == NatsNode::kConnection) {
+      // A NATS character (they come last): published once, whoever watches.
+      Subscription* sub = scheduler.table().find(due.ref);
+      if (sub != nullptr && nats) nats->publish_frame(*sub, sub->sequence++, *group_frames[due.group]);
+      continue;
+    }
     if (connection == nullptr || due.connection != connection_id) {
       flush();
       const auto it = connections.find(due.connection);
@@ -518,6 +536,7 @@ void Server::Impl::begin_shutdown() {
   acceptor.close(ec);
   signals.cancel(ec);
   tick_timer.cancel();
+  if (nats) nats->begin_drain();
   for (auto& [id, connection] : connections) {
     if (connection->active()) {
       connection->fail(protocol::ErrorCode::ShuttingDown, "the server is shutting down", 0);

@@ -32,6 +32,7 @@
 
 namespace inbetween::server {
 
+class NatsNode;
 using asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
 
@@ -124,20 +125,11 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // refuses it leaving them unchanged.
   std::optional<Refusal> apply_change(Subscription& sub, const protocol::ChangeComposition& change,
                                       double now_s);
-  // What a subscription costs the budgets (a composition: the joints every layer samples).
-  // (1.5) Resolves sub.root_motion against its clip (clip) or its composition's layers.
-  std::optional<Refusal> resolve_root_motion_of(Subscription& sub, const LibraryClip* clip);
-  SubscriptionCost cost_for(const Subscription& sub, const LibraryClip& clip,
-                            double send_hz) const;
   void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
   void send_error(protocol::ErrorCode code, const std::string& message, std::uint32_t request_id,
                   std::uint32_t subscription_id = 0);
   void send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
                        std::uint32_t request_id);
-  // Resolves requested joint names against clip's skeleton into joints (every joint when names
-  // is empty). The error names the first unknown or repeated joint; *repeated says which.
-  static Status resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
-                               std::vector<std::uint32_t>& joints, bool* repeated = nullptr);
   // Every change to subs_ goes through these, so the peer's and the server's usage stay exact.
   // The subscription a ref of subs_ names (live while it is in subs_).
   Subscription& subscription(SubscriptionRef ref);
@@ -196,6 +188,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
 
 struct Server::Impl {
   Impl(ServerConfig config, ClipLibrary library);
+  ~Impl();
 
   // The instant of tick n, and the tick whose interval holds t.
   Clock::time_point tick_time(std::uint64_t n) const;
@@ -234,6 +227,8 @@ struct Server::Impl {
   void deliver_frames();
   void reap_closed();
   void begin_shutdown();
+  // The tick goes on: the server serves, or its drain still publishes NATS characters.
+  bool ticking() const;
   // Closes the HTTP port and its sessions: when the shutdown drain ends, not when it begins, so
   // that /readyz answers 503 during the drain.
   void close_http();
@@ -259,6 +254,30 @@ struct Server::Impl {
   // every tick).
   SubscriptionCost cost_of(std::size_t joint_count, std::size_t float_count,
                            double send_hz) const;
+  // Subscribe and ChangePlayback, for a connection and a NATS character alike (nats_node.h).
+  // Validates a Subscribe against the library, the limits and the budgets of peer_address (the
+  // owner already holding owner_subscriptions of at most owner_limit) into sub, ready to be
+  // added but for its owner and id (it starts on next_tick); or refuses it.
+  std::optional<Refusal> subscription_for(const protocol::Subscribe& request,
+                                          const std::string& peer_address,
+                                          std::size_t owner_subscriptions, std::size_t owner_limit,
+                                          Subscription& sub);
+  // Applies a ChangePlayback from next_tick on, or refuses it leaving sub unchanged.
+  std::optional<Refusal> change_playback(Subscription& sub, const protocol::ChangePlayback& change);
+  // Builds the Subscribed of sub (its character name, if any) / its PlaybackChanged in
+  // reply_builder, size-prefixed.
+  void encode_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
+                         std::uint32_t request_id, std::string_view character = {});
+  void encode_playback_changed(const Subscription& sub, std::uint32_t request_id);
+  // Resolves requested joint names against clip's skeleton into joints (every joint when names
+  // is empty). The error names the first unknown or repeated joint; *repeated says which.
+  static Status resolve_joints(const LibraryClip& clip, const std::vector<std::string>& names,
+                               std::vector<std::uint32_t>& joints, bool* repeated = nullptr);
+  // (1.5) Resolves sub.root_motion against its clip (clip) or its composition's layers.
+  std::optional<Refusal> resolve_root_motion_of(Subscription& sub, const LibraryClip* clip);
+  // What a subscription costs the budgets (a composition: the joints every layer samples).
+  SubscriptionCost cost_for(const Subscription& sub, const LibraryClip& clip,
+                            double send_hz) const;
   // The Pong stats: the last complete window, or the current one before any has completed.
   flatbuffers::Offset<protocol::ServerStats> build_stats(flatbuffers::FlatBufferBuilder& builder);
 
@@ -353,6 +372,8 @@ struct Server::Impl {
   std::vector<protocol::FrameEventView> frame_events;
   // Scratch for replies.
   flatbuffers::FlatBufferBuilder reply_builder{4 * 1024};
+  // (1.5) The node in a NATS cluster, when config.nats_servers names one. Last: it goes first.
+  std::unique_ptr<NatsNode> nats;
 };
 
 }  // namespace inbetween::server

@@ -172,6 +172,8 @@ struct SubscribedContent {
   flatbuffers::Offset<Composition> composition;
   // (1.5) A root-motion subscription's motion root (skeleton index); -1: none.
   std::int32_t root_motion_joint = -1;
+  // (1.5, NATS) A cluster's character: its name; empty leaves the field out.
+  std::string_view character;
 };
 
 // Builds a Subscribed message in an envelope with request_id, finished size-prefixed, into an

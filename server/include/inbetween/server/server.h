@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "inbetween/result.h"
 #include "inbetween/server/clip_library.h"
@@ -96,6 +97,17 @@ struct ServerConfig {
   // SO_SNDBUF for accepted sockets (0: the system's default). Tests make it small to provoke
   // back-pressure quickly.
   int socket_send_buffer_bytes = 0;
+
+  // (1.5) A NATS cluster to join (schema/README.md, "A cluster on NATS"): its URLs
+  // ("nats://127.0.0.1:4222"); empty: none. The server then also serves characters on
+  // PREFIX.create and publishes their frames, with heartbeats every nats_heartbeat; a server
+  // silent for nats_dead_after is dead (its characters move); a drain waits at most
+  // nats_drain_timeout for its characters to move.
+  std::vector<std::string> nats_servers;
+  std::string nats_prefix = "inbetween";
+  std::chrono::milliseconds nats_heartbeat{50};
+  std::chrono::milliseconds nats_dead_after{200};
+  std::chrono::milliseconds nats_drain_timeout{3'000};
 
   // The period of the stats log line (and of the window Pong stats cover).
   std::chrono::milliseconds stats_interval{10'000};
