@@ -17,3 +17,8 @@ target_link_libraries(inbetween_nats_client
   PRIVATE ${INBETWEEN_CNATS_LIBRARY})
 target_include_directories(inbetween_nats_client PRIVATE ${INBETWEEN_CNATS_INCLUDE_DIR})
 inbetween_warnings(inbetween_nats_client)
+
+# The failover measurement (bench/nats_failover.sh): a loopback cluster, kills and takeover times.
+add_executable(nats_failover tools/nats_failover.cpp)
+target_link_libraries(nats_failover PRIVATE inbetween::nats_client)
+inbetween_warnings(nats_failover)

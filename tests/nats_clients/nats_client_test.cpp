@@ -342,6 +342,16 @@ TEST_F(NatsClientTest, NoNatsServerThereIsAClearConnectError) {
       << c.error().message;
 }
 
+TEST_F(NatsClientTest, AListOfUrlsConnectsToOneThatIsUp) {
+  nats::NatsOptions o;
+  o.servers = "nats://127.0.0.1:" + std::to_string(free_loopback_port()) + ", " + nats_->url();
+  o.prefix = "test";
+  Result<nats::NatsClient> c = nats::NatsClient::connect(o);
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_EQ(c->connected_url(), nats_->url());
+  EXPECT_TRUE(c->list_clips());
+}
+
 TEST_F(NatsClientTest, WatchDecodesFramesAndFollowsATakeover) {
   nats::NatsClient client = connect();
   Result<nats::CharacterWatch> watch = client.watch("hero");

@@ -104,7 +104,20 @@ Result<std::shared_ptr<NatsConnection>> NatsConnection::connect(const std::strin
     natsOptions* o;
     ~OptionsGuard() { natsOptions_Destroy(o); }
   } guard{options};
-  natsStatus s = natsOptions_SetURL(options, servers.c_str());
+  // Each URL of the list on its own (trimmed): cnats' own parsing of a comma-separated URL.
+  std::vector<std::string> urls;
+  for (std::size_t start = 0; start <= servers.size();) {
+    const std::size_t comma = std::min(servers.find(',', start), servers.size());
+    std::string url = servers.substr(start, comma - start);
+    url.erase(0, url.find_first_not_of(' '));
+    url.erase(url.find_last_not_of(' ') + 1);
+    if (!url.empty()) urls.push_back(std::move(url));
+    start = comma + 1;
+  }
+  if (urls.empty()) return make_error("no NATS URL given");
+  std::vector<const char*> url_pointers;
+  for (const std::string& url : urls) url_pointers.push_back(url.c_str());
+  natsStatus s = natsOptions_SetServers(options, url_pointers.data(), int(url_pointers.size()));
   if (s == NATS_OK) s = natsOptions_SetName(options, name.c_str());
   if (s == NATS_OK) s = natsOptions_SetTimeout(options, timeout.count());
   // Reconnecting: to another node of the list when one goes away, for about 10 s.
