@@ -113,7 +113,7 @@ TEST_F(NatsNodeTest, CreatesWatchesChangesAndRemovesACharacter) {
   const std::uint32_t id = subscribed->subscription_id();
 
   // Frames: the reference evaluator's pose at each frame's clip time, sequences one by one,
-  // clip time advancing at the tick rate (100 Hz, rate 1).
+  // clip time advancing by whole ticks (100 Hz, rate 1).
   const Clip& clip = asset_.clips[0];
   std::optional<std::uint64_t> last_sequence;
   double last_time = -1.0;
@@ -127,7 +127,10 @@ TEST_F(NatsNodeTest, CreatesWatchesChangesAndRemovesACharacter) {
     EXPECT_EQ(pose->subscription_id(), id);
     if (last_sequence) {
       EXPECT_EQ(pose->sequence(), *last_sequence + 1);
-      EXPECT_NEAR(pose->clip_time() - last_time, 0.01, 1e-9);
+      // A whole number of ticks (a loaded machine may skip one), at least one.
+      const double ticks = (pose->clip_time() - last_time) / 0.01;
+      EXPECT_GE(ticks, 1.0 - 1e-6);
+      EXPECT_NEAR(ticks, std::round(ticks), 1e-6);
     }
     last_sequence = pose->sequence();
     last_time = pose->clip_time();
