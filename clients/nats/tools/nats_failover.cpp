@@ -1,7 +1,8 @@
 // nats_failover INBETWEEN [KILLS] [CHARACTERS]: how long a takeover takes. Starts a cluster of
 // three routed nats-servers and three `INBETWEEN serve --nats`, each server on its own NATS node,
 // all on 127.0.0.1; creates CHARACTERS characters (through the queue group, so they spread) and
-// watches each; then KILLS times SIGKILLs a random pose server, restarts it, and records for each
+// watches each; then KILLS times SIGKILLs a random pose server (not the one killed last, which
+// owns nothing yet), restarts it, and records for each
 // character that moved the time from the kill to its first frame from the new owner. Prints one
 // line per kill and min / median / max over the kills of the slowest character each. Stops by
 // itself (every child is killed at the end); bench/nats_failover.sh builds and runs it.
@@ -142,9 +143,13 @@ int main(int argc, char** argv) {
 
     std::mt19937 random(12345);
     std::vector<double> slowest;
+    int last_victim = int(random() % 3);
     for (int k = 0; status == 0 && k < kills; ++k) {
       std::this_thread::sleep_for(1500ms);
-      const int victim = int(random() % 3);
+      // Not the server killed last: restarted, it owns nothing until a later takeover gives it
+      // characters (ownership never moves back by itself).
+      const int victim = (last_victim + 1 + int(random() % 2)) % 3;
+      last_victim = victim;
       {
         const std::lock_guard lock(mutex);
         moved_ms.clear();
