@@ -148,6 +148,23 @@ std::string render_metrics(const ServerSnapshot& s) {
 
   write_errors(w, s);
 
+  if (s.nats) {
+    // Only a server in a NATS cluster has these (serve --nats).
+    w.gauge("inbetween_characters", "Cluster characters this server owns now (serve --nats).",
+            double(s.characters));
+    w.gauge("inbetween_nats_peers", "Other servers of the cluster heard from (heartbeats).",
+            double(s.nats_peers));
+    w.counter("inbetween_nats_frames_published_total",
+              "Character frames published on NATS, each once for all its watchers.",
+              s.nats_frames_published);
+    w.counter("inbetween_nats_publish_failures_total",
+              "Character frames the NATS connection refused (disconnected, buffer full).",
+              s.nats_publish_failures);
+    w.counter("inbetween_nats_takeovers_total",
+              "Characters this server re-created from a server that died or drained.",
+              s.nats_takeovers);
+  }
+
   w.family("inbetween_build_info", "gauge",
            "Always 1; the labels say the server's version and the protocol version it speaks.");
   const std::string protocol_version =

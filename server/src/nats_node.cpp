@@ -393,6 +393,7 @@ std::optional<Refusal> NatsNode::create(const std::string& name,
   sub.connection = kConnection;
   sub.id = id;
   if (from != nullptr) {
+    ++takeovers_;
     // Resume where the old owner's state says it is now (at the next tick's instant).
     const double hz = server_.config.tick_hz;
     const Clock::time_point now = Clock::now();
@@ -696,6 +697,10 @@ void NatsNode::reply_error(const std::string& subject, ErrorCode code, const std
   const auto error = protocol::CreateError(b, code, b.CreateString(text), 0, false);
   protocol::finish_envelope(b, request_id, error);
   publish_reply(subject);
+}
+
+NatsNode::Stats NatsNode::stats() const {
+  return {characters_.size(), peers_.size(), frames_published_, publish_failures_, takeovers_};
 }
 
 }  // namespace inbetween::server

@@ -53,6 +53,16 @@ class NatsNode {
 
   const std::string& id() const { return id_; }
 
+  // For /metrics (ServerSnapshot).
+  struct Stats {
+    std::size_t characters = 0;  // owned now
+    std::size_t peers = 0;       // other servers heard from, alive or draining
+    std::uint64_t frames_published = 0;
+    std::uint64_t publish_failures = 0;
+    std::uint64_t takeovers = 0;  // characters re-created here from another server's state
+  };
+  Stats stats() const;
+
  private:
   enum class Kind { kClips, kCreate, kControl, kDescribe, kHeartbeat };
   struct Mailbox;
@@ -150,6 +160,7 @@ class NatsNode {
   std::vector<std::uint8_t> frame_scratch_;
   std::uint64_t frames_published_ = 0;
   std::uint64_t publish_failures_ = 0;
+  std::uint64_t takeovers_ = 0;
 };
 
 }  // namespace inbetween::server

@@ -698,6 +698,15 @@ void Server::Impl::update_snapshot() {
   s.tick_duration = tick_duration;
   s.errors_sent = errors_sent;
   s.shutting_down = stopping;
+  if (nats) {
+    const NatsNode::Stats n = nats->stats();
+    s.nats = true;
+    s.characters = n.characters;
+    s.nats_peers = n.peers;
+    s.nats_frames_published = n.frames_published;
+    s.nats_publish_failures = n.publish_failures;
+    s.nats_takeovers = n.takeovers;
+  }
   std::lock_guard lock(snapshot_mutex);
   snapshot = s;
 }

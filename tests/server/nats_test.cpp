@@ -4,6 +4,7 @@
 // heartbeats, and malformed requests answered with an Error.
 #include <gtest/gtest.h>
 
+#include "inbetween/server/metrics.h"
 #include "server/nats_support.h"
 #include "server/server_test_support.h"
 
@@ -182,6 +183,17 @@ TEST_F(NatsNodeTest, CreatesWatchesChangesAndRemovesACharacter) {
                }),
                protocol::ErrorCode::BadRequest, "changes nothing");
 
+  // /metrics counts it and the frames published for it.
+  {
+    const server::ServerSnapshot s = server_->server().snapshot();
+    EXPECT_TRUE(s.nats);
+    EXPECT_EQ(s.characters, 1u);
+    EXPECT_GE(s.nats_frames_published, 30u);
+    EXPECT_EQ(s.nats_takeovers, 0u);
+    const std::string text = server::render_metrics(s);
+    EXPECT_NE(text.find("\ninbetween_characters 1\n"), std::string::npos) << text;
+    EXPECT_NE(text.find("inbetween_nats_frames_published_total "), std::string::npos);
+  }
   // A second character of the same name is refused; removal ends the frames.
   expect_error("t.create", subscribe_request("Rig/move", "hero", 4), protocol::ErrorCode::BadRequest,
                "already live");
@@ -195,6 +207,7 @@ TEST_F(NatsNodeTest, CreatesWatchesChangesAndRemovesACharacter) {
   (void)client_->take_all(frames);
   EXPECT_FALSE(client_->next(frames, 300ms)) << "a frame after the character ended";
   EXPECT_EQ(server_->server().snapshot().subscriptions, 0u);
+  EXPECT_EQ(server_->server().snapshot().characters, 0u);
   // And the name is free again.
   VerifiedMessage again = ask("t.create", subscribe_request("Rig/still", "hero", 5));
   ASSERT_NE(again.envelope, nullptr);

@@ -146,6 +146,13 @@ struct ServerSnapshot {
   // Error messages sent, fatal ones included, by ErrorCode value (errors_sent[5]: MalformedMessage).
   std::array<std::uint64_t, kErrorCodeSlots> errors_sent{};
   bool shutting_down = false;  // the shutdown drain has begun (stop() or a signal)
+  // (1.5) In a NATS cluster (ServerConfig::nats_servers): its characters and traffic.
+  bool nats = false;
+  std::size_t characters = 0;  // owned by this server now
+  std::size_t nats_peers = 0;  // other servers of the cluster heard from
+  std::uint64_t nats_frames_published = 0;
+  std::uint64_t nats_publish_failures = 0;
+  std::uint64_t nats_takeovers = 0;  // characters taken over from a server that died or drained
 };
 
 class Server {
