@@ -20,10 +20,9 @@ import unittest
 
 import flatbuffers
 
-from inbetween_client import Client, FrameDecoder, ProtocolError
+from inbetween_client import Client, FrameDecoder, ProtocolError, read_subscription
 from inbetween_client import _generated as g
 from inbetween_client import compact
-from inbetween_client.client import _subscription
 
 STREAM_DIR = os.environ["INBETWEEN_COMPACT_STREAM_DIR"]
 
@@ -67,7 +66,7 @@ def decode_offline(stream: bytes):
         if mtype == g.Message.Message.Subscribed:
             s = g.Subscribed.Subscribed()
             s.Init(table.Bytes, table.Pos)
-            decoder = FrameDecoder(_subscription(s))
+            decoder = FrameDecoder(read_subscription(s))
         elif mtype == g.Message.Message.PoseFrame:
             f = g.PoseFrame.PoseFrame()
             f.Init(table.Bytes, table.Pos)
@@ -181,7 +180,7 @@ class CompactCrossCheck(unittest.TestCase):
         parsed = messages(stream)
         s = g.Subscribed.Subscribed()
         s.Init(parsed[0][1].Bytes, parsed[0][1].Pos)
-        sub = _subscription(s)
+        sub = read_subscription(s)
         frames = []
         for _, table in parsed[1:]:
             f = g.PoseFrame.PoseFrame()

@@ -15,8 +15,8 @@ and Client.change_composition blend clips (protocol 1.4).
 
 from .client import (ClipInfo, Client, CompositionState, ConnectionLost, Frame, FrameDecoder, InbetweenError,
                      Joint, ModelJoint, PlaybackState, ProtocolError, ReconnectingClient,
-                     ServerError, Subscription, Timeout, parse_server)
+                     ServerError, Subscription, Timeout, parse_server, read_subscription)
 
 __all__ = ["Client", "ClipInfo", "CompositionState", "ConnectionLost", "Frame", "FrameDecoder", "InbetweenError",
            "Joint", "ModelJoint", "PlaybackState", "ProtocolError", "ReconnectingClient",
-           "ServerError", "Subscription", "Timeout", "parse_server"]
+           "ServerError", "Subscription", "Timeout", "parse_server", "read_subscription"]

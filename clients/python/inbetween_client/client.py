@@ -355,6 +355,13 @@ def _subscription(s) -> Subscription:
     return sub
 
 
+def read_subscription(subscribed) -> Subscription:
+    """A generated Subscribed table as a Subscription (validated as the client does), for a
+    program that receives it by other means: a recording, or a NATS reply (schema/README.md,
+    "A cluster on NATS"). Raises ProtocolError when it does not hold together."""
+    return _subscription(subscribed)
+
+
 class FrameDecoder:
     """Decodes the PoseFrames of one subscription, whatever their encoding, and keeps what
     Compact deltas refer to: the latest compact.BASE_WINDOW decoded frames. Usable without a
