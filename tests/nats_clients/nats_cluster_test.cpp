@@ -2,21 +2,26 @@
 // pose servers on loopback (the demo library). A character created through the queue group
 // streams frames of its clip's skeleton; a second create of its name is refused; removed, its subjects go
 // silent; when its owner is killed, the other server takes it over and the watch carries on with
-// its sequence numbers continuing. Skipped without nats-server.
+// its sequence numbers continuing; `inbetween load --nats` counts every watcher's frames and
+// removes its characters. Skipped without nats-server.
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <nats/nats.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 
 #include <chrono>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "inbetween/nats/nats_client.h"
+#include "inbetween/protocol/wire.h"
 #include "nats_clients/nats_server_process.h"
+#include "support/run_command.h"
 
 namespace inbetween::testing {
 namespace {
@@ -150,6 +155,45 @@ TEST_F(NatsClusterTest, ACharacterStreamsRemovesAndIsTakenOverWhenItsOwnerDies) 
   }
   ASSERT_FALSE(gone);
   EXPECT_EQ(client_->last_failure(), nats::RequestFailure::kNoResponders);
+}
+
+// `inbetween load --nats`: 2 characters × 3 watchers at the server's 60 Hz, every frame counted,
+// and the characters removed at the end.
+TEST_F(NatsClusterTest, LoadOverNatsCountsEveryWatchersFrames) {
+  ServeNats server(nats_->url());
+  wait_for_a_server();
+  CommandResult load = run_command(std::string("timeout 30 '") + INBETWEEN_TOOL +
+                                   "' load --nats " + nats_->url() +
+                                   " --nats-prefix e2e --characters 2 --watchers-per-character 3 "
+                                   "--connections 2 --clips DemoRig/idle --seconds 2 --warmup 0.5 "
+                                   "--json");
+  ASSERT_EQ(load.exit_code, 0) << load.out;
+  const nlohmann::json report = nlohmann::json::parse(load.out);
+  EXPECT_EQ(report["subscriptions"], 6);
+  EXPECT_EQ(report["connections"], 2);
+  EXPECT_EQ(report["tick_hz"], 60.0);
+  EXPECT_EQ(report["dropped"], 0);
+  // 6 watchers × 60 frames/s, within what a loaded machine's scheduling moves.
+  EXPECT_NEAR(report["frames_per_second"].get<double>(), 360.0, 60.0);
+  // Removed at the end: the server's next heartbeat lists no character.
+  natsConnection* nc = nullptr;
+  ASSERT_EQ(natsConnection_ConnectTo(&nc, nats_->url().c_str()), NATS_OK);
+  natsSubscription* heartbeats = nullptr;
+  ASSERT_EQ(natsConnection_SubscribeSync(&heartbeats, nc, "e2e.heartbeat"), NATS_OK);
+  natsMsg* msg = nullptr;
+  ASSERT_EQ(natsSubscription_NextMsg(&msg, heartbeats, 2000), NATS_OK);
+  std::vector<std::uint8_t> buffer;
+  Result<const protocol::Envelope*> e = nats::read_nats_message(
+      {reinterpret_cast<const std::uint8_t*>(natsMsg_GetData(msg)),
+       std::size_t(natsMsg_GetDataLength(msg))},
+      1u << 20, buffer, "e2e.heartbeat");
+  natsMsg_Destroy(msg);
+  natsSubscription_Destroy(heartbeats);
+  natsConnection_Destroy(nc);
+  ASSERT_TRUE(e) << e.error().message;
+  const protocol::Heartbeat* heartbeat = (*e)->message_as_Heartbeat();
+  ASSERT_NE(heartbeat, nullptr);
+  EXPECT_TRUE(heartbeat->characters() == nullptr || heartbeat->characters()->size() == 0);
 }
 
 }  // namespace
