@@ -137,8 +137,10 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "load", "Load-test a server: many connections and subscriptions, then frame rate, drops, "
               "latency and bandwidth");
-  CLI::Option* server = cmd->add_option("--server", args->server,
-                  "HOST:PORT of the server, or ws://HOST:PORT/ws for its WebSocket")->capture_default_str();
+  CLI::Option* server =
+      cmd->add_option("--server", args->server,
+                      "HOST:PORT of the server, or ws://HOST:PORT/ws for its WebSocket")
+          ->capture_default_str();
   cmd->add_option("--nats", args->nats,
                   "NATS URL(s) of a cluster (nats://HOST:PORT, comma-separated), instead of "
                   "--server")

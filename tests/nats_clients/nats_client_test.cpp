@@ -2,6 +2,8 @@
 // cnats connection answering the cluster's subjects with messages built by the protocol's own
 // encoders), and `inbetween client list|watch --nats` against the same. Skipped when nats-server
 // is not installed.
+#include "inbetween/nats/nats_client.h"
+
 #include <gtest/gtest.h>
 #include <nats/nats.h>
 
@@ -12,7 +14,6 @@
 #include <string>
 #include <vector>
 
-#include "inbetween/nats/nats_client.h"
 #include "inbetween/protocol/pose_codec.h"
 #include "inbetween/protocol/wire.h"
 #include "nats_clients/nats_server_process.h"
@@ -21,8 +22,8 @@
 namespace inbetween::testing {
 namespace {
 
-using protocol::Message;
 using nats::Duration;
+using protocol::Message;
 
 std::span<const std::uint8_t> body_of(const flatbuffers::FlatBufferBuilder& b) {
   return b.GetBufferSpan().subspan(protocol::kSizePrefixBytes);
@@ -102,8 +103,8 @@ class FakeOwner {
       pose[static_cast<std::size_t>(k)].translation = glm::vec3(float(k) + value, 0.0f, 0.0f);
     }
     flatbuffers::FlatBufferBuilder b;
-    const protocol::FrameHeader header{id, sequence, 100 + sequence,
-                                       5000 + std::int64_t(sequence), double(value)};
+    const protocol::FrameHeader header{id, sequence, 100 + sequence, 5000 + std::int64_t(sequence),
+                                       double(value)};
     protocol::encode_pose_frame(b, header, std::span<const Transform>(pose), {}, {});
     publish_raw(body_of(b));
   }
@@ -138,8 +139,9 @@ class FakeOwner {
     routes_.push_back(std::make_unique<Route>(Route{this, handler}));
     natsSubscription* s = nullptr;
     const natsStatus status =
-        queue ? natsConnection_QueueSubscribe(&s, nc_, subject.c_str(), (prefix_ + ".servers").c_str(),
-                                              &FakeOwner::dispatch, routes_.back().get())
+        queue ? natsConnection_QueueSubscribe(&s, nc_, subject.c_str(),
+                                              (prefix_ + ".servers").c_str(), &FakeOwner::dispatch,
+                                              routes_.back().get())
               : natsConnection_Subscribe(&s, nc_, subject.c_str(), &FakeOwner::dispatch,
                                          routes_.back().get());
     EXPECT_EQ(status, NATS_OK) << subject;
@@ -165,9 +167,9 @@ class FakeOwner {
   void on_clips(natsMsg* msg, const protocol::Envelope& e) {
     EXPECT_EQ(e.message_type(), Message::ListClips);
     flatbuffers::FlatBufferBuilder b;
-    const auto clips = b.CreateVector(std::vector{
-        protocol::CreateClipInfo(b, b.CreateString("Rig/walk"), 1.5f, 3, 0.0f, 0),
-        protocol::CreateClipInfo(b, b.CreateString("Rig/run"), 0.75f, 3, 0.0f, 2)});
+    const auto clips = b.CreateVector(
+        std::vector{protocol::CreateClipInfo(b, b.CreateString("Rig/walk"), 1.5f, 3, 0.0f, 0),
+                    protocol::CreateClipInfo(b, b.CreateString("Rig/run"), 0.75f, 3, 0.0f, 2)});
     protocol::finish_envelope(b, e.request_id(), protocol::CreateClipList(b, clips));
     reply(msg, body_of(b));
   }
@@ -425,8 +427,8 @@ TEST_F(NatsClientTest, PlaybackAndRemoveGoToTheOwner) {
 // `inbetween client list|watch --nats`, the real executable.
 TEST_F(NatsClientTest, CliListsAndWatchesOverNats) {
   const std::string tool = INBETWEEN_TOOL;
-  CommandResult list = run_command(tool + " client list --nats " + nats_->url() +
-                                   " --nats-prefix test --timeout 2");
+  CommandResult list =
+      run_command(tool + " client list --nats " + nats_->url() + " --nats-prefix test --timeout 2");
   ASSERT_EQ(list.exit_code, 0);
   EXPECT_EQ(list.out, "Rig/walk\t1.5\t3\t0\nRig/run\t0.75\t3\t2\n");
 
@@ -458,8 +460,8 @@ TEST_F(NatsClientTest, CliListsAndWatchesOverNats) {
   }
   EXPECT_EQ(frames[0]["clip"], "Rig/run");
 
-  CommandResult both = run_command(tool + " client list --nats " + nats_->url() +
-                                   " --server 127.0.0.1:1 2>&1");
+  CommandResult both =
+      run_command(tool + " client list --nats " + nats_->url() + " --server 127.0.0.1:1 2>&1");
   EXPECT_NE(both.exit_code, 0);
   EXPECT_NE(both.out.find("excludes"), std::string::npos) << both.out;
 }

@@ -1,9 +1,9 @@
 // The NATS client against the real `inbetween serve --nats`: a cluster of one nats-server and two
 // pose servers on loopback (the demo library). A character created through the queue group
-// streams frames of its clip's skeleton; a second create of its name is refused; removed, its subjects go
-// silent; when its owner is killed, the other server takes it over and the watch carries on with
-// its sequence numbers continuing; `inbetween load --nats` counts every watcher's frames and
-// removes its characters. Skipped without nats-server.
+// streams frames of its clip's skeleton; a second create of its name is refused; removed, its
+// subjects go silent; when its owner is killed, the other server takes it over and the watch
+// carries on with its sequence numbers continuing; `inbetween load --nats` counts every watcher's
+// frames and removes its characters. Skipped without nats-server.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <nats/nats.h>
@@ -33,9 +33,9 @@ using nats::Duration;
 class ServeNats {
  public:
   explicit ServeNats(const std::string& url) {
-    std::vector<std::string> args = {INBETWEEN_TOOL, "serve",       "--listen",    "127.0.0.1:0",
-                                     "--http-listen", "off",         "--nats",      url,
-                                     "--nats-prefix", "e2e",         "--log-level", "error"};
+    std::vector<std::string> args = {INBETWEEN_TOOL,  "serve", "--listen",    "127.0.0.1:0",
+                                     "--http-listen", "off",   "--nats",      url,
+                                     "--nats-prefix", "e2e",   "--log-level", "error"};
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -162,11 +162,11 @@ TEST_F(NatsClusterTest, ACharacterStreamsRemovesAndIsTakenOverWhenItsOwnerDies) 
 TEST_F(NatsClusterTest, LoadOverNatsCountsEveryWatchersFrames) {
   ServeNats server(nats_->url());
   wait_for_a_server();
-  CommandResult load = run_command(std::string("timeout 30 '") + INBETWEEN_TOOL +
-                                   "' load --nats " + nats_->url() +
-                                   " --nats-prefix e2e --characters 2 --watchers-per-character 3 "
-                                   "--connections 2 --clips DemoRig/idle --seconds 2 --warmup 0.5 "
-                                   "--json");
+  CommandResult load =
+      run_command(std::string("timeout 30 '") + INBETWEEN_TOOL + "' load --nats " + nats_->url() +
+                  " --nats-prefix e2e --characters 2 --watchers-per-character 3 "
+                  "--connections 2 --clips DemoRig/idle --seconds 2 --warmup 0.5 "
+                  "--json");
   ASSERT_EQ(load.exit_code, 0) << load.out;
   const nlohmann::json report = nlohmann::json::parse(load.out);
   EXPECT_EQ(report["subscriptions"], 6);
@@ -183,10 +183,10 @@ TEST_F(NatsClusterTest, LoadOverNatsCountsEveryWatchersFrames) {
   natsMsg* msg = nullptr;
   ASSERT_EQ(natsSubscription_NextMsg(&msg, heartbeats, 2000), NATS_OK);
   std::vector<std::uint8_t> buffer;
-  Result<const protocol::Envelope*> e = nats::read_nats_message(
-      {reinterpret_cast<const std::uint8_t*>(natsMsg_GetData(msg)),
-       std::size_t(natsMsg_GetDataLength(msg))},
-      1u << 20, buffer, "e2e.heartbeat");
+  Result<const protocol::Envelope*> e =
+      nats::read_nats_message({reinterpret_cast<const std::uint8_t*>(natsMsg_GetData(msg)),
+                               std::size_t(natsMsg_GetDataLength(msg))},
+                              1u << 20, buffer, "e2e.heartbeat");
   natsMsg_Destroy(msg);
   natsSubscription_Destroy(heartbeats);
   natsConnection_Destroy(nc);

@@ -62,7 +62,8 @@ class NatsServerProcess {
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", 0, 0);
-    const int spawned = posix_spawn(&pid_, kNatsServerPath, &actions, nullptr, argv.data(), environ);
+    const int spawned =
+        posix_spawn(&pid_, kNatsServerPath, &actions, nullptr, argv.data(), environ);
     posix_spawn_file_actions_destroy(&actions);
     if (spawned != 0) {
       pid_ = -1;

@@ -6,9 +6,9 @@
 #include <cstring>
 #include <utility>
 
-#include "nats_connection.h"
 #include "inbetween/protocol/websocket_message.h"
 #include "inbetween/protocol/wire.h"
+#include "nats_connection.h"
 
 namespace inbetween::nats {
 
@@ -95,9 +95,9 @@ Result<const protocol::Envelope*> read_nats_message(std::span<const std::uint8_t
 // ---------------------------------------------------------------------------------------------
 
 Result<std::shared_ptr<NatsConnection>> NatsConnection::connect(const std::string& servers,
-                                                                 const std::string& name,
-                                                                 Duration timeout,
-                                                                 bool global_message_delivery) {
+                                                                const std::string& name,
+                                                                Duration timeout,
+                                                                bool global_message_delivery) {
   natsOptions* options = nullptr;
   if (natsOptions_Create(&options) != NATS_OK) return make_error("cnats: no memory for options");
   struct OptionsGuard {
@@ -297,14 +297,13 @@ Result<const protocol::Envelope*> NatsClient::request(const std::string& subject
   last_server_error_.reset();
   const std::span<const std::uint8_t> body = body_of(builder);
   natsMsg* raw = nullptr;
-  const natsStatus s = natsConnection_Request(&raw, connection_->get(), subject.c_str(),
-                                              body.data(), int(body.size()),
-                                              options_.request_timeout.count());
+  const natsStatus s =
+      natsConnection_Request(&raw, connection_->get(), subject.c_str(), body.data(),
+                             int(body.size()), options_.request_timeout.count());
   if (s == NATS_NO_RESPONDERS) {
     last_failure_ = RequestFailure::kNoResponders;
-    return make_error(what, ": no responders on ", subject,
-                      " (no pose server of prefix '", options_.prefix,
-                      "' listens there, or no such character)");
+    return make_error(what, ": no responders on ", subject, " (no pose server of prefix '",
+                      options_.prefix, "' listens there, or no such character)");
   }
   if (s == NATS_TIMEOUT) {
     last_failure_ = RequestFailure::kTimeout;
@@ -351,8 +350,9 @@ Result<std::vector<client::ClipInfo>> NatsClient::list_clips() {
 
 Result<Character> NatsClient::create(const client::SubscribeOptions& o, std::string_view name) {
   if (!o.composition.empty()) {
-    return make_error("creating a character from a composition is not supported over NATS by "
-                      "this client; give a clip");
+    return make_error(
+        "creating a character from a composition is not supported over NATS by "
+        "this client; give a clip");
   }
   if (!name.empty() && !is_subject_token(name)) {
     return make_error("character name '", name,
@@ -381,9 +381,9 @@ Result<Character> NatsClient::create(const client::SubscribeOptions& o, std::str
   if (!root_motion.IsNull()) s.add_root_motion(root_motion);
   if (!character.IsNull()) s.add_character(character);
   protocol::finish_envelope(b, next_request_id_++, s.Finish());
-  const std::string what = name.empty() ? "creating a character of '" + o.clip + "'"
-                                        : "creating character '" + std::string(name) +
-                                              "' of '" + o.clip + "'";
+  const std::string what =
+      name.empty() ? "creating a character of '" + o.clip + "'"
+                   : "creating character '" + std::string(name) + "' of '" + o.clip + "'";
   Result<const protocol::Envelope*> reply =
       request(options_.prefix + ".create", b, Message::Subscribed, what);
   if (!reply) return reply.error();
@@ -396,8 +396,8 @@ Result<Character> NatsClient::describe(std::string_view name) {
   // The owner answers anything here; a Ping is the smallest message that says nothing else.
   flatbuffers::FlatBufferBuilder b;
   protocol::finish_envelope(b, next_request_id_++, protocol::CreatePing(b, 0));
-  Result<const protocol::Envelope*> reply = request(
-      *subject, b, Message::Subscribed, "describing character '" + std::string(name) + "'");
+  Result<const protocol::Envelope*> reply =
+      request(*subject, b, Message::Subscribed, "describing character '" + std::string(name) + "'");
   if (!reply) return reply.error();
   return character_of(**reply, name);
 }
@@ -409,7 +409,8 @@ Result<CharacterWatch> NatsClient::watch(std::string_view name) {
   natsStatus s = natsConnection_SubscribeSync(&subscription, connection_->get(), subject->c_str());
   // The subscription must be on the NATS server before describe's answer, or frames between
   // the two would be lost.
-  if (s == NATS_OK) s = natsConnection_FlushTimeout(connection_->get(), options_.request_timeout.count());
+  if (s == NATS_OK)
+    s = natsConnection_FlushTimeout(connection_->get(), options_.request_timeout.count());
   if (s != NATS_OK) {
     natsSubscription_Destroy(subscription);
     return make_error("subscribing to ", *subject, " failed: ", natsStatus_GetText(s));
@@ -450,8 +451,8 @@ Status NatsClient::remove(std::string_view name) {
   if (!subject) return subject.error();
   flatbuffers::FlatBufferBuilder b;
   protocol::finish_envelope(b, next_request_id_++, protocol::CreateUnsubscribe(b, 0));
-  Result<const protocol::Envelope*> reply = request(
-      *subject, b, Message::Unsubscribed, "removing character '" + std::string(name) + "'");
+  Result<const protocol::Envelope*> reply =
+      request(*subject, b, Message::Unsubscribed, "removing character '" + std::string(name) + "'");
   if (!reply) return reply.error();
   return {};
 }

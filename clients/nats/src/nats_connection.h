@@ -15,8 +15,7 @@ class NatsConnection {
   // global_message_delivery: asynchronous subscriptions' messages come from cnats' shared thread
   // pool instead of a thread per subscription (the load generator's thousands of watchers).
   static Result<std::shared_ptr<NatsConnection>> connect(const std::string& servers,
-                                                         const std::string& name,
-                                                         Duration timeout,
+                                                         const std::string& name, Duration timeout,
                                                          bool global_message_delivery = false);
   NatsConnection(const NatsConnection&) = delete;
   NatsConnection& operator=(const NatsConnection&) = delete;

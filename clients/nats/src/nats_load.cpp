@@ -143,8 +143,7 @@ bool wait_until(Clock::time_point deadline, const NatsLoadOptions& options, Wind
 }  // namespace
 
 Result<load::LoadReport> run_nats_load(
-    const NatsLoadOptions& options,
-    const std::function<void(const load::Progress&)>& on_progress) {
+    const NatsLoadOptions& options, const std::function<void(const load::Progress&)>& on_progress) {
   if (options.characters < 1 || options.watchers_per_character < 1 || options.connections < 1) {
     return make_error("characters, watchers per character and connections must each be ≥ 1");
   }
@@ -174,16 +173,16 @@ Result<load::LoadReport> run_nats_load(
   nats_SetMessageDeliveryPoolSize(int(std::max(1u, std::thread::hardware_concurrency())));
   std::vector<std::shared_ptr<NatsConnection>> connections;
   for (int i = 0; i < options.connections; ++i) {
-    Result<std::shared_ptr<NatsConnection>> c = NatsConnection::connect(
-        options.servers, "inbetween-load-watchers", timeout,
-                                   /*global_message_delivery=*/true);
+    Result<std::shared_ptr<NatsConnection>> c =
+        NatsConnection::connect(options.servers, "inbetween-load-watchers", timeout,
+                                /*global_message_delivery=*/true);
     if (!c) return c.error();
     connections.push_back(std::move(*c));
   }
 
   // Names unique to this run, so that two generators on one cluster do not collide.
-  const std::string stem = "load-" + std::to_string(::getpid()) + "-" +
-                           std::to_string(now_ns() % 1000000) + "-";
+  const std::string stem =
+      "load-" + std::to_string(::getpid()) + "-" + std::to_string(now_ns() % 1000000) + "-";
   std::vector<std::string> created;
   Window window;
   std::vector<std::unique_ptr<Watcher>> watchers;
@@ -241,8 +240,8 @@ Result<load::LoadReport> run_nats_load(
   bool finished = wait_until(subscribed_at + warmup, options, window, watchers, {}, false);
   window.start_ns = now_ns();
   if (finished) {
-    finished = wait_until(subscribed_at + warmup + measured, options, window, watchers,
-                          on_progress, true);
+    finished =
+        wait_until(subscribed_at + warmup + measured, options, window, watchers, on_progress, true);
   }
   window.end_ns = now_ns();
   report.interrupted = !finished;

@@ -73,10 +73,9 @@ int main(int argc, char** argv) {
       routes += (routes.empty() ? "" : ",") + std::string("nats://127.0.0.1:") +
                 std::to_string(base + 10 + j);
     }
-    nats_pids.push_back(spawn({"/usr/sbin/nats-server", "-a", "127.0.0.1", "-p",
-                               std::to_string(base + i), "--cluster",
-                               "nats://127.0.0.1:" + std::to_string(base + 10 + i), "--routes",
-                               routes}));
+    nats_pids.push_back(spawn(
+        {"/usr/sbin/nats-server", "-a", "127.0.0.1", "-p", std::to_string(base + i), "--cluster",
+         "nats://127.0.0.1:" + std::to_string(base + 10 + i), "--routes", routes}));
     urls.push_back("nats://127.0.0.1:" + std::to_string(base + i));
   }
   auto serve = [&](int i) {
@@ -107,7 +106,8 @@ int main(int argc, char** argv) {
       s.clip = "DemoRig/walk";
       const std::string name = "f" + std::to_string(c);
       auto created = connected->create(s, name);
-      auto watch = created ? connected->watch(name) : decltype(connected->watch(name))(created.error());
+      auto watch =
+          created ? connected->watch(name) : decltype(connected->watch(name))(created.error());
       if (!watch) {
         std::fprintf(stderr, "nats_failover: %s\n", watch.error().message.c_str());
         status = 1;
@@ -168,19 +168,21 @@ int main(int argc, char** argv) {
         std::printf("kill %2d: server %d owned no character\n", k + 1, victim);
         continue;
       }
-      std::printf("kill %2d: server %d, %zu characters moved, first frame of the new owner after "
-                  "%.0f … %.0f ms\n",
-                  k + 1, victim, moved.size(), moved.front(), moved.back());
+      std::printf(
+          "kill %2d: server %d, %zu characters moved, first frame of the new owner after "
+          "%.0f … %.0f ms\n",
+          k + 1, victim, moved.size(), moved.front(), moved.back());
       slowest.push_back(moved.back());
     }
     stop = true;
     for (auto& t : threads) t.join();
     if (!slowest.empty()) {
       std::sort(slowest.begin(), slowest.end());
-      std::printf("takeover (kill to the slowest moved character's first frame), %zu kills that "
-                  "moved characters: min %.0f ms, median %.0f ms, max %.0f ms; watch errors %d\n",
-                  slowest.size(), slowest.front(), slowest[slowest.size() / 2], slowest.back(),
-                  lost.load());
+      std::printf(
+          "takeover (kill to the slowest moved character's first frame), %zu kills that "
+          "moved characters: min %.0f ms, median %.0f ms, max %.0f ms; watch errors %d\n",
+          slowest.size(), slowest.front(), slowest[slowest.size() / 2], slowest.back(),
+          lost.load());
     }
   }
   for (pid_t p : servers) kill_and_reap(p);

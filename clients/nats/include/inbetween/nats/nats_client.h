@@ -129,9 +129,7 @@ class NatsClient {
 
   // Why the last failed request failed, and the Error the server answered it with, if any.
   RequestFailure last_failure() const { return last_failure_; }
-  const std::optional<client::ServerError>& last_server_error() const {
-    return last_server_error_;
-  }
+  const std::optional<client::ServerError>& last_server_error() const { return last_server_error_; }
   const NatsOptions& options() const { return options_; }
   // The URL cnats is connected to now ("nats://127.0.0.1:4222").
   std::string connected_url() const;

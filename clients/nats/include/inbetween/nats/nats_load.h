@@ -26,9 +26,9 @@ struct NatsLoadOptions {
   int connections = 4;
   // Clips of the characters, round-robin; empty: every clip the cluster lists.
   std::vector<std::string> clips;
-  bool compact = false;    // create the characters with the Compact encoding
-  double seconds = 10.0;   // measured time, after the warm-up
-  double warmup_s = 1.0;   // frames in the first warmup_s after subscribing are not counted
+  bool compact = false;   // create the characters with the Compact encoding
+  double seconds = 10.0;  // measured time, after the warm-up
+  double warmup_s = 1.0;  // frames in the first warmup_s after subscribing are not counted
   double connect_timeout_s = 5.0;
   std::uint32_t max_message_bytes = 16u << 20;
   // As LoadOptions::stop: read every 50 ms, true ends the measured window early. Not owned.
