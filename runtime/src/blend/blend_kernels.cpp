@@ -11,9 +11,10 @@
 //   a quaternion's dot products, products and normalisation are a few in-block shuffles.
 // Additive layers' rotations on AVX-512 go through structure of arrays ([x | y], [z | w] of the
 // block's 8 joints, a permute each way), so their partial slerp runs 8 joints a vector instead of
-// 4 lanes per joint. The override blend stays in pieces there too: on the AMD EPYC it was measured on,
-// lane-crossing permutes cost more than the 128-bit inserts and stores they would replace, and
-// masked loads, stores and broadcasts more still (each tried, each slower).
+// 4 lanes per joint. The override blend stays in pieces there too: on the AMD EPYC it was
+// measured on, lane-crossing permutes cost more than the 128-bit inserts and stores they would
+// replace, and masked loads, stores and broadcasts more still (each tried, each slower; see
+// bench/RESULTS.md). A masked layer is skipped over a block its mask leaves out entirely.
 // Blocks hold the whole blend, override and additive, in registers: the output is written once.
 // The joints after the last whole block take the same blend in plain float, one at a time.
 #ifndef HWY_COMPILE_ALL_ATTAINABLE
@@ -183,7 +184,9 @@ constexpr LaneTables kTables = MakeLaneTables();
 #define INBETWEEN_AVX512 0
 #endif
 
-HWY_INLINE Indices FlatJoint(std::size_t v) { return hn::SetTableIndices(D(), kTables.flat_joint[v]); }
+HWY_INLINE Indices FlatJoint(std::size_t v) {
+  return hn::SetTableIndices(D(), kTables.flat_joint[v]);
+}
 HWY_INLINE Indices PieceJoint(std::size_t p) {
   return hn::SetTableIndices(D(), kTables.piece_joint[p]);
 }
@@ -617,7 +620,8 @@ void BlendImpl(const BlendLayer* layers, std::size_t layer_count, const Transfor
       first_layer < layer_count && layers[first_layer].joint_weights.empty();
   bool has_additive = false;
   for (std::size_t i = 0; i < layer_count; ++i) {
-    has_additive = has_additive || (layers[i].mode == BlendMode::kAdditive && layers[i].weight > 0.0f);
+    has_additive =
+        has_additive || (layers[i].mode == BlendMode::kAdditive && layers[i].weight > 0.0f);
   }
   std::size_t j = 0;
   for (; j + kBlockJoints <= joint_count; j += kBlockJoints) {
