@@ -80,12 +80,13 @@ class CheckSetupTest(unittest.TestCase):
                       "`ccache`", err)
 
     def test_a_script_that_runs_an_unlisted_program_fails_naming_its_package(self):
-        write(self.tree / ".ci" / "run", "#!/bin/sh\nnats-server -p 4222 &\n", True)
+        # (socat: in the program table, its package not in scripts/setup's list.)
+        write(self.tree / ".ci" / "run", "#!/bin/sh\nsocat TCP-LISTEN:4222 - &\n", True)
         # A comment that names a program does not count as running it.
         write(self.tree / "scripts" / "bench", "#!/bin/sh\n# later: under valgrind\n", True)
         code, err = self.check(listed())
         self.assertEqual(code, 1, err)
-        self.assertIn("nats-server: .ci/run runs `nats-server`", err)
+        self.assertIn("socat: .ci/run runs `socat`", err)
         self.assertNotIn("valgrind", err)
 
     def test_find_program_of_a_program_the_table_lacks_fails_naming_it(self):
