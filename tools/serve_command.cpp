@@ -1,10 +1,12 @@
-// `inbetween serve [--library DIR|FILE…] [--listen HOST:PORT] [--tick-hz N] [--threads N]
+// `inbetween serve [--library DIR|FILE…] [--listen HOST:PORT|off] [--tick-hz N] [--threads N]
 //                  [--log-level L] [--watch] [--bvh-scale S] [--nats URL[,URL…]]
 //                  [--nats-prefix P]`: the pose server (and, with --nats, a node of a cluster).
 //
 // Its first line on stdout is always
 //   inbetween serve: listening on HOST:PORT (N clips, HZ Hz)
-// with the port actually bound (useful with port 0), followed by how to connect. Logs go to
+// with the port actually bound (useful with port 0), followed by how to connect; with
+// `--listen off` (a NATS-only node) it is
+//   inbetween serve: no TCP port (--listen off), clients through NATS only (N clips, HZ Hz) Logs go to
 // stderr. SIGINT/SIGTERM shut down gracefully (exit 0); SIGHUP reloads changed library files.
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -78,9 +80,11 @@ void run_serve(const ServeOptions& options) {
   }
   logger->set_level(level);
 
-  Result<protocol::HostPort> listen = protocol::parse_host_port(options.listen,
-                                                                 protocol::PortZero::kAllow);
-  if (!listen) fail("--listen wants HOST:PORT: " + listen.error().message);
+  // `off`: no TCP port (a NATS-only node); the viewer's default port is then the usual one.
+  const bool tcp = options.listen != "off";
+  Result<protocol::HostPort> listen = protocol::parse_host_port(
+      tcp ? options.listen : std::string("127.0.0.1:7450"), protocol::PortZero::kAllow);
+  if (!listen) fail("--listen wants HOST:PORT or off: " + listen.error().message);
 
   server::ClipLibrary library;
   if (options.library.empty()) {
@@ -106,6 +110,7 @@ void run_serve(const ServeOptions& options) {
   server::ServerConfig config;
   config.host = listen->host;
   config.port = listen->port;
+  config.tcp = tcp;
   config.tick_hz = options.tick_hz;
   config.threads = options.threads;
   config.watch = options.watch;
@@ -166,11 +171,19 @@ void run_serve(const ServeOptions& options) {
                  where);
   }
   const std::string self = self_command();
-  std::printf("inbetween serve: listening on %s (%zu clips, %g Hz)\n", where.c_str(), clip_count,
-              options.tick_hz);
-  std::printf("connect with:  %s client list --server %s\n", self.c_str(), where.c_str());
-  std::printf("               %s client watch %s --server %s --count 3\n", self.c_str(),
-              first_clip.c_str(), where.c_str());
+  if (tcp) {
+    std::printf("inbetween serve: listening on %s (%zu clips, %g Hz)\n", where.c_str(),
+                clip_count, options.tick_hz);
+    std::printf("connect with:  %s client list --server %s\n", self.c_str(), where.c_str());
+    std::printf("               %s client watch %s --server %s --count 3\n", self.c_str(),
+                first_clip.c_str(), where.c_str());
+  } else {
+    std::printf("inbetween serve: no TCP port (--listen off), clients through NATS only (%zu "
+                "clips, %g Hz)\n",
+                clip_count, options.tick_hz);
+    std::printf("connect with:  %s client list --nats %s --nats-prefix %s\n", self.c_str(),
+                options.nats.c_str(), options.nats_prefix.c_str());
+  }
   if ((*server)->http_port() != 0) {
     const std::string viewer =
         protocol::host_port_text((*server)->http_host(), (*server)->http_port());
@@ -200,7 +213,9 @@ const CommandRegistration registration([](CLI::App& app) {
                   "--listen's port is 0)");
   cmd->add_option("--web-root", options->web_root,
                   "Folder of the viewer's files (default: the build's clients/web/dist)");
-  cmd->add_option("--listen", options->listen, "HOST:PORT to listen on (port 0: any free port)")
+  cmd->add_option("--listen", options->listen,
+                  "HOST:PORT to listen on (port 0: any free port), or off for none (with --nats: "
+                  "a node whose clients all come through NATS)")
       ->capture_default_str();
   cmd->add_option("--tick-hz", options->tick_hz, "Ticks per second")
       ->check(in_range(0.001, 10000.0))

@@ -49,6 +49,10 @@ Status check_config(const ServerConfig& c) {
   }
   if (c.max_queued_replies < 1) return make_error("max_queued_replies must be at least 1");
   if (c.max_write_batch_bytes < 1) return make_error("max_write_batch_bytes must be at least 1");
+  if (!c.tcp && c.nats_servers.empty()) {
+    return make_error("a server without a TCP port (--listen off) needs a NATS cluster (--nats) "
+                      "for its clients to reach it");
+  }
   return {};
 }
 
@@ -113,13 +117,16 @@ Result<std::unique_ptr<Server>> Server::create(ServerConfig config, ClipLibrary 
   if (Status status = check_config(config); !status) return status.error();
   auto impl = std::make_unique<Impl>(std::move(config), std::move(library));
   tcp::acceptor& acceptor = impl->acceptor;
-  if (Status status = listen_on(impl->io, acceptor, impl->config.host, impl->config.port); !status) {
-    return status.error();
-  }
   std::error_code ec;
-  const tcp::endpoint bound = acceptor.local_endpoint(ec);
-  impl->bound_host = bound.address().to_string();
-  impl->bound_port = bound.port();
+  if (impl->config.tcp) {
+    if (Status status = listen_on(impl->io, acceptor, impl->config.host, impl->config.port);
+        !status) {
+      return status.error();
+    }
+    const tcp::endpoint bound = acceptor.local_endpoint(ec);
+    impl->bound_host = bound.address().to_string();
+    impl->bound_port = bound.port();
+  }
   if (impl->config.http) {
     Status http = listen_on(impl->io, impl->http_acceptor, impl->config.http_host,
                             impl->config.http_port);
@@ -154,6 +161,7 @@ Server::~Server() {
 
 const std::string& Server::host() const { return impl_->bound_host; }
 bool Server::loopback_only() const {
+  if (!impl_->config.tcp) return true;  // no TCP port: nothing to reach
   std::error_code ec;
   const asio::ip::address address = asio::ip::make_address(impl_->bound_host, ec);
   return !ec && address.is_loopback();
@@ -166,9 +174,10 @@ void Server::run() {
   Impl& m = *impl_;
   m.start = Clock::now();
   m.window_start = m.start;
-  m.log->info("serving {} clips on {}:{} at {} Hz ({} evaluation thread{})", m.library.size(),
-              m.bound_host, m.bound_port, m.config.tick_hz, m.evaluator.threads(),
-              m.evaluator.threads() == 1 ? "" : "s");
+  m.log->info("serving {} clips on {} at {} Hz ({} evaluation thread{})", m.library.size(),
+              m.config.tcp ? fmt::format("{}:{}", m.bound_host, m.bound_port)
+                           : std::string("NATS only"),
+              m.config.tick_hz, m.evaluator.threads(), m.evaluator.threads() == 1 ? "" : "s");
   if (m.config.handle_signals) {
     m.signals.add(SIGINT);
     m.signals.add(SIGTERM);
@@ -187,7 +196,7 @@ void Server::run() {
     };
   };
   if (m.nats) m.nats->start();
-  asio::co_spawn(m.io, m.accept_loop(), log_failure("accept loop"));
+  if (m.config.tcp) asio::co_spawn(m.io, m.accept_loop(), log_failure("accept loop"));
   if (m.config.http) asio::co_spawn(m.io, m.http_accept_loop(), log_failure("HTTP accept loop"));
   asio::co_spawn(m.io, m.tick_loop(), log_failure("tick loop"));
   // Housekeeping ends with the shutdown drain; the HTTP port closes then.

@@ -259,6 +259,37 @@ TEST_F(NatsNodeTest, AnswersBadRequestsWithErrors) {
   EXPECT_TRUE(client_->next(frames));
 }
 
+// `serve --listen off --nats URL`: no TCP port at all, and the cluster works as before.
+TEST_F(NatsNodeTest, ANodeWithoutATcpPortServesThroughNatsAlone) {
+  server::ServerConfig config = test_config();
+  config.tcp = false;
+  start(config);
+  if (IsSkipped()) return;
+  EXPECT_EQ(server_->server().port(), 0);
+  EXPECT_TRUE(server_->server().loopback_only());
+  const std::size_t frames = client_->subscribe("t.character.solo.frames");
+  VerifiedMessage created = ask("t.create", subscribe_request("Rig/move", "solo", 1));
+  ASSERT_NE(created.envelope, nullptr);
+  ASSERT_NE(created.envelope->message_as_Subscribed(), nullptr)
+      << protocol::message_name(created.envelope->message_type());
+  std::optional<NatsReceived> frame = client_->next(frames);
+  ASSERT_TRUE(frame);
+  VerifiedMessage m = verify_nats_message(frame->data);
+  ASSERT_NE(m.envelope, nullptr);
+  EXPECT_NE(m.envelope->message_as_PoseFrame(), nullptr);
+}
+
+TEST(NatsConfig, NoTcpPortAndNoClusterIsRefusedSayingWhy) {
+  server::ServerConfig config = test_config();
+  config.tcp = false;
+  Result<std::unique_ptr<server::Server>> created =
+      server::Server::create(config, library_of({make_test_asset()}));
+  ASSERT_FALSE(created.ok());
+  EXPECT_NE(created.error().message.find("--listen off"), std::string::npos)
+      << created.error().message;
+  EXPECT_NE(created.error().message.find("--nats"), std::string::npos);
+}
+
 TEST_F(NatsNodeTest, CharactersCountAgainstTheBudgets) {
   server::ServerConfig config = test_config();
   config.max_joints_per_tick = 6;  // one 4-joint character fits, two do not

@@ -32,6 +32,9 @@ struct ServerConfig {
   // Where to listen. Port 0 picks a free port (see Server::port()).
   std::string host = "127.0.0.1";
   std::uint16_t port = 7450;
+  // False: no client port at all (`serve --listen off`), for a node of a NATS cluster whose
+  // clients all come through NATS; nats_servers must then name the cluster.
+  bool tcp = true;
   // The viewer's HTTP port (http_session.cpp), off unless http is set: GET / serves the files of
   // web_root (the built viewer, clients/web), GET /library/FILE-STEM a library file's glTF, and
   // /ws the protocol over WebSocket, one Envelope per binary message. Port 0 picks a free port.
@@ -164,7 +167,7 @@ class Server {
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;
 
-  // The bound address and port ("127.0.0.1", 7450).
+  // The bound address and port ("127.0.0.1", 7450); "" and 0 without a TCP port (config.tcp).
   const std::string& host() const;
   std::uint16_t port() const;
   // The viewer's HTTP port as bound (0 when config.http is off).
