@@ -46,6 +46,16 @@ target_compile_definitions(inbetween_asio INTERFACE ASIO_STANDALONE ASIO_NO_DEPR
 target_link_libraries(inbetween_asio INTERFACE Threads::Threads)
 add_library(inbetween::asio ALIAS inbetween_asio)
 
+# cnats (Debian's libnats-dev), for the NATS cluster: the server's node and clients/nats.
+# Debian's cnats-config.cmake names a static library the package does not ship, so
+# find_package(cnats) fails; the shared library and its header are found directly, once.
+find_library(INBETWEEN_CNATS_LIBRARY NAMES nats REQUIRED)
+find_path(INBETWEEN_CNATS_INCLUDE_DIR nats/nats.h REQUIRED)
+add_library(inbetween_cnats INTERFACE)
+target_include_directories(inbetween_cnats SYSTEM INTERFACE ${INBETWEEN_CNATS_INCLUDE_DIR})
+target_link_libraries(inbetween_cnats INTERFACE ${INBETWEEN_CNATS_LIBRARY})
+add_library(inbetween::cnats ALIAS inbetween_cnats)
+
 # Warnings go on our targets only, never on system headers.
 function(inbetween_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion

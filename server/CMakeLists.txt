@@ -24,16 +24,11 @@ add_library(inbetween::server ALIAS inbetween_server)
 target_include_directories(inbetween_server PUBLIC include PRIVATE src)
 # spdlog is public: ServerConfig takes the logger to write to; inbetween::loader too: ClipLibrary
 # takes its LoadOptions.
-# cnats (Debian's libnats-dev) for the NATS cluster node (src/nats_node.cpp). Debian's
-# cnats-config.cmake names a static library the package does not ship, so find_package(cnats)
-# fails: the shared library and its header are found directly (as clients/nats does).
-find_library(INBETWEEN_CNATS_LIBRARY NAMES nats REQUIRED)
-find_path(INBETWEEN_CNATS_INCLUDE_DIR nats/nats.h REQUIRED)
+# inbetween::cnats for the NATS cluster node (src/nats_node.cpp).
 target_link_libraries(inbetween_server
   PUBLIC inbetween::runtime inbetween::schema spdlog::spdlog inbetween::loader inbetween::websocket
   PRIVATE inbetween::asio inbetween::batch inbetween::blend inbetween::demo inbetween::gltf
-          ${INBETWEEN_CNATS_LIBRARY})
-target_include_directories(inbetween_server PRIVATE ${INBETWEEN_CNATS_INCLUDE_DIR})
+          inbetween::cnats)
 target_compile_definitions(inbetween_server PRIVATE
   INBETWEEN_SERVER_VERSION="${PROJECT_VERSION}")
 inbetween_warnings(inbetween_server)

@@ -1,10 +1,6 @@
 # inbetween::nats_client — the C++ client of a pose-server cluster on NATS (schema/README.md,
 # "A cluster on NATS"): clips, characters (create, describe, playback, remove), their frames, and
-# the NATS load generator. On cnats (Debian libnats-dev).
-# Debian's cnats-config.cmake names a static library the package does not ship, so
-# find_package(cnats) fails; the shared library and its header are found directly.
-find_library(INBETWEEN_CNATS_LIBRARY NAMES nats REQUIRED)
-find_path(INBETWEEN_CNATS_INCLUDE_DIR nats/nats.h REQUIRED)
+# the NATS load generator. On cnats (Debian libnats-dev: inbetween::cnats, the top-level CMake).
 add_library(inbetween_nats_client
   src/nats_client.cpp
   src/nats_load.cpp
@@ -14,8 +10,7 @@ target_include_directories(inbetween_nats_client PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(inbetween_nats_client
   PUBLIC inbetween::client inbetween::load
-  PRIVATE ${INBETWEEN_CNATS_LIBRARY})
-target_include_directories(inbetween_nats_client PRIVATE ${INBETWEEN_CNATS_INCLUDE_DIR})
+  PRIVATE inbetween::cnats)
 inbetween_warnings(inbetween_nats_client)
 
 # The failover measurement (bench/nats_failover.sh): a loopback cluster, kills and takeover times.

@@ -31,12 +31,9 @@ target_include_directories(server_tests PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
 # (1.5) The NATS cluster node: in-process against a real nats-server (nats_test.cpp) and three
 # `inbetween serve --nats` processes on a three-node NATS cluster, killed and drained
 # (nats_cluster_test.cpp). Skipped, saying why, where nats-server is not installed.
-find_library(INBETWEEN_CNATS_LIBRARY NAMES nats REQUIRED)
-find_path(INBETWEEN_CNATS_INCLUDE_DIR nats/nats.h REQUIRED)
 inbetween_add_test(nats_tests
   SOURCES nats_test.cpp nats_cluster_test.cpp
   LIBS inbetween::server inbetween::client inbetween::demo inbetween::gltf spdlog::spdlog
-       ${INBETWEEN_CNATS_LIBRARY})
-target_include_directories(nats_tests PRIVATE ${INBETWEEN_CNATS_INCLUDE_DIR})
+       inbetween::cnats)
 target_compile_definitions(nats_tests PRIVATE INBETWEEN_BIN="$<TARGET_FILE:inbetween>")
 add_dependencies(nats_tests inbetween)
