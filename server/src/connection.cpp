@@ -546,14 +546,7 @@ void Connection::on_hello(std::uint32_t rid, const protocol::Hello& hello) {
 void Connection::on_list_clips(std::uint32_t rid) {
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
-  std::vector<flatbuffers::Offset<protocol::ClipInfo>> infos;
-  for (const auto& clip : server_.library.clips()) {
-    infos.push_back(protocol::CreateClipInfo(b, b.CreateString(clip->name), clip->clip().duration(),
-                                             std::uint32_t(clip->skeleton().joint_count()),
-                                             clip->clip().start_time(),
-                                             std::uint32_t(clip->clip().float_count())));
-  }
-  const auto list = protocol::CreateClipList(b, b.CreateVector(infos));
+  const auto list = server_.build_clip_list(b);
   protocol::finish_envelope(b, rid, list);
   push_control(copy_of(b));
 }

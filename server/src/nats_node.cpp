@@ -319,14 +319,8 @@ void NatsNode::handle(Received& message, std::size_t length) {
 void NatsNode::on_clips(std::uint32_t rid, const std::string& reply) {
   flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
   b.Clear();
-  std::vector<flatbuffers::Offset<protocol::ClipInfo>> infos;
-  for (const auto& clip : server_.library.clips()) {
-    infos.push_back(protocol::CreateClipInfo(b, b.CreateString(clip->name), clip->clip().duration(),
-                                             std::uint32_t(clip->skeleton().joint_count()),
-                                             clip->clip().start_time(),
-                                             std::uint32_t(clip->clip().float_count())));
-  }
-  protocol::finish_envelope(b, rid, protocol::CreateClipList(b, b.CreateVector(infos)));
+  const auto list = server_.build_clip_list(b);
+  protocol::finish_envelope(b, rid, list);
   publish_reply(reply);
 }
 

@@ -632,6 +632,18 @@ void Server::Impl::start_reload(ClipLibrary::RetryFailed retry) {
   });
 }
 
+flatbuffers::Offset<protocol::ClipList> Server::Impl::build_clip_list(
+    flatbuffers::FlatBufferBuilder& b) {
+  std::vector<flatbuffers::Offset<protocol::ClipInfo>> infos;
+  for (const auto& clip : library.clips()) {
+    infos.push_back(protocol::CreateClipInfo(b, b.CreateString(clip->name), clip->clip().duration(),
+                                             std::uint32_t(clip->skeleton().joint_count()),
+                                             clip->clip().start_time(),
+                                             std::uint32_t(clip->clip().float_count())));
+  }
+  return protocol::CreateClipList(b, b.CreateVector(infos));
+}
+
 flatbuffers::Offset<protocol::ServerStats> Server::Impl::build_stats(
     flatbuffers::FlatBufferBuilder& b) {
   TickWindow::Summary summary = last_summary;

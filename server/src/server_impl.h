@@ -280,6 +280,8 @@ struct Server::Impl {
                             double send_hz) const;
   // The Pong stats: the last complete window, or the current one before any has completed.
   flatbuffers::Offset<protocol::ServerStats> build_stats(flatbuffers::FlatBufferBuilder& builder);
+  // The answer to ListClips, for a connection and the NATS node alike: every clip, by name.
+  flatbuffers::Offset<protocol::ClipList> build_clip_list(flatbuffers::FlatBufferBuilder& builder);
 
   ServerConfig config;
   std::shared_ptr<spdlog::logger> log;

@@ -366,19 +366,6 @@ asio::awaitable<bool> wait_until(Done done, const Measurement& m, Clock::time_po
   co_return true;
 }
 
-LatencySummary summarize(std::vector<float>& latencies) {
-  LatencySummary s;
-  if (latencies.empty()) return s;
-  auto at = [&](double q) {
-    const std::size_t k = std::min(latencies.size() - 1, std::size_t(q * double(latencies.size())));
-    std::nth_element(latencies.begin(), latencies.begin() + std::ptrdiff_t(k), latencies.end());
-    return double(latencies[k]);
-  };
-  s.p50_ms = at(0.50);
-  s.p99_ms = at(0.99);
-  s.max_ms = double(*std::max_element(latencies.begin(), latencies.end()));
-  return s;
-}
 
 asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
                           std::vector<std::unique_ptr<Connection>>& connections,
@@ -631,6 +618,20 @@ std::string to_text(const LoadReport& r) {
     out += text;
   }
   return out;
+}
+
+LatencySummary summarize(std::vector<float>& latencies) {
+  LatencySummary s;
+  if (latencies.empty()) return s;
+  auto at = [&](double q) {
+    const std::size_t k = std::min(latencies.size() - 1, std::size_t(q * double(latencies.size())));
+    std::nth_element(latencies.begin(), latencies.begin() + std::ptrdiff_t(k), latencies.end());
+    return double(latencies[k]);
+  };
+  s.p50_ms = at(0.50);
+  s.p99_ms = at(0.99);
+  s.max_ms = double(*std::max_element(latencies.begin(), latencies.end()));
+  return s;
 }
 
 }  // namespace inbetween::load

@@ -83,19 +83,6 @@ void on_message(natsConnection*, natsSubscription*, natsMsg* raw, void* closure)
   w.window->received.fetch_add(1, std::memory_order_relaxed);
 }
 
-load::LatencySummary summarize(std::vector<float>& latencies) {
-  load::LatencySummary s;
-  if (latencies.empty()) return s;
-  auto at = [&](double q) {
-    const std::size_t k = std::min(latencies.size() - 1, std::size_t(q * double(latencies.size())));
-    std::nth_element(latencies.begin(), latencies.begin() + std::ptrdiff_t(k), latencies.end());
-    return double(latencies[k]);
-  };
-  s.p50_ms = at(0.50);
-  s.p99_ms = at(0.99);
-  s.max_ms = double(*std::max_element(latencies.begin(), latencies.end()));
-  return s;
-}
 
 // Sequence gaps so far, over every watcher.
 std::uint64_t gaps(std::vector<std::unique_ptr<Watcher>>& watchers) {
@@ -132,7 +119,7 @@ bool wait_until(Clock::time_point deadline, const NatsLoadOptions& options, Wind
       const std::uint64_t received = window.received.load();
       const double elapsed_s = double(now_ns() - window.start_ns.load()) * 1e-9;
       on_progress({elapsed_s, double(received - received_before), gaps(watchers),
-                   summarize(recent).p99_ms});
+                   load::summarize(recent).p99_ms});
       received_before = received;
       next_progress += std::chrono::seconds(1);
     }
@@ -270,7 +257,7 @@ Result<load::LoadReport> run_nats_load(
   const double seconds = std::max(report.seconds, 1e-9);
   report.frames_per_second = report.seconds > 0.0 ? double(report.frames_received) / seconds : 0.0;
   report.bytes_per_second = report.seconds > 0.0 ? double(bytes) / seconds : 0.0;
-  report.latency = summarize(latencies);
+  report.latency = load::summarize(latencies);
   return report;
 }
 

@@ -42,6 +42,10 @@ struct LatencySummary {
   double max_ms = 0.0;
 };
 
+// The summary of latency samples in milliseconds (reorders them; all zero when there are none).
+// Shared by every load generator (TCP, WebSocket, NATS), so their reports mean the same.
+LatencySummary summarize(std::vector<float>& latencies_ms);
+
 // The server's own figures from Pong.stats at the end of the run (zero when it sent none).
 struct ServerFigures {
   bool present = false;
