@@ -344,8 +344,11 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
       append_instances(*leader->composition, g.time_s, instances);
       continue;
     }
+    // A root-motion frame's model matrices are computed after its root is put in place
+    // (put_root_in_place): the pass's own would be thrown away.
+    const bool model_space = g.space == protocol::Space::Model && leader->root_motion == nullptr;
     instances.push_back({g.clip->prepared.get(), &g.clip->skeleton(), &leader->state, g.time_s,
-                         g.loop, g.space == protocol::Space::Model});
+                         g.loop, model_space});
   }
   evaluator.evaluate(instances);
   for (std::size_t k = 0; k < count; ++k) {

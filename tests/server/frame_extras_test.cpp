@@ -12,6 +12,7 @@
 
 #include "inbetween/clip_events.h"
 #include "inbetween/demo_rig.h"
+#include "inbetween/pose.h"
 #include "inbetween/reference_evaluator.h"
 #include "inbetween/root_motion.h"
 #include "server_test_support.h"
@@ -112,6 +113,38 @@ TEST_F(FrameExtrasTest, RootMotionDeltasAreTheReferenceRootMotionAndTheRootPlays
       previous = std::move(frame);
     }
     EXPECT_GT(deltas, 100);
+  }
+}
+
+// In model space the matrices are those of the pose with its root in place.
+TEST_F(FrameExtrasTest, RootMotionInModelSpaceIsTheInPlacePosesMatrices) {
+  const Clip& walk = clip("walk");
+  const std::int32_t root = motion_root(walk, asset_.skeleton).value();
+  const RootMotion reference(walk, asset_.skeleton, root);
+  client::Client c = server_.connect();
+  client::SubscribeOptions options;
+  options.clip = "DemoRig/walk";
+  options.space = client::Space::kModel;
+  options.root_motion = "";
+  Result<std::shared_ptr<const client::SubscriptionInfo>> sub = c.subscribe(options);
+  ASSERT_TRUE(sub.ok()) << sub.error().message;
+  for (int n = 0; n < 20; ++n) {
+    std::optional<client::Frame> frame = next_frame(c);
+    ASSERT_TRUE(frame && frame->root_motion);
+    Pose pose;
+    reference::sample_clip(walk, asset_.skeleton, frame->clip_time_s, LoopMode::kLoop, pose);
+    pose.local[std::size_t(root)] = reference.in_place(pose.local[std::size_t(root)]);
+    std::vector<glm::mat4> model(asset_.skeleton.joint_count());
+    local_to_model(asset_.skeleton, pose.local, model);
+    ASSERT_EQ(frame->model.size(), model.size());
+    for (std::size_t j = 0; j < model.size(); ++j) {
+      for (int col = 0; col < 4; ++col) {
+        for (int row = 0; row < 3; ++row) {
+          EXPECT_NEAR(frame->model[j][col][row], model[j][col][row], 1e-4f)
+              << "joint " << j << " at t=" << frame->clip_time_s;
+        }
+      }
+    }
   }
 }
 
