@@ -9,6 +9,7 @@
 #include <array>
 #include <cmath>
 #include <set>
+#include <utility>
 
 #include "inbetween/log_escape.h"
 #include "inbetween/protocol/pose_codec.h"
@@ -383,6 +384,39 @@ void Connection::flush() {
   wake_writer();
 }
 
+bool Connection::prepare_write() {
+  if (closed_ || !writer_parked_) return false;
+  if (batch_done()) {
+    if (nothing_to_write()) return false;
+    begin_batch();
+  }
+  return true;
+}
+
+void Connection::write_ready() {
+  std::error_code ec;
+  while (!batch_done()) {
+    const std::size_t written = socket_.write_some(unwritten(), ec);
+    if (ec) break;  // would_block: the socket is full; anything else, finish_write() closes
+    consume(written);
+    ready_written_ += written;
+  }
+  ready_error_ = ec;
+}
+
+void Connection::finish_write() {
+  const std::size_t written = std::exchange(ready_written_, 0);
+  const std::error_code ec = std::exchange(ready_error_, {});
+  if (written > 0) book(written);
+  if (ec == asio::error::would_block || ec == asio::error::try_again) {
+    wake_writer();  // the writer waits for room and writes the rest
+  } else if (ec) {
+    close(spdlog::level::info, describe(ec));
+  } else {
+    flush();  // the next batch, if the outbox held more than one
+  }
+}
+
 void Connection::begin_batch() {
   outbox_.take(in_flight_, server_.config.max_write_batch_bytes);
   if (outbox_.control_count() < server_.config.max_queued_replies) reader_wake_.cancel();
@@ -430,14 +464,22 @@ std::span<const asio::const_buffer> Connection::unwritten() const {
 }
 
 void Connection::advance(std::size_t written) {
-  last_write_progress_ = Clock::now();
-  server_.bytes_sent += written;
+  consume(written);
+  book(written);
+}
+
+void Connection::consume(std::size_t written) {
   while (in_flight_first_ < in_flight_buffers_.size() &&
          written >= in_flight_buffers_[in_flight_first_].size()) {
     written -= in_flight_buffers_[in_flight_first_].size();
     ++in_flight_first_;
   }
   if (written > 0) in_flight_buffers_[in_flight_first_] += written;
+}
+
+void Connection::book(std::size_t written) {
+  last_write_progress_ = Clock::now();
+  server_.bytes_sent += written;
   if (!batch_done()) return;
   frames_sent_ += in_flight_.frames;
   server_.frames_sent += in_flight_.frames;

@@ -389,10 +389,14 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
 }
 
 void Server::Impl::deliver_frames() {
+  // Every frame into its connection's outbox first (cheap, here), then every connection's
+  // writes at once on the worker pool: on loopback most of a tick is the kernel copying frames
+  // into sockets and waking their readers, which two threads do in half the time.
+  writable.clear();
   Connection* connection = nullptr;
   std::uint64_t connection_id = 0;
-  auto flush = [&] {
-    if (connection != nullptr) connection->flush();
+  auto close_out = [&] {
+    if (connection != nullptr && connection->prepare_write()) writable.push_back(connection);
   };
   for (const TickPlan::Due& due : plan.due) {
     if (due.connection == NatsNode::kConnection) {
@@ -402,20 +406,25 @@ void Server::Impl::deliver_frames() {
       continue;
     }
     if (connection == nullptr || due.connection != connection_id) {
-      flush();
+      close_out();
       const auto it = connections.find(due.connection);
       connection = it == connections.end() ? nullptr : it->second.get();
       connection_id = due.connection;
     }
-    // A flush of an earlier connection cannot close this one, but a write error on this one
-    // closes it and removes its subscriptions: their refs then find nothing.
     Subscription* sub = scheduler.table().find(due.ref);
     if (connection == nullptr || sub == nullptr || !connection->active()) continue;
     SharedFrame& frame = *group_frames[due.group];
     connection->put_frame(sub->id, frame.head_for(sub->id, sub->sequence++, head_pool),
                           frame.tail_view());
   }
-  flush();
+  close_out();
+  // Each connection is written by one thread, and nothing else runs on the I/O thread meanwhile.
+  auto write = [this](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) writable[i]->write_ready();
+  };
+  evaluator.for_each_chunk(writable.size(), write);
+  // A write error closes its connection (and ends its subscriptions) only now, on this thread.
+  for (Connection* written : writable) written->finish_write();
 }
 
 void Server::Impl::reap_closed() {

@@ -74,6 +74,14 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // not fit is left to the writer. The tick calls it as soon as a connection's frames are
   // encoded, so the client reads them while the server encodes the next connection's.
   void flush();
+  // The tick's flush of many connections, in three steps, so that their socket writes can run
+  // on the worker pool: prepare_write() (I/O thread) takes the batch to write and says whether
+  // there is one; write_ready() (any one thread, while the I/O thread leaves this connection
+  // alone) writes what the socket takes now, touching nothing but the socket and the batch's
+  // cursor; finish_write() (I/O thread) books what was written, then goes on as flush() does.
+  bool prepare_write();
+  void write_ready();
+  void finish_write();
   void wake_writer();
 
   // Handshake, idle and linger deadlines; called by the server's housekeeping.
@@ -106,6 +114,10 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void begin_batch();
   std::span<const asio::const_buffer> unwritten() const;
   void advance(std::size_t written);
+  // advance()'s two halves: moving the batch's cursor past written bytes, and booking them (and,
+  // once the batch is done, its frames), which touches the server's counters.
+  void consume(std::size_t written);
+  void book(std::size_t written);
   bool batch_done() const { return in_flight_first_ == in_flight_buffers_.size(); }
   asio::awaitable<void> discard_until_closed();
   void on_read_error(const std::error_code& ec);
@@ -164,6 +176,9 @@ class Connection : public std::enable_shared_from_this<Connection> {
   OutboxBatch in_flight_;
   std::vector<asio::const_buffer> in_flight_buffers_;
   std::size_t in_flight_first_ = 0;
+  // What write_ready() did, for finish_write().
+  std::size_t ready_written_ = 0;
+  std::error_code ready_error_;
   std::vector<std::uint8_t> read_buffer_;
   // The client's subscription ids and where the scheduler's table keeps them.
   std::map<std::uint32_t, SubscriptionRef> subs_;
@@ -222,8 +237,8 @@ struct Server::Impl {
   void run_tick(std::uint64_t tick, Clock::time_point due, Clock::time_point woke);
   // Samples and encodes the plan's groups first..last, one frame each.
   void build_frames(std::size_t first, std::size_t last, std::uint64_t tick, std::int64_t time_ns);
-  // Gives every due subscriber its frame (its own head, the group's shared body), connection by
-  // connection, flushing each connection once its frames are in.
+  // Gives every due subscriber its frame (its own head, the group's shared body), then writes
+  // every connection's frames, on the worker pool.
   void deliver_frames();
   void reap_closed();
   void begin_shutdown();
@@ -365,6 +380,8 @@ struct Server::Impl {
   std::vector<TickEvaluator::Instance> instances;
   // Where each group's instances start (a composition has one per layer).
   std::vector<std::size_t> first_instance;
+  // The connections with frames to write this tick (deliver_frames).
+  std::vector<Connection*> writable;
   // The frame of each group of the plan, while the tick delivers them.
   std::vector<SharedFrame*> group_frames;
   // Scratch for a Compact frame's quantised joints.

@@ -97,6 +97,11 @@ TickEvaluator::~TickEvaluator() = default;
 
 std::size_t TickEvaluator::threads() const { return impl_->pool.thread_count(); }
 
+void TickEvaluator::run_chunks(std::size_t units, void (*fn)(void*, std::size_t, std::size_t),
+                               void* context) {
+  impl_->pool.run(units, fn, context);
+}
+
 void TickEvaluator::evaluate(std::span<const Instance> instances) {
   Impl& m = *impl_;
   m.slots.resize(instances.size());

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstring>
 #include <random>
@@ -131,6 +132,44 @@ TEST(WorkerPool, AnEmptyJobReturnsAtOnce) {
   SampleJob{serial.list}.run();
   pool.run(SampleJob{parallel.list});
   EXPECT_TRUE(same_bits(serial, parallel));
+}
+
+}  // namespace
+}  // namespace inbetween::batch
+
+namespace inbetween::batch {
+namespace {
+
+// run(units, fn, context): every unit is visited exactly once, in chunks that tile [0, units),
+// whatever the count of units and threads (more units than chunks, fewer, one, none).
+TEST(WorkerPool, AChunkFunctionVisitsEveryUnitOnce) {
+  for (const std::size_t threads : {1u, 2u, 3u}) {
+    WorkerPool pool(threads);
+    for (const std::size_t units : {0u, 1u, 2u, 7u, 31u, 48u, 100u, 1000u, 4099u}) {
+      std::vector<std::atomic<int>> visits(units);
+      struct Context {
+        std::vector<std::atomic<int>>* visits;
+        std::atomic<int> calls{0};
+      } context{&visits};
+      pool.run(
+          units,
+          [](void* c, std::size_t begin, std::size_t end) {
+            auto& ctx = *static_cast<Context*>(c);
+            ctx.calls.fetch_add(1);
+            for (std::size_t u = begin; u < end; ++u) (*ctx.visits)[u].fetch_add(1);
+          },
+          &context);
+      for (std::size_t u = 0; u < units; ++u) {
+        ASSERT_EQ(visits[u].load(), 1) << "unit " << u << " of " << units << ", " << threads
+                                       << " threads";
+      }
+      // At most 16 chunks a thread (the pool's claim flags), and one per unit when that fits.
+      EXPECT_LE(std::size_t(context.calls.load()), std::min(units, 16 * threads));
+      if (units <= 16 * threads) {
+        EXPECT_EQ(std::size_t(context.calls.load()), units);
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -4,7 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <map>
+#include <string>
+#include <vector>
 
+#include "inbetween/demo_rig.h"
 #include "server/server_test_support.h"
 
 namespace inbetween::testing {
@@ -86,6 +90,69 @@ TEST(SlowClient, ANeverReadingClientCostsOthersNothingAndIsDroppedWithAReason) {
   EXPECT_TRUE(stuck.closed_by_peer());
   ASSERT_TRUE(server.wait_for([](const server::ServerSnapshot& s) { return s.connections == 1; }));
   EXPECT_TRUE(next_frame(good));
+}
+
+TEST(ParallelWrites, EveryConnectionGetsItsWholeStreamWhileOthersStallOrVanish) {
+  // On two threads the tick writes its connections' frames on the worker pool (deliver_frames):
+  // one thread per connection, socket errors and full sockets settled on the I/O thread after.
+  // Good readers must get every frame whole and in order, each the reference pose, while one
+  // socket never reads and others reset in the middle of the writes.
+  server::ServerConfig config = test_config();
+  config.threads = 2;
+  config.socket_send_buffer_bytes = 4096;  // full sockets within a tick: the writer takes over
+  config.idle_timeout = 20s;                // the stuck socket stays for the whole test
+  TestServer server(server::ClipLibrary::demo(), config);
+  const Asset demo = demo::make_demo_asset();
+
+  RawSocket stuck(server.port(), 4096);
+  flatbuffers::FlatBufferBuilder hello = hello_message();
+  ASSERT_TRUE(stuck.send(hello));
+  for (int i = 0; i < 8; ++i) {
+    flatbuffers::FlatBufferBuilder subscribe = subscribe_walk(std::uint32_t(10 + i));
+    ASSERT_TRUE(stuck.send(subscribe));
+  }
+  constexpr int kGood = 6;
+  std::vector<client::Client> good;
+  for (int c = 0; c < kGood; ++c) {
+    good.push_back(server.connect("good " + std::to_string(c)));
+    for (int s = 0; s < 3; ++s) {
+      client::SubscribeOptions options;
+      options.clip = "DemoRig/walk";
+      options.start_time_s = 0.1 * (c * 3 + s);
+      ASSERT_TRUE(good.back().subscribe(options).ok());
+    }
+  }
+  std::vector<std::map<std::uint32_t, std::uint64_t>> last_sequence(kGood);
+  std::uint64_t frames = 0, gaps = 0;
+  for (int round = 0; round < 6; ++round) {
+    // A connection that resets while the tick may be writing to it.
+    RawSocket vanishing(server.port());
+    ASSERT_TRUE(vanishing.send(hello));
+    for (int i = 0; i < 40; ++i) {
+      flatbuffers::FlatBufferBuilder subscribe = subscribe_walk(std::uint32_t(2 + i));
+      ASSERT_TRUE(vanishing.send(subscribe));
+    }
+    ASSERT_GT(vanishing.receive_exactly(30000, 3s).size(), 0u);
+    vanishing.reset();
+    for (int n = 0; n < 10; ++n) {
+      for (int c = 0; c < kGood; ++c) {
+        std::optional<client::Frame> frame = next_frame(good[std::size_t(c)]);
+        ASSERT_TRUE(frame) << server.log().all();
+        expect_frame_matches_reference(*frame, demo.clips[0], demo.skeleton);
+        std::uint64_t& last = last_sequence[std::size_t(c)][frame->subscription->id];
+        if (last != 0 && frame->sequence != last + 1) ++gaps;
+        last = frame->sequence;
+        ++frames;
+      }
+    }
+  }
+  // A reader that takes a moment longer than a tick (ctest runs other tests beside this one)
+  // loses frames of its own; the stream must not be cut or reordered.
+  EXPECT_LE(gaps, frames / 10);
+  // The vanished connections are gone, with their subscriptions; the stuck one is still there.
+  EXPECT_TRUE(server.wait_for([](const server::ServerSnapshot& s) {
+    return s.connections == std::size_t(kGood) + 1 && s.subscriptions == std::size_t(kGood) * 3 + 8;
+  })) << server.log().all();
 }
 
 class AbruptDisconnect : public ::testing::Test {

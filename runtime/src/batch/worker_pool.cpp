@@ -10,7 +10,7 @@ namespace inbetween::batch {
 
 // One run's work, cut into chunks of "units". For a SampleJob an instance is 1 + blocks units
 // (unit 0 copies its rest-pose fields, unit 1 + b samples block b), so a big instance spreads over
-// every thread; for a LocalToModelJob an instance is one unit.
+// every thread; for a LocalToModelJob an instance is one unit; a ChunkFunction says what its units are.
 //
 // Each thread starts on a home range of chunks (thread t of T: the t-th T-th), front to back, then
 // takes what is left of the others' from their back ends; a chunk goes to whoever claims its flag
@@ -20,6 +20,8 @@ namespace inbetween::batch {
 struct WorkerPool::Work {
   const SampleJob* sample = nullptr;
   const LocalToModelJob* model = nullptr;
+  WorkerPool::ChunkFunction function = nullptr;
+  void* function_context = nullptr;
   std::size_t total_units = 0;
   std::size_t chunk_units = 1;
   std::size_t chunk_count = 0;
@@ -64,6 +66,10 @@ void process(WorkerPool::Work& work, std::size_t home) {
     }
     const std::size_t begin = chunk * work.chunk_units;
     const std::size_t end = std::min(begin + work.chunk_units, work.total_units);
+    if (work.function != nullptr) {
+      work.function(work.function_context, begin, end);
+      continue;
+    }
     if (work.model != nullptr) {
       for (std::size_t m = begin; m < end; ++m) {
         const ModelInstance& mi = work.model->instances[m];
@@ -220,6 +226,17 @@ void WorkerPool::run(const LocalToModelJob& job) {
   work.model = &job;
   work.total_units = job.instances.size();
   work.chunk_units = std::max<std::size_t>(1, work.total_units / (16 * thread_count()) + 1);
+  dispatch(work);
+}
+
+void WorkerPool::run(std::size_t units, ChunkFunction fn, void* context) {
+  if (units == 0) return;
+  Work work;
+  work.function = fn;
+  work.function_context = context;
+  work.total_units = units;
+  const std::size_t max_chunks = 16 * thread_count();
+  work.chunk_units = (units + max_chunks - 1) / max_chunks;
   dispatch(work);
 }
 

@@ -104,6 +104,16 @@ class TickEvaluator {
 
   std::size_t threads() const;
 
+  // Runs fn(begin, end) over [0, units) in chunks on the same threads as a pass, and returns when
+  // every unit is done: the tick's other parallel work (socket writes). fn must not throw.
+  template <class Fn>
+  void for_each_chunk(std::size_t units, Fn& fn) {
+    run_chunks(units, [](void* f, std::size_t begin, std::size_t end) {
+      (*static_cast<Fn*>(f))(begin, end);
+    }, &fn);
+  }
+  void run_chunks(std::size_t units, void (*fn)(void*, std::size_t, std::size_t), void* context);
+
   struct Impl;
 
  private:
