@@ -79,6 +79,17 @@ bool same_frame(const TickPlan::Group& g, const Subscription& sub, double time_s
          g.all_joints == sub.requested_joints.empty() && (g.all_joints || *g.joints == sub.joints);
 }
 
+constexpr std::size_t kPrefetchAhead = 6;
+
+// Asks for the cache lines plan() reads of a subscription.
+void prefetch(const Subscription& sub) {
+  const char* p = reinterpret_cast<const char*>(&sub);
+  __builtin_prefetch(p);
+  __builtin_prefetch(p + 64);
+  __builtin_prefetch(p + 128);
+  __builtin_prefetch(&sub.chain);
+}
+
 }  // namespace
 
 void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
@@ -107,7 +118,11 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
     });
     order_version_ = table_.version();
   }
-  for (const std::uint32_t slot : order_) {
+  for (std::size_t k = 0; k < order_.size(); ++k) {
+    // Connection order is not slot order, so each subscription is a cache miss of its own:
+    // fetch a few ahead while this one is planned.
+    if (k + kPrefetchAhead < order_.size()) prefetch(*table_.at_slot(order_[k + kPrefetchAhead]));
+    const std::uint32_t slot = order_[k];
     Subscription* sub = table_.at_slot(slot);
     if (!sub->schedule.due(tick)) continue;
     const double time_s = sub->playback.time_at(tick, tick_hz);
@@ -118,9 +133,10 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
         mix(mix(mix(std::uint64_t(std::uintptr_t(sub->clip.get())), bits_of(clip_time_s)),
                 std::uint64_t(sub->space)),
             std::uint64_t(std::uintptr_t(sub->compact.get())) ^ sub->requested_joints.size());
-    for (const std::uint32_t j : sub->joints) {
-      if (sub->requested_joints.empty()) break;  // every joint: the clip says which
-      h = mix(h, j);
+    // Every joint: the clip says which (and the joints, a heap array of their own per
+    // subscription, stay out of the cache).
+    if (!sub->requested_joints.empty()) {
+      for (const std::uint32_t j : sub->joints) h = mix(h, j);
     }
     if (sub->solo()) h = mix(h, std::uint64_t(std::uintptr_t(sub)));
     if (!sub->clip->events.empty() && sub->chain.live) {

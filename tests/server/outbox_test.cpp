@@ -2,6 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <list>
+#include <map>
+#include <random>
+#include <vector>
+
 namespace inbetween::server {
 namespace {
 
@@ -109,6 +114,68 @@ TEST(Outbox, MovesMessagesWithoutCopyingThem) {
   ASSERT_EQ(batch.messages.size(), 2u);
   EXPECT_EQ(batch.messages[0].data(), control_bytes);
   EXPECT_EQ(batch.messages[1].data(), frame_bytes);
+}
+
+// The outbox against a model of what it promises (std::map and a list): thousands of random
+// puts, discards and takes over ids that collide in its index (multiples of a power of two, and
+// ids reused after a discard), so every probe run, growth and backward-shift deletion is met.
+TEST(Outbox, AgreesWithAModelUnderRandomPutsDiscardsAndTakes) {
+  std::mt19937 rng(5);
+  Outbox box;
+  std::map<std::uint32_t, std::size_t> pending;  // id -> size of its unsent frame
+  std::list<std::uint32_t> order;                // ids in the order their frame became pending
+  std::uint64_t sends = 0;
+  auto id_of = [&](std::uint32_t r) { return r % 3 == 0 ? (r % 40) * 1024 : r % 300 + 1; };
+  for (int step = 0; step < 20000; ++step) {
+    const std::uint32_t r = std::uint32_t(rng());
+    const std::uint32_t id = id_of(r >> 4);
+    switch (r % 8) {
+      case 0: {  // discard
+        const bool had = pending.count(id) != 0;
+        ASSERT_EQ(box.discard_frame(id), had) << "step " << step << ", id " << id;
+        if (had) {
+          pending.erase(id);
+          order.remove(id);
+        }
+        break;
+      }
+      case 1: {  // take everything, check the order and sizes
+        OutboxBatch batch;
+        box.take(batch, std::size_t(1) << 30);
+        ASSERT_EQ(batch.frames, order.size()) << "step " << step;
+        auto it = order.begin();
+        for (const Message& m : batch.messages) {
+          const std::uint32_t tagged = std::uint32_t(m.data()[0]) | std::uint32_t(m.data()[1]) << 8 |
+                                       std::uint32_t(m.data()[2]) << 16;
+          ASSERT_EQ(tagged, *it) << "step " << step;
+          ASSERT_EQ(m.size(), pending[*it]);
+          ++it;
+        }
+        box.recycle(batch);
+        pending.clear();
+        order.clear();
+        ++sends;
+        break;
+      }
+      default: {  // put a frame, three bytes of id then padding
+        const std::size_t size = 3 + (r >> 24) % 50;
+        std::vector<std::uint8_t> frame(size, 0xee);
+        frame[0] = std::uint8_t(id);
+        frame[1] = std::uint8_t(id >> 8);
+        frame[2] = std::uint8_t(id >> 16);
+        const bool had = pending.count(id) != 0;
+        ASSERT_EQ(box.put_frame(id, message_copy(frame)), had) << "step " << step << ", id " << id;
+        if (!had) order.push_back(id);
+        pending[id] = size;
+        break;
+      }
+    }
+    std::size_t bytes_pending = 0;
+    for (const auto& [pid, size] : pending) bytes_pending += size;
+    ASSERT_EQ(box.pending_bytes(), bytes_pending) << "step " << step;
+    ASSERT_EQ(box.pending_frames(), pending.size());
+  }
+  EXPECT_GT(sends, 1000u);
 }
 
 }  // namespace

@@ -11,7 +11,6 @@
 #include <deque>
 #include <flatbuffers/detached_buffer.h>
 #include <span>
-#include <unordered_map>
 #include <vector>
 
 namespace inbetween::server {
@@ -63,15 +62,32 @@ class Outbox {
   std::size_t pending_bytes() const { return pending_bytes_; }
 
  private:
-  std::deque<Message> control_;
-  // A subscription's unsent frame (empty when none), kept from its first frame until
-  // discard_frame(): the steady state of a tick neither inserts nor erases.
   struct FrameSlot {
     Message head;
     Message tail;  // empty unless the frame is shared
     std::size_t size() const { return head.size() + tail.size(); }
   };
-  std::unordered_map<std::uint32_t, FrameSlot> frames_;
+  // The slot of a subscription, or kNoSlot; insert_slot() makes one if there is none.
+  static constexpr std::uint32_t kNoSlot = 0xffffffffu;
+  std::uint32_t find_slot(std::uint32_t subscription_id) const;
+  std::uint32_t insert_slot(std::uint32_t subscription_id);
+  void erase_slot(std::uint32_t subscription_id);
+
+  std::deque<Message> control_;
+  // A subscription's unsent frame (empty when none), kept from its first frame until
+  // discard_frame(): the steady state of a tick neither inserts nor erases. The slots are one
+  // array, found through an open-addressing index of (id, slot) pairs (linear probing, at most
+  // half full): a tick's lookups stay in a few cache lines per connection, where a node-based
+  // map cost a cache miss per frame.
+  std::vector<FrameSlot> slots_;
+  std::vector<std::uint32_t> free_slots_;
+  struct IndexEntry {
+    std::uint32_t subscription_id = 0;
+    std::uint32_t slot = kNoSlot;  // kNoSlot: an empty entry
+  };
+  std::vector<IndexEntry> index_;
+  std::size_t indexed_ = 0;
+  // Slots with a frame pending, in the order they got it.
   std::deque<std::uint32_t> frame_order_;
   std::size_t pending_bytes_ = 0;
 };
