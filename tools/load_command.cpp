@@ -178,6 +178,11 @@ const CommandRegistration kRegistration{[](CLI::App& app) {
                   "frame encoding to subscribe with: float32 or compact (protocol 1.3)")
       ->check(CLI::IsMember({"float32", "compact"}))
       ->capture_default_str();
+  cmd->add_option("--threads", args->options.threads,
+                  "threads receiving frames (connections spread over them)")
+      ->excludes("--nats")
+      ->check(in_range(1, 64))
+      ->capture_default_str();
   cmd->add_flag("--json", args->json, "print the summary as one JSON object");
   cmd->callback([args] {
     args->options.compact = args->encoding == "compact";

@@ -209,6 +209,42 @@ TEST(LoadGenerator, CountsEveryFrameOfEverySubscription) {
             report->server.ticks_skipped_during_run);
 }
 
+// Receiving on three threads (five connections spread over them) counts the same: every frame of
+// every subscription, none dropped, one consistent report; over TCP and WebSocket alike.
+TEST(LoadGenerator, CountsEveryFrameOnThreeReceivingThreads) {
+  server::ServerConfig config = short_stats_window();
+  config.http = true;
+  config.http_port = 0;
+  RunningServer server(config);
+  ASSERT_NE(server.http_port(), 0);
+  for (const bool websocket : {false, true}) {
+    LoadOptions options;
+    options.port = websocket ? server.http_port() : server.port();
+    if (websocket) options.websocket_path = "/ws";
+    options.connections = 5;
+    options.subscriptions_per_connection = 2;
+    options.threads = 3;
+    options.clips = {"DemoRig/walk", "DemoRig/wave"};
+    options.seconds = 1.0;
+    options.warmup_s = 0.3;
+    Result<LoadReport> report = run_load(options);
+    ASSERT_TRUE(report.ok()) << report.error().message;
+    EXPECT_EQ(report->subscriptions, 10);
+    ASSERT_TRUE(report->server.present);
+    const double skipped = double(report->server.ticks_skipped_during_run);
+    // 10 subscriptions × 60 Hz × 1 s, give or take a tick each at the window's edges.
+    EXPECT_NEAR(double(report->frames_received) + 10.0 * skipped, 600.0, 10.0 * 2)
+        << (websocket ? "WebSocket" : "TCP");
+    EXPECT_EQ(report->frames_expected, report->frames_received + report->dropped);
+    EXPECT_EQ(report->dropped, 0u);
+    EXPECT_NEAR(double(report->missing), 10.0 * skipped, 10.0 * 2);
+    EXPECT_GT(report->latency.p50_ms, 0.0);
+    EXPECT_LE(report->latency.p99_ms, report->latency.max_ms);
+    EXPECT_LT(report->latency.max_ms, 1000.0);
+    EXPECT_GT(report->bytes_per_second, double(report->frames_received) * 2320.0 / report->seconds);
+  }
+}
+
 // The same fleet over the viewer port's WebSocket: every frame arrives, none dropped, and each
 // costs its WebSocket header (4 bytes for a 58-joint frame, as the TCP prefix).
 TEST(LoadGenerator, CountsEveryFrameOverWebSocket) {
@@ -382,6 +418,11 @@ TEST(LoadGenerator, BadOptionsAreRefused) {
   options.connections = 1;
   options.seconds = 0.0;
   EXPECT_FALSE(run_load(options).ok());
+  options.seconds = 1.0;
+  options.threads = 0;
+  Result<LoadReport> refused = run_load(options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().message.find("--threads"), std::string::npos);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 #include "inbetween/load/load_generator.h"
 
 #include <algorithm>
+#include <atomic>
 #include <asio.hpp>
 #include <asio/experimental/as_tuple.hpp>
 #include <asio/experimental/awaitable_operators.hpp>
@@ -11,7 +12,10 @@
 #include <cstring>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <deque>
+#include <mutex>
 #include <optional>
+#include <thread>
 
 #include "inbetween/protocol/host_port.h"
 #include "inbetween/protocol/wire.h"
@@ -46,32 +50,61 @@ struct SubscriptionCounters {
 constexpr std::uint32_t kStartPing = 3;
 constexpr std::uint32_t kEndPing = 4;
 
-// Everything measured, shared by all connections (one thread: no locks).
-struct Measurement {
-  std::int64_t window_start_ns = 0;
-  std::int64_t window_end_ns = 0;
+// What the connections of one receiving thread measured. Its thread holds the lock while it
+// dispatches what one read brought (not per frame), so the progress report can read it between.
+struct Tally {
+  std::mutex mutex;
   std::vector<float> latencies_ms;
   std::uint64_t bytes = 0;
   std::uint64_t received = 0;
-  std::optional<std::string> failure;  // the first fatal problem
-  bool stopping = false;
-
-  bool in_window(std::int64_t t) const { return t >= window_start_ns && t < window_end_ns; }
-  void fail(std::string message) {
-    if (!failure && !stopping) failure = std::move(message);
-  }
 };
 
+// What every connection shares, on every receiving thread. The window is set once, by the
+// control thread, before the Ping that opens it.
+struct Measurement {
+  std::atomic<std::int64_t> window_start_ns{0};
+  std::atomic<std::int64_t> window_end_ns{0};
+  std::atomic<bool> stopping{false};
+  std::deque<Tally> tallies;  // one per receiving thread
+
+  bool in_window(std::int64_t t) const {
+    return t >= window_start_ns.load(std::memory_order_relaxed) &&
+           t < window_end_ns.load(std::memory_order_relaxed);
+  }
+  bool failed() const { return failed_.load(std::memory_order_acquire); }
+  // The first fatal problem (read once every thread has stopped).
+  const std::optional<std::string>& failure() const { return failure_; }
+  void fail(std::string message) {
+    const std::lock_guard lock(failure_mutex_);
+    if (!failure_ && !stopping.load()) {
+      failure_ = std::move(message);
+      failed_.store(true, std::memory_order_release);
+    }
+  }
+
+ private:
+  std::mutex failure_mutex_;
+  std::optional<std::string> failure_;
+  std::atomic<bool> failed_{false};
+};
+
+// One connection. Its socket, reader and writes live on its receiving thread's io_context; the
+// control coroutine (run(), on the first thread) reads only what is atomic here, and the rest
+// after every thread has stopped, except the first connection's replies (the first connection is
+// on the control thread).
 class Connection {
  public:
-  Connection(asio::io_context& io, Measurement& m, std::uint32_t max_bytes, std::uint32_t seed)
-      : socket_(io), m_(m), max_bytes_(max_bytes), mask_state_(seed | 1u) {}
+  Connection(asio::io_context& io, Measurement& m, Tally& tally, std::uint32_t max_bytes,
+             std::uint32_t seed)
+      : socket_(io), m_(m), tally_(tally), max_bytes_(max_bytes), mask_state_(seed | 1u) {}
 
   tcp::socket& socket() { return socket_; }
-  std::size_t subscribed() const { return subs_.size(); }
+  Tally& tally() { return tally_; }
+  std::size_t subscribed() const { return subscribed_.load(std::memory_order_acquire); }
+  // Under tally().mutex, or once the threads have stopped.
   std::span<const SubscriptionCounters> subscriptions() const { return subs_; }
-  double tick_hz() const { return tick_hz_; }
-  bool welcomed() const { return welcomed_; }
+  double tick_hz() const { return tick_hz_.load(std::memory_order_relaxed); }
+  bool welcomed() const { return welcomed_.load(std::memory_order_acquire); }
   // The server's figures from the Pong to the Ping with request id kStartPing or kEndPing.
   const std::optional<ServerFigures>& server_figures(std::uint32_t ping) const {
     return ping == kStartPing ? server_at_start_ : server_at_end_;
@@ -79,10 +112,11 @@ class Connection {
   const std::vector<std::string>& listed_clips() const { return listed_; }
   bool listed() const { return list_done_; }
 
+  // Sends a message from any thread: the write runs on the connection's own thread.
   asio::awaitable<void> send(std::vector<std::uint8_t> bytes) {
-    if (websocket_) bytes = websocket_frame(bytes);
-    auto [ec, n] = co_await asio::async_write(socket_, asio::buffer(bytes), use_tuple);
-    if (ec) m_.fail("write failed: " + ec.message());
+    auto write = asio::co_spawn(socket_.get_executor(), write_now(std::move(bytes)),
+                                asio::use_awaitable);
+    co_await std::move(write);
   }
 
   // The WebSocket opening handshake on the connected socket; false (with m_ failed) when the
@@ -106,7 +140,8 @@ class Connection {
     co_return true;
   }
 
-  // Reads and dispatches messages until the socket closes or the run stops. One read takes
+  // Reads and dispatches messages until the socket closes or the run stops.
+  // (On the connection's thread, as every read and write of its socket.) One read takes
   // whatever the socket holds (a tick's frames for this connection, usually), so the generator
   // spends a system call per burst rather than two per message, and measures the server rather
   // than itself. Every message of a read shares that read's receive time.
@@ -129,6 +164,7 @@ class Connection {
       const std::int64_t received_ns = now_ns();
       end += n;
       std::size_t needed = kPrefix;
+      const std::lock_guard lock(tally_.mutex);
       while (end - begin >= kPrefix) {
         const std::uint32_t size = proto::read_size_prefix(
             std::span<const std::uint8_t, kPrefix>(buffer.data() + begin, kPrefix));
@@ -199,6 +235,7 @@ class Connection {
         received_ns = now_ns();
         input = std::span<const std::uint8_t>(buffer.data(), n);
       }
+      const std::lock_guard lock(tally_.mutex);
       websocket::Event event;
       input = input.subspan(reader.read(input, event));
       using Kind = websocket::Event::Kind;
@@ -225,13 +262,14 @@ class Connection {
     }
   }
 
+  // Under tally_.mutex.
   void dispatch(const proto::Envelope& envelope, std::size_t bytes, std::int64_t received_ns) {
     switch (envelope.message_type()) {
       case proto::Message::PoseFrame:
         return on_frame(*envelope.message_as_PoseFrame(), bytes, received_ns);
       case proto::Message::Welcome:
-        tick_hz_ = envelope.message_as_Welcome()->tick_hz();
-        welcomed_ = true;
+        tick_hz_.store(envelope.message_as_Welcome()->tick_hz(), std::memory_order_relaxed);
+        welcomed_.store(true, std::memory_order_release);
         return;
       case proto::Message::ClipList: {
         const auto* clips = envelope.message_as_ClipList()->clips();
@@ -246,7 +284,8 @@ class Connection {
       case proto::Message::Subscribed: {
         const auto* s = envelope.message_as_Subscribed();
         if (s->reason() == proto::SubscribedReason::Subscribed) {
-          subs_.push_back({s->subscription_id(), s->send_hz() > 0.0 ? s->send_hz() : tick_hz_});
+          subs_.push_back({s->subscription_id(), s->send_hz() > 0.0 ? s->send_hz() : tick_hz()});
+          subscribed_.store(subs_.size(), std::memory_order_release);
         }
         return;
       }
@@ -288,19 +327,27 @@ class Connection {
     }
     sub->last_sequence = std::max(sub->last_sequence, frame.sequence());
     ++sub->received;
-    ++m_.received;
-    m_.bytes += bytes;
-    m_.latencies_ms.push_back(float(double(received_ns - frame.time_ns()) * 1e-6));
+    ++tally_.received;
+    tally_.bytes += bytes;
+    tally_.latencies_ms.push_back(float(double(received_ns - frame.time_ns()) * 1e-6));
+  }
+
+  asio::awaitable<void> write_now(std::vector<std::uint8_t> bytes) {
+    if (websocket_) bytes = websocket_frame(bytes);
+    auto [ec, n] = co_await asio::async_write(socket_, asio::buffer(bytes), use_tuple);
+    if (ec) m_.fail("write failed: " + ec.message());
   }
 
   tcp::socket socket_;
   Measurement& m_;
+  Tally& tally_;
   std::uint32_t max_bytes_;
   bool websocket_ = false;
   std::uint32_t mask_state_;
   std::vector<std::uint8_t> already_read_;  // what the upgrade's response read past its head
-  double tick_hz_ = 0.0;
-  bool welcomed_ = false;
+  std::atomic<double> tick_hz_{0.0};
+  std::atomic<bool> welcomed_{false};
+  std::atomic<std::size_t> subscribed_{0};
   bool list_done_ = false;
   std::vector<std::string> listed_;
   std::vector<SubscriptionCounters> subs_;
@@ -347,11 +394,11 @@ asio::awaitable<bool> sleep_until(std::int64_t end_ns, const LoadOptions& option
   constexpr std::int64_t kStepNs = 50'000'000;
   asio::steady_timer timer(co_await asio::this_coro::executor);
   for (std::int64_t t = now_ns(); t < end_ns; t = now_ns()) {
-    if (m.failure || stop_requested(options)) co_return false;
+    if (m.failed() || stop_requested(options)) co_return false;
     timer.expires_after(std::chrono::nanoseconds(std::min(kStepNs, end_ns - t)));
     co_await timer.async_wait(use_tuple);
   }
-  co_return !m.failure && !stop_requested(options);
+  co_return !m.failed() && !stop_requested(options);
 }
 
 // Waits until done() holds, the run failed, or the deadline passes (checked every millisecond).
@@ -359,7 +406,7 @@ template <class Done>
 asio::awaitable<bool> wait_until(Done done, const Measurement& m, Clock::time_point deadline) {
   asio::steady_timer timer(co_await asio::this_coro::executor);
   while (!done()) {
-    if (m.failure || Clock::now() > deadline) co_return false;
+    if (m.failed() || Clock::now() > deadline) co_return false;
     timer.expires_after(std::chrono::milliseconds(1));
     co_await timer.async_wait(use_tuple);
   }
@@ -367,12 +414,43 @@ asio::awaitable<bool> wait_until(Done done, const Measurement& m, Clock::time_po
 }
 
 
+// Connects, upgrades to a WebSocket when asked, starts the reader and says Hello: on the
+// connection's own thread (run it there with co_spawn). False, with m failed, when it cannot.
+asio::awaitable<bool> open_connection(Connection& connection, const tcp::resolver::results_type& endpoints,
+                                      const LoadOptions& options, Clock::duration timeout,
+                                      Measurement& m) {
+  auto executor = co_await asio::this_coro::executor;
+  asio::steady_timer timer(executor, timeout);
+  auto result = co_await (asio::async_connect(connection.socket(), endpoints, use_tuple) ||
+                          timer.async_wait(use_tuple));
+  if (result.index() == 1) {
+    m.fail("timed out connecting to " + options.host + ":" + std::to_string(options.port));
+    co_return false;
+  }
+  if (auto [ec, ep] = std::get<0>(result); ec) {
+    m.fail("cannot connect to " + options.host + ":" + std::to_string(options.port) + ": " +
+           ec.message());
+    co_return false;
+  }
+  connection.socket().set_option(tcp::no_delay(true));
+  if (!options.websocket_path.empty() &&
+      !co_await connection.open_websocket(proto::host_port_text(options.host, options.port),
+                                          options.websocket_path)) {
+    co_return false;
+  }
+  asio::co_spawn(executor, connection.read_loop(), asio::detached);
+  co_await connection.send(hello_message());
+  co_return true;
+}
+
+// The control coroutine, on the first receiving thread: connects (connection c on thread
+// c mod threads), subscribes, measures the window and collects the server's figures.
 asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
+                          std::span<asio::io_context> threads,
                           std::vector<std::unique_ptr<Connection>>& connections,
                           const std::function<void(const Progress&)>& on_progress,
                           LoadReport& report) {
   auto executor = co_await asio::this_coro::executor;
-  auto& io = static_cast<asio::io_context&>(executor.context());
   tcp::resolver resolver(executor);
   auto [rec, endpoints] =
       co_await resolver.async_resolve(options.host, std::to_string(options.port), use_tuple);
@@ -384,29 +462,15 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
       std::chrono::duration<double>(options.connect_timeout_s));
 
   for (int c = 0; c < options.connections; ++c) {
-    auto connection =
-        std::make_unique<Connection>(io, m, options.max_message_bytes, std::uint32_t(c) + 1);
-    asio::steady_timer timer(executor, timeout);
-    auto result = co_await (asio::async_connect(connection->socket(), endpoints, use_tuple) ||
-                            timer.async_wait(use_tuple));
-    if (result.index() == 1) {
-      m.fail("timed out connecting to " + options.host + ":" + std::to_string(options.port));
-      co_return;
-    }
-    if (auto [ec, ep] = std::get<0>(result); ec) {
-      m.fail("cannot connect to " + options.host + ":" + std::to_string(options.port) + ": " +
-             ec.message());
-      co_return;
-    }
-    connection->socket().set_option(tcp::no_delay(true));
-    if (!options.websocket_path.empty() &&
-        !co_await connection->open_websocket(proto::host_port_text(options.host, options.port),
-                                             options.websocket_path)) {
-      co_return;
-    }
-    asio::co_spawn(executor, connection->read_loop(), asio::detached);
-    co_await connection->send(hello_message());
+    const std::size_t thread = std::size_t(c) % threads.size();
+    auto connection = std::make_unique<Connection>(threads[thread], m, m.tallies[thread],
+                                                   options.max_message_bytes, std::uint32_t(c) + 1);
+    auto open = asio::co_spawn(threads[thread],
+                               open_connection(*connection, endpoints, options, timeout, m),
+                               asio::use_awaitable);
+    const bool opened = co_await std::move(open);
     connections.push_back(std::move(connection));
+    if (!opened) co_return;
   }
 
   const Clock::time_point deadline = Clock::now() + timeout;
@@ -447,46 +511,59 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
   }
 
   const std::int64_t start = now_ns() + std::int64_t(options.warmup_s * 1e9);
-  m.window_start_ns = start;
-  m.window_end_ns = start + std::int64_t(options.seconds * 1e9);
+  const std::int64_t end = start + std::int64_t(options.seconds * 1e9);
+  m.window_end_ns.store(end);
+  m.window_start_ns.store(start);
+  auto window_end = [&] { return m.window_end_ns.load(); };
   // A stop during the warm-up leaves an empty window; one while measuring ends it there.
   auto stop_now = [&] {
     report.interrupted = true;
-    m.window_end_ns = std::max(m.window_start_ns, std::min(m.window_end_ns, now_ns()));
+    m.window_end_ns.store(std::max(start, std::min(window_end(), now_ns())));
   };
   if (!co_await sleep_until(start, options, m)) {
-    if (m.failure) co_return;
+    if (m.failed()) co_return;
     stop_now();
   }
   // The server's counters as the window opens; its answer is read while frames are measured.
   co_await first.send(ping_message(kStartPing));
-  std::uint64_t last_received = 0;
+  // Per receiving thread, the frames counted at the last progress report.
+  std::vector<std::uint64_t> last_received(m.tallies.size(), 0);
   std::int64_t last_ns = start;
-  while (!report.interrupted && now_ns() < m.window_end_ns) {
+  while (!report.interrupted && now_ns() < window_end()) {
     const bool slept =
-        co_await sleep_until(std::min(last_ns + 1'000'000'000, m.window_end_ns), options, m);
-    if (m.failure) co_return;
+        co_await sleep_until(std::min(last_ns + 1'000'000'000, window_end()), options, m);
+    if (m.failed()) co_return;
     if (!slept) stop_now();
     if (on_progress) {
-      const std::int64_t t = std::min(now_ns(), m.window_end_ns);
-      std::vector<float> recent(m.latencies_ms.end() -
-                                    std::ptrdiff_t(std::min<std::size_t>(
-                                        m.latencies_ms.size(), m.received - last_received)),
-                                m.latencies_ms.end());
-      const LatencySummary l = summarize(recent);
+      const std::int64_t t = std::min(now_ns(), window_end());
+      // Every tally locked at once (in order): a consistent second of every thread.
+      std::vector<std::unique_lock<std::mutex>> locks;
+      for (Tally& tally : m.tallies) locks.emplace_back(tally.mutex);
+      std::vector<float> recent;
+      std::uint64_t received = 0;
+      std::size_t thread = 0;
+      for (Tally& tally : m.tallies) {
+        const std::size_t fresh = std::min<std::size_t>(tally.latencies_ms.size(),
+                                                        tally.received - last_received[thread]);
+        recent.insert(recent.end(), tally.latencies_ms.end() - std::ptrdiff_t(fresh),
+                      tally.latencies_ms.end());
+        received += tally.received - last_received[thread];
+        last_received[thread++] = tally.received;
+      }
       std::uint64_t dropped = 0;
       for (const auto& c : connections) {
         for (const auto& s : c->subscriptions()) {
           if (s.any) dropped += s.last_sequence - s.first_sequence + 1 - s.received;
         }
       }
+      locks.clear();
+      const LatencySummary l = summarize(recent);
       on_progress({double(t - start) * 1e-9,
-                   double(m.received - last_received) / std::max(1e-9, double(t - last_ns) * 1e-9),
-                   dropped, l.p99_ms});
-      last_received = m.received;
+                   double(received) / std::max(1e-9, double(t - last_ns) * 1e-9), dropped,
+                   l.p99_ms});
       last_ns = t;
     } else {
-      last_ns = std::min(now_ns(), m.window_end_ns);
+      last_ns = std::min(now_ns(), window_end());
     }
   }
 
@@ -515,44 +592,72 @@ Result<LoadReport> run_load(const LoadOptions& options,
   if (options.connections < 1 || options.subscriptions_per_connection < 1) {
     return make_error("--connections and --subscriptions-per-connection must be at least 1");
   }
+  if (options.threads < 1) return make_error("--threads must be at least 1");
   if (!(options.seconds > 0.0) || !(options.warmup_s >= 0.0)) {
     return make_error("--seconds must be positive and the warm-up not negative");
   }
-  asio::io_context io(1);
+  // One io_context per receiving thread; the first also runs the control coroutine.
+  const std::size_t thread_count =
+      std::size_t(std::clamp(options.threads, 1, options.connections));
+  std::vector<asio::io_context> threads(thread_count);
   Measurement m;
+  m.tallies.resize(thread_count);
   std::vector<std::unique_ptr<Connection>> connections;
   LoadReport report;
-  asio::co_spawn(io, run(options, m, connections, on_progress, report), [&](std::exception_ptr e) {
-    if (e) m.fail("internal error in the load generator");
-    m.stopping = true;
-    for (auto& c : connections) {
-      asio::error_code ignored;
-      c->socket().close(ignored);
-    }
-  });
-  io.run();
-  if (m.failure) return Error{*m.failure};
+  using WorkGuard = asio::executor_work_guard<asio::io_context::executor_type>;
+  std::vector<WorkGuard> keep_running;
+  for (std::size_t t = 1; t < thread_count; ++t) keep_running.emplace_back(threads[t].get_executor());
+  std::vector<std::thread> receivers;
+  for (std::size_t t = 1; t < thread_count; ++t) {
+    receivers.emplace_back([&io = threads[t]] { io.run(); });
+  }
+  asio::co_spawn(threads[0], run(options, m, threads, connections, on_progress, report),
+                 [&](std::exception_ptr e) {
+                   if (e) m.fail("internal error in the load generator");
+                   m.stopping = true;
+                   // Each socket is closed on its own thread, which then runs out of work.
+                   for (auto& c : connections) {
+                     asio::post(c->socket().get_executor(), [&socket = c->socket()] {
+                       asio::error_code ignored;
+                       socket.close(ignored);
+                     });
+                   }
+                   keep_running.clear();
+                 });
+  threads[0].run();
+  for (std::thread& receiver : receivers) receiver.join();
+  if (m.failure()) return Error{*m.failure()};
 
+  // Every thread has stopped: the tallies and the connections' counters are still.
+  std::vector<float> latencies_ms;
+  std::uint64_t received = 0, bytes = 0;
+  for (Tally& tally : m.tallies) {
+    latencies_ms.insert(latencies_ms.end(), tally.latencies_ms.begin(), tally.latencies_ms.end());
+    received += tally.received;
+    bytes += tally.bytes;
+  }
+  const std::int64_t window_start_ns = m.window_start_ns.load();
+  const std::int64_t window_end_ns = m.window_end_ns.load();
   report.connections = options.connections;
-  report.seconds = double(m.window_end_ns - m.window_start_ns) * 1e-9;
+  report.seconds = double(window_end_ns - window_start_ns) * 1e-9;
   for (const auto& c : connections) {
     for (const auto& s : c->subscriptions()) {
       ++report.subscriptions;
       if (s.any) report.frames_expected += s.last_sequence - s.first_sequence + 1;
       // The ticks from its first frame (which counts) to the window's end, at its send rate.
-      const std::int64_t from = s.any ? s.first_received_ns : m.window_start_ns;
-      const double span_s = double(std::max<std::int64_t>(0, m.window_end_ns - from)) * 1e-9;
+      const std::int64_t from = s.any ? s.first_received_ns : window_start_ns;
+      const double span_s = double(std::max<std::int64_t>(0, window_end_ns - from)) * 1e-9;
       report.frames_expected_by_clock += std::uint64_t(std::ceil(span_s * s.send_hz));
     }
   }
-  report.frames_received = m.received;
-  report.dropped = report.frames_expected - std::min(report.frames_expected, m.received);
+  report.frames_received = received;
+  report.dropped = report.frames_expected - std::min(report.frames_expected, received);
   report.missing =
-      report.frames_expected_by_clock - std::min(report.frames_expected_by_clock, m.received);
+      report.frames_expected_by_clock - std::min(report.frames_expected_by_clock, received);
   const double seconds = std::max(report.seconds, 1e-9);
-  report.frames_per_second = report.seconds > 0.0 ? double(m.received) / seconds : 0.0;
-  report.bytes_per_second = report.seconds > 0.0 ? double(m.bytes) / seconds : 0.0;
-  report.latency = summarize(m.latencies_ms);
+  report.frames_per_second = report.seconds > 0.0 ? double(received) / seconds : 0.0;
+  report.bytes_per_second = report.seconds > 0.0 ? double(bytes) / seconds : 0.0;
+  report.latency = summarize(latencies_ms);
   return report;
 }
 

@@ -31,6 +31,10 @@ struct LoadOptions {
   // Subscribe with the Compact encoding (protocol 1.3) instead of float32. The generator counts
   // and times frames; it does not decode their poses either way.
   bool compact = false;
+  // Threads that receive (connections spread round-robin over them; at most one per
+  // connection). One thread reading every socket becomes the measurement's limit near a million
+  // frames a second: more let the generator keep up with what the server sends.
+  int threads = 1;
   // When set, checked every 50 ms: once it reads true the measured window ends there (a Ctrl-C),
   // and the report covers the time until then. Not owned; it must outlive run_load.
   const std::atomic<bool>* stop = nullptr;
