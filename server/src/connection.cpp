@@ -3,7 +3,9 @@
 // dispatches it; the writer drains the bounded outbox with gathered writes, so a slow client
 // never blocks a producer and never makes the server buffer more than one frame per
 // subscription. The tick also writes directly (flush()) while the writer is parked, never
-// waiting: what the socket does not take at once is the writer's.
+// waiting: what the socket does not take at once is the writer's. A connection reaches the
+// server only through ConnectionHost; Server::Impl's side of each request (join, change, renew,
+// the replies that carry its state) is defined here too, beside the handler that calls it.
 #include <algorithm>
 #include <cassert>
 #include <array>
@@ -79,15 +81,15 @@ std::shared_ptr<const protocol::CompactScheme> compact_scheme_for(
 
 }  // namespace
 
-Connection::Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id,
+Connection::Connection(ConnectionHost& host, tcp::socket socket, std::uint64_t id,
                        Transport transport, std::vector<std::uint8_t> already_read)
-    : server_(server),
+    : host_(host),
       socket_(std::move(socket)),
       id_(id),
       transport_(transport),
       already_read_(std::move(already_read)),
-      writer_wake_(server.io),
-      reader_wake_(server.io) {
+      writer_wake_(socket_.get_executor()),
+      reader_wake_(socket_.get_executor()) {
   std::error_code ec;
   const tcp::endpoint remote = socket_.remote_endpoint(ec);
   peer_ = ec ? std::string("unknown peer")
@@ -99,8 +101,8 @@ void Connection::start() {
   connected_at_ = Clock::now();
   last_write_progress_ = connected_at_;
   last_request_ = connected_at_;
-  ++server_.peers[peer_address_].connections;
-  server_.log->debug("connection {} from {}", id_, peer_);
+  host_.connected(peer_address_);
+  host_.logger().debug("connection {} from {}", id_, peer_);
   // flush() writes from the tick and must never block it; asynchronous operations are unaffected.
   std::error_code ec;
   socket_.non_blocking(true, ec);
@@ -112,21 +114,18 @@ void Connection::start() {
       self->close(spdlog::level::err, std::string("internal error: ") + ex.what());
     }
   };
-  asio::co_spawn(server_.io, read_loop(shared_from_this()), on_exception);
-  asio::co_spawn(server_.io, write_loop(shared_from_this()), on_exception);
+  asio::co_spawn(socket_.get_executor(), read_loop(shared_from_this()), on_exception);
+  asio::co_spawn(socket_.get_executor(), write_loop(shared_from_this()), on_exception);
 }
 
 void Connection::close(spdlog::level::level_enum level, const std::string& reason) {
   if (closed_) return;
   closed_ = true;
   clear_subscriptions();
-  if (auto peer = server_.peers.find(peer_address_); peer != server_.peers.end()) {
-    --peer->second.connections;
-    if (peer->second.empty()) server_.peers.erase(peer);
-  }
-  server_.log->log(level, "connection {} ({}{}{}): {}; {} frames sent, {} dropped", id_, peer_,
-                   client_name_.empty() ? "" : ", ", client_name_, escape_for_log(reason), frames_sent_,
-                   frames_dropped_);
+  host_.disconnected(peer_address_);
+  host_.logger().log(level, "connection {} ({}{}{}): {}; {} frames sent, {} dropped", id_, peer_,
+                     client_name_.empty() ? "" : ", ", client_name_, escape_for_log(reason),
+                     frames_sent_, frames_dropped_);
   std::error_code ec;
   socket_.shutdown(tcp::socket::shutdown_both, ec);
   socket_.close(ec);
@@ -136,13 +135,13 @@ void Connection::close(spdlog::level::level_enum level, const std::string& reaso
 
 void Connection::fail(ErrorCode code, const std::string& message, std::uint32_t request_id) {
   if (closed_ || failing_) return;
-  server_.log->log(code == ErrorCode::ShuttingDown ? spdlog::level::debug : spdlog::level::warn,
-                   "connection {} ({}): {} error: {}; closing", id_, peer_,
-                   protocol::error_code_name(code), escape_for_log(message));
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  host_.logger().log(code == ErrorCode::ShuttingDown ? spdlog::level::debug : spdlog::level::warn,
+                     "connection {} ({}): {} error: {}; closing", id_, peer_,
+                     protocol::error_code_name(code), escape_for_log(message));
+  flatbuffers::FlatBufferBuilder& b = host_.reply_scratch();
   b.Clear();
   const auto error = protocol::CreateError(b, code, b.CreateString(message), 0, true);
-  server_.count_error(code);
+  host_.count_error(code);
   protocol::finish_envelope(b, request_id, error);
   outbox_.push_control(copy_of(b));
   failing_ = true;
@@ -150,7 +149,7 @@ void Connection::fail(ErrorCode code, const std::string& message, std::uint32_t 
     close_code_ = close_code_for(code);
     close_code_set_ = true;
   }
-  linger_deadline_ = Clock::now() + server_.config.linger_timeout;
+  linger_deadline_ = Clock::now() + host_.server_config().linger_timeout;
   clear_subscriptions();
   wake_writer();
   reader_wake_.cancel();
@@ -161,7 +160,7 @@ void Connection::push_control(Message message) {
   outbox_.push_control(std::move(message));
   // Only unsolicited notices can pass the reader's back-pressure limit; a client that lets this
   // many pile up is not reading at all.
-  if (outbox_.control_count() > 4 * server_.config.max_queued_replies) {
+  if (outbox_.control_count() > 4 * host_.server_config().max_queued_replies) {
     close(spdlog::level::warn, "client does not read its replies (" +
                                    std::to_string(outbox_.control_count()) + " queued)");
     return;
@@ -173,7 +172,7 @@ void Connection::put_frame(std::uint32_t subscription_id, Message message, Messa
   if (!active()) return;
   if (outbox_.put_frame(subscription_id, std::move(message), std::move(tail))) {
     ++frames_dropped_;
-    ++server_.frames_dropped;
+    host_.count(ConnectionHost::Counter::kFramesDropped);
   }
 }
 
@@ -185,25 +184,26 @@ void Connection::check_timeouts(Clock::time_point now) {
     if (now >= linger_deadline_) close(spdlog::level::debug, "closed after a fatal error");
     return;
   }
-  if (!welcomed_ && now - connected_at_ >= server_.config.handshake_timeout) {
+  const ServerConfig& config = host_.server_config();
+  if (!welcomed_ && now - connected_at_ >= config.handshake_timeout) {
     fail(ErrorCode::Timeout,
-         "no Hello within " + std::to_string(server_.config.handshake_timeout.count()) + " ms", 0);
+         "no Hello within " + std::to_string(config.handshake_timeout.count()) + " ms", 0);
     return;
   }
-  if (writing_ && now - last_write_progress_ >= server_.config.idle_timeout) {
-    ++server_.disconnects_idle;
+  if (writing_ && now - last_write_progress_ >= config.idle_timeout) {
+    host_.count(ConnectionHost::Counter::kIdleDisconnect);
     close(spdlog::level::warn,
-          "client took no data for " + std::to_string(server_.config.idle_timeout.count()) +
-              " ms with " + std::to_string(backlog_bytes()) + " bytes waiting; disconnected");
+          "client took no data for " + std::to_string(config.idle_timeout.count()) + " ms with " +
+              std::to_string(backlog_bytes()) + " bytes waiting; disconnected");
     return;
   }
   // A connection that holds a slot while asking for nothing, or trickles a message byte by
   // byte, would lock others out at no cost to itself.
-  const auto request_timeout = server_.config.request_timeout;
+  const auto request_timeout = config.request_timeout;
   const bool idle = subs_.empty() && now - last_request_ >= request_timeout;
   const bool trickling = reading_body_ && now - body_started_ >= request_timeout;
   if (welcomed_ && (idle || trickling)) {
-    ++server_.disconnects_request_timeout;
+    host_.count(ConnectionHost::Counter::kRequestTimeoutDisconnect);
     fail(ErrorCode::Timeout,
          fmt::format("{} for {} ms; closing (a Ping keeps an idle connection open)",
                      trickling ? "a message is still incomplete" : "no request and no subscription",
@@ -219,7 +219,7 @@ asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
     co_return;
   }
   std::error_code ec;
-  const std::uint32_t max_bytes = server_.config.max_message_bytes;
+  const std::uint32_t max_bytes = host_.server_config().max_message_bytes;
   while (active()) {
     read_buffer_.resize(protocol::kSizePrefixBytes);
     co_await asio::async_read(socket_, asio::buffer(read_buffer_),
@@ -262,7 +262,7 @@ asio::awaitable<void> Connection::read_loop(std::shared_ptr<Connection> self) {
     }
     handle(**envelope);
     // Back-pressure on requests: stop reading while this client's replies pile up unread.
-    while (active() && outbox_.control_count() >= server_.config.max_queued_replies) {
+    while (active() && outbox_.control_count() >= host_.server_config().max_queued_replies) {
       reader_wake_.expires_at(Clock::time_point::max());
       co_await reader_wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
     }
@@ -292,12 +292,12 @@ void Connection::refuse_text_peer(std::span<const std::uint8_t> first_bytes) {
   const std::size_t n = socket_.read_some(asio::buffer(more), ec);  // non-blocking socket
   if (!ec) seen.append(more.data(), n);
   const std::string first_line = seen.substr(0, seen.find_first_of("\r\n"));
-  server_.log->warn("connection {} ({}): the client sent text, not the Inbetween protocol: '{}'; "
-                    "closing",
-                    id_, peer_, escape_for_log(first_line, 120));
-  ++server_.refused_connections;
+  host_.logger().warn(
+      "connection {} ({}): the client sent text, not the Inbetween protocol: '{}'; closing", id_,
+      peer_, escape_for_log(first_line, 120));
+  host_.count(ConnectionHost::Counter::kRefusedConnection);
   failing_ = true;
-  linger_deadline_ = Clock::now() + server_.config.linger_timeout;
+  linger_deadline_ = Clock::now() + host_.server_config().linger_timeout;
   if (protocol::looks_like_http(seen)) {
     static constexpr std::string_view kBody =
         "This port speaks the Inbetween pose protocol (size-prefixed FlatBuffers over TCP, "
@@ -384,8 +384,8 @@ void Connection::flush() {
 }
 
 void Connection::begin_batch() {
-  outbox_.take(in_flight_, server_.config.max_write_batch_bytes);
-  if (outbox_.control_count() < server_.config.max_queued_replies) reader_wake_.cancel();
+  outbox_.take(in_flight_, host_.server_config().max_write_batch_bytes);
+  if (outbox_.control_count() < host_.server_config().max_queued_replies) reader_wake_.cancel();
   in_flight_buffers_.clear();
   if (transport_ == Transport::kTcp) {
     for (const Message& message : in_flight_.messages) {
@@ -431,7 +431,7 @@ std::span<const asio::const_buffer> Connection::unwritten() const {
 
 void Connection::advance(std::size_t written) {
   last_write_progress_ = Clock::now();
-  server_.bytes_sent += written;
+  host_.count(ConnectionHost::Counter::kBytesSent, written);
   while (in_flight_first_ < in_flight_buffers_.size() &&
          written >= in_flight_buffers_[in_flight_first_].size()) {
     written -= in_flight_buffers_[in_flight_first_].size();
@@ -440,7 +440,7 @@ void Connection::advance(std::size_t written) {
   if (written > 0) in_flight_buffers_[in_flight_first_] += written;
   if (!batch_done()) return;
   frames_sent_ += in_flight_.frames;
-  server_.frames_sent += in_flight_.frames;
+  host_.count(ConnectionHost::Counter::kFramesSent, in_flight_.frames);
   outbox_.recycle(in_flight_);
   in_flight_control_.clear();
   in_flight_buffers_.clear();
@@ -499,13 +499,13 @@ void Connection::handle(const protocol::Envelope& envelope) {
 
 void Connection::send_error(ErrorCode code, const std::string& message, std::uint32_t request_id,
                             std::uint32_t subscription_id) {
-  server_.log->debug("connection {} ({}): {} error for request {}: {}", id_, peer_,
-                     protocol::error_code_name(code), request_id, escape_for_log(message));
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  host_.logger().debug("connection {} ({}): {} error for request {}: {}", id_, peer_,
+                       protocol::error_code_name(code), request_id, escape_for_log(message));
+  flatbuffers::FlatBufferBuilder& b = host_.reply_scratch();
   b.Clear();
   const auto error =
       protocol::CreateError(b, code, b.CreateString(message), subscription_id, false);
-  server_.count_error(code);
+  host_.count_error(code);
   protocol::finish_envelope(b, request_id, error);
   push_control(copy_of(b));
 }
@@ -529,26 +529,31 @@ void Connection::on_hello(std::uint32_t rid, const protocol::Hello& hello) {
   welcomed_ = true;
   client_name_ = hello.client_name() ? printable(hello.client_name()->string_view(), kMaxClientName)
                                      : std::string();
-  server_.log->info("connection {} ({}): hello from '{}', protocol {}.{}", id_, peer_, client_name_,
-                    major, minor);
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  host_.logger().info("connection {} ({}): hello from '{}', protocol {}.{}", id_, peer_,
+                      client_name_, major, minor);
+  push_control(host_.welcome(rid));
+}
+
+Message Server::Impl::welcome(std::uint32_t rid) {
+  flatbuffers::FlatBufferBuilder& b = reply_builder;
   b.Clear();
   const auto welcome = protocol::CreateWelcome(
       b, protocol::kProtocolMajor, protocol::kProtocolMinor, b.CreateString("inbetween"),
-      b.CreateString(INBETWEEN_SERVER_VERSION), server_.config.tick_hz,
-      Server::Impl::clock_ns(Clock::now()), Server::Impl::clock_ns(server_.start),
-      server_.config.max_message_bytes,
-      std::uint32_t(server_.config.max_subscriptions_per_connection));
+      b.CreateString(INBETWEEN_SERVER_VERSION), config.tick_hz, clock_ns(Clock::now()),
+      clock_ns(start), config.max_message_bytes,
+      std::uint32_t(config.max_subscriptions_per_connection));
   protocol::finish_envelope(b, rid, welcome);
-  push_control(copy_of(b));
+  return copy_of(b);
 }
 
-void Connection::on_list_clips(std::uint32_t rid) {
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+void Connection::on_list_clips(std::uint32_t rid) { push_control(host_.clip_list(rid)); }
+
+Message Server::Impl::clip_list(std::uint32_t rid) {
+  flatbuffers::FlatBufferBuilder& b = reply_builder;
   b.Clear();
-  const auto list = server_.build_clip_list(b);
+  const auto list = build_clip_list(b);
   protocol::finish_envelope(b, rid, list);
-  push_control(copy_of(b));
+  return copy_of(b);
 }
 
 Status Server::Impl::resolve_joints(const LibraryClip& clip,
@@ -574,26 +579,38 @@ Status Server::Impl::resolve_joints(const LibraryClip& clip,
 }
 
 void Connection::on_subscribe(std::uint32_t rid, const protocol::Subscribe& request) {
-  Subscription sub;
-  if (std::optional<Refusal> refusal = server_.subscription_for(
-          request, peer_address_, subs_.size(), server_.config.max_subscriptions_per_connection,
-          sub)) {
+  const SubscriptionOwner owner{id_, next_subscription_id_, peer_address_, subs_.size()};
+  SubscriptionRef ref;
+  if (std::optional<Refusal> refusal = host_.join(request, owner, ref)) {
     send_error(refusal->code, refusal->message, rid);
     return;
   }
-  sub.connection = id_;
-  sub.id = next_subscription_id_++;
-  server_.log->info("connection {} ({}): subscription {} to {}{} ({} joints, {}, {}, rate {})",
-                    id_, peer_, sub.id,
-                    sub.composition ? fmt::format("a composition of {} layers, the first ",
-                                                  sub.composition->layers.size())
-                                    : std::string(),
-                    escape_for_log(sub.clip->name), sub.joints.size(),
-                    protocol::space_name(sub.space),
-                    protocol::loop_mode_name(static_cast<protocol::LoopMode>(sub.loop)),
-                    sub.playback.rate());
+  ++next_subscription_id_;
+  // In subs_ before its reply goes out: a push_control() that closes the connection leaves it.
+  const Subscription& sub = subscription(subs_.emplace(owner.subscription_id, ref).first->second);
+  host_.logger().info(
+      "connection {} ({}): subscription {} to {}{} ({} joints, {}, {}, rate {})", id_, peer_,
+      sub.id,
+      sub.composition
+          ? fmt::format("a composition of {} layers, the first ", sub.composition->layers.size())
+          : std::string(),
+      escape_for_log(sub.clip->name), sub.joints.size(), protocol::space_name(sub.space),
+      protocol::loop_mode_name(static_cast<protocol::LoopMode>(sub.loop)), sub.playback.rate());
   send_subscribed(sub, protocol::SubscribedReason::Subscribed, rid);
-  add_subscription(std::move(sub));
+}
+
+std::optional<Refusal> Server::Impl::join(const protocol::Subscribe& request,
+                                          const SubscriptionOwner& owner, SubscriptionRef& ref) {
+  Subscription sub;
+  if (std::optional<Refusal> refusal = subscription_for(
+          request, owner.peer_address, owner.held, config.max_subscriptions_per_connection, sub)) {
+    return refusal;
+  }
+  sub.connection = owner.connection;
+  sub.id = owner.subscription_id;
+  charge(owner.peer_address, sub.cost, +1);
+  ref = scheduler.table().add(std::move(sub));
+  return std::nullopt;
 }
 
 std::optional<Refusal> Server::Impl::subscription_for(const protocol::Subscribe& request,
@@ -708,8 +725,13 @@ std::optional<Refusal> Server::Impl::subscription_for(const protocol::Subscribe&
 
 void Connection::send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
                                  std::uint32_t rid) {
-  server_.encode_subscribed(sub, reason, rid);
-  push_control(copy_of(server_.reply_builder));
+  push_control(host_.subscribed(sub, reason, rid));
+}
+
+Message Server::Impl::subscribed(const Subscription& sub, protocol::SubscribedReason reason,
+                                 std::uint32_t rid) {
+  encode_subscribed(sub, reason, rid);
+  return copy_of(reply_builder);
 }
 
 void Server::Impl::encode_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
@@ -764,12 +786,16 @@ void Connection::on_change_playback(std::uint32_t rid, const protocol::ChangePla
   auto it = find_subscription(change.subscription_id(), rid);
   if (it == subs_.end()) return;
   Subscription& sub = subscription(it->second);
-  if (std::optional<Refusal> refusal = server_.change_playback(sub, change)) {
+  if (std::optional<Refusal> refusal = host_.change(sub, change)) {
     send_error(refusal->code, refusal->message, rid, it->first);
     return;
   }
-  server_.encode_playback_changed(sub, rid);
-  push_control(copy_of(server_.reply_builder));
+  push_control(host_.playback_changed(sub, rid));
+}
+
+std::optional<Refusal> Server::Impl::change(Subscription& sub,
+                                            const protocol::ChangePlayback& change) {
+  return change_playback(sub, change);
 }
 
 std::optional<Refusal> Server::Impl::change_playback(Subscription& sub,
@@ -807,28 +833,37 @@ void Server::Impl::encode_playback_changed(const Subscription& sub, std::uint32_
   protocol::finish_envelope(b, rid, changed);
 }
 
+Message Server::Impl::playback_changed(const Subscription& sub, std::uint32_t rid) {
+  encode_playback_changed(sub, rid);
+  return copy_of(reply_builder);
+}
+
 void Connection::on_unsubscribe(std::uint32_t rid, const protocol::Unsubscribe& request) {
   auto it = find_subscription(request.subscription_id(), rid);
   if (it == subs_.end()) return;
-  server_.log->info("connection {} ({}): subscription {} to {} ended", id_, peer_, it->first,
-                    escape_for_log(subscription(it->second).clip->name));
+  host_.logger().info("connection {} ({}): subscription {} to {} ended", id_, peer_, it->first,
+                      escape_for_log(subscription(it->second).clip->name));
   // No frame of it may follow the answer.
   outbox_.discard_frame(it->first);
   erase_subscription(it);
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  flatbuffers::FlatBufferBuilder& b = host_.reply_scratch();
   b.Clear();
   protocol::finish_envelope(b, rid, protocol::CreateUnsubscribed(b, request.subscription_id()));
   push_control(copy_of(b));
 }
 
 void Connection::on_ping(std::uint32_t rid, const protocol::Ping& ping) {
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  push_control(host_.pong(rid, ping.client_time_ns()));
+}
+
+Message Server::Impl::pong(std::uint32_t rid, std::int64_t client_time_ns) {
+  flatbuffers::FlatBufferBuilder& b = reply_builder;
   b.Clear();
-  const auto stats = server_.build_stats(b);
-  const auto pong = protocol::CreatePong(
-      b, ping.client_time_ns(), Server::Impl::clock_ns(Clock::now()), server_.last_tick, stats);
+  const auto stats = build_stats(b);
+  const auto pong =
+      protocol::CreatePong(b, client_time_ns, clock_ns(Clock::now()), last_tick, stats);
   protocol::finish_envelope(b, rid, pong);
-  push_control(copy_of(b));
+  return copy_of(b);
 }
 
 void Connection::on_clips_replaced(const std::vector<std::string>& names) {
@@ -847,36 +882,12 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
       continue;
     }
     const std::uint32_t id = sub.id;
-    std::shared_ptr<const LibraryClip> next;
-    std::vector<std::uint32_t> joints;
-    Status status;
-    if (sub.composition) {
-      // Every layer again, from its request: on failure the subscription ends as a clip's does.
-      if (std::optional<Refusal> refusal = reresolve(*sub.composition, server_.library)) {
-        status = make_error("composition: ", refusal->message);
-      } else {
-        next = sub.composition->layers.front().clip;
-      }
-    } else {
-      next = server_.library.find(sub.clip->name);
-      if (!next) {
-        status = make_error("clip '", sub.clip->name,
-                            "' is no longer served: its file was deleted or no longer has it");
-      }
-    }
-    if (status) status = server_.resolve_joints(*next, sub.requested_joints, joints);
-    if (status && sub.root_motion) {
-      // The new version's skeleton may number joints differently: choose the root again.
-      sub.root_motion->joint = -1;
-      if (std::optional<Refusal> refusal = server_.resolve_root_motion_of(sub, next.get())) {
-        status = make_error(refusal->message);
-      }
-    }
+    const Status status = host_.renew(peer_address_, sub);
     // The unsent frame was built from the old version: it must not follow the new skeleton.
     outbox_.discard_frame(id);
     if (!status) {
-      server_.log->info("connection {} ({}): subscription {} ended by a reload: {}", id_, peer_, id,
-                        escape_for_log(status.error().message));
+      host_.logger().info("connection {} ({}): subscription {} ended by a reload: {}", id_, peer_,
+                          id, escape_for_log(status.error().message));
       it = erase_subscription(it);
       // May close the connection (and clear subs_) when the client reads nothing.
       send_error(ErrorCode::ClipRemoved, status.error().message + "; the subscription has ended", 0,
@@ -884,19 +895,49 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
       if (closed_) return;
       continue;
     }
-    sub.clip = std::move(next);
-    sub.joints = std::move(joints);
-    if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
-    // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
-    server_.charge(peer_address_, sub.cost, -1);
-    sub.cost = server_.cost_for(sub, *sub.clip, sub.schedule.send_hz(server_.config.tick_hz));
-    server_.charge(peer_address_, sub.cost, +1);
-    if (!sub.composition) sub.state.prepare(*sub.clip->prepared);
-    sub.start_tick = server_.next_tick;
     send_subscribed(sub, protocol::SubscribedReason::Reloaded, 0);
     if (closed_) return;
     ++it;
   }
+}
+
+Status Server::Impl::renew(const std::string& peer_address, Subscription& sub) {
+  std::shared_ptr<const LibraryClip> next;
+  std::vector<std::uint32_t> joints;
+  Status status;
+  if (sub.composition) {
+    // Every layer again, from its request: on failure the subscription ends as a clip's does.
+    if (std::optional<Refusal> refusal = reresolve(*sub.composition, library)) {
+      status = make_error("composition: ", refusal->message);
+    } else {
+      next = sub.composition->layers.front().clip;
+    }
+  } else {
+    next = library.find(sub.clip->name);
+    if (!next) {
+      status = make_error("clip '", sub.clip->name,
+                          "' is no longer served: its file was deleted or no longer has it");
+    }
+  }
+  if (status) status = resolve_joints(*next, sub.requested_joints, joints);
+  if (status && sub.root_motion) {
+    // The new version's skeleton may number joints differently: choose the root again.
+    sub.root_motion->joint = -1;
+    if (std::optional<Refusal> refusal = resolve_root_motion_of(sub, next.get())) {
+      status = make_error(refusal->message);
+    }
+  }
+  if (!status) return status;
+  sub.clip = std::move(next);
+  sub.joints = std::move(joints);
+  if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
+  // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
+  charge(peer_address, sub.cost, -1);
+  sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(config.tick_hz));
+  charge(peer_address, sub.cost, +1);
+  if (!sub.composition) sub.state.prepare(*sub.clip->prepared);
+  sub.start_tick = next_tick;
+  return status;
 }
 
 std::optional<Refusal> Server::Impl::resolve_root_motion_of(Subscription& sub,
@@ -914,9 +955,10 @@ SubscriptionCost Server::Impl::cost_for(const Subscription& sub, const LibraryCl
   return cost;
 }
 
-std::optional<Refusal> Connection::apply_change(Subscription& sub,
-                                                const protocol::ChangeComposition& change,
-                                                double now_s) {
+std::optional<Refusal> Server::Impl::apply_change(const std::string& peer_address,
+                                                  Subscription& sub,
+                                                  const protocol::ChangeComposition& change,
+                                                  double now_s) {
   ServedComposition& composition = *sub.composition;
   std::vector<ServedLayer>& layers = composition.layers;
   auto layer_index = [&](std::uint32_t index) -> std::optional<Refusal> {
@@ -932,16 +974,15 @@ std::optional<Refusal> Connection::apply_change(Subscription& sub,
                      fmt::format("the composition would have {} layers, more than the limit of {}",
                                  count, kMaxCompositionLayers)};
     }
-    const double send_hz = sub.schedule.send_hz(server_.config.tick_hz);
+    const double send_hz = sub.schedule.send_hz(config.tick_hz);
     SubscriptionCost cost = sub.cost;
     cost.joints_per_tick =
-        server_
-            .cost_of(count * composition.first_clip().skeleton().joint_count(), 0, send_hz)
+        cost_of(count * composition.first_clip().skeleton().joint_count(), 0, send_hz)
             .joints_per_tick;
-    server_.charge(peer_address_, sub.cost, -1);
+    charge(peer_address, sub.cost, -1);
     bool count_limit = false;
-    const std::string refusal = server_.subscription_refusal(peer_address_, cost, &count_limit);
-    server_.charge(peer_address_, sub.cost, +1);
+    const std::string refusal = subscription_refusal(peer_address, cost, &count_limit);
+    charge(peer_address, sub.cost, +1);
     if (!refusal.empty()) return Refusal{ErrorCode::OverBudget, refusal};
     return std::nullopt;
   };
@@ -970,7 +1011,7 @@ std::optional<Refusal> Connection::apply_change(Subscription& sub,
       }
       if (auto refusal = room_for(layers.size() + 1)) return refusal;
       ServedLayer layer;
-      if (auto refusal = resolve_layer(spec, server_.library, &composition.first_clip(), layer)) {
+      if (auto refusal = resolve_layer(spec, library, &composition.first_clip(), layer)) {
         return refusal;
       }
       layers.push_back(std::move(layer));
@@ -1018,8 +1059,7 @@ std::optional<Refusal> Connection::apply_change(Subscription& sub,
       if (to.restart()) spec.time_offset_s -= double(spec.rate) * now_s;
       spec.fade = blend::Fade{now_s, to.duration(), 0.0f, 1.0f, curve};
       ServedLayer incoming;
-      if (auto refusal =
-              resolve_layer(spec, server_.library, &composition.first_clip(), incoming)) {
+      if (auto refusal = resolve_layer(spec, library, &composition.first_clip(), incoming)) {
         return refusal;
       }
       std::erase_if(layers, gone);
@@ -1051,12 +1091,20 @@ void Connection::on_change_composition(std::uint32_t rid,
                rid, sub.id);
     return;
   }
-  const std::uint64_t tick = server_.next_tick;
-  const double hz = server_.config.tick_hz;
-  const double now_s = sub.playback.time_at(tick, hz);
-  if (std::optional<Refusal> refusal = apply_change(sub, change, now_s)) {
+  if (std::optional<Refusal> refusal = host_.change(peer_address_, sub, change)) {
     send_error(refusal->code, "ChangeComposition: " + refusal->message, rid, sub.id);
     return;
+  }
+  host_.logger().debug("connection {} ({}): subscription {} now has {} layers", id_, peer_, sub.id,
+                       sub.composition->layers.size());
+  push_control(host_.composition_changed(sub, rid));
+}
+
+std::optional<Refusal> Server::Impl::change(const std::string& peer_address, Subscription& sub,
+                                            const protocol::ChangeComposition& change) {
+  const double now_s = sub.playback.time_at(next_tick, config.tick_hz);
+  if (std::optional<Refusal> refusal = apply_change(peer_address, sub, change, now_s)) {
+    return refusal;
   }
   ServedComposition& composition = *sub.composition;
   prepare_scratch(composition);
@@ -1064,41 +1112,78 @@ void Connection::on_change_composition(std::uint32_t rid,
   if (sub.root_motion) {
     // Layers of the same skeleton, and the root chosen at subscribe stays: this cannot fail.
     [[maybe_unused]] const std::optional<Refusal> refusal =
-        server_.resolve_root_motion_of(sub, sub.clip.get());
+        resolve_root_motion_of(sub, sub.clip.get());
     assert(!refusal);
   }
   if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
-  server_.charge(peer_address_, sub.cost, -1);
-  sub.cost = server_.cost_for(sub, *sub.clip, sub.schedule.send_hz(hz));
-  server_.charge(peer_address_, sub.cost, +1);
-  server_.log->debug("connection {} ({}): subscription {} now has {} layers", id_, peer_, sub.id,
-                     composition.layers.size());
-  flatbuffers::FlatBufferBuilder& b = server_.reply_builder;
+  charge(peer_address, sub.cost, -1);
+  sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(config.tick_hz));
+  charge(peer_address, sub.cost, +1);
+  return std::nullopt;
+}
+
+Message Server::Impl::composition_changed(const Subscription& sub, std::uint32_t rid) {
+  // The tick the change took effect on, and the composition time then (what change() applied
+  // it at: nothing runs between the two on the I/O thread).
+  const std::uint64_t tick = next_tick;
+  const double now_s = sub.playback.time_at(tick, config.tick_hz);
+  flatbuffers::FlatBufferBuilder& b = reply_builder;
   b.Clear();
-  const auto layers = layers_to_wire(b, composition);
+  const auto layers = layers_to_wire(b, *sub.composition);
   protocol::finish_envelope(b, rid,
                             protocol::CreateCompositionChanged(b, sub.id, tick, now_s, layers));
-  push_control(copy_of(b));
+  return copy_of(b);
 }
 
 Subscription& Connection::subscription(SubscriptionRef ref) {
-  Subscription* sub = server_.scheduler.table().find(ref);
+  Subscription* sub = host_.subscription(ref);
   assert(sub != nullptr);  // subs_ holds exactly the live subscriptions of this connection
   return *sub;
 }
 
-void Connection::add_subscription(Subscription sub) {
-  if (!active()) return;  // push_control() may have closed it (a client that reads nothing)
-  server_.charge(peer_address_, sub.cost, +1);
-  const std::uint32_t id = sub.id;
-  subs_.emplace(id, server_.scheduler.table().add(std::move(sub)));
-}
-
 std::map<std::uint32_t, SubscriptionRef>::iterator Connection::erase_subscription(
     std::map<std::uint32_t, SubscriptionRef>::iterator it) {
-  server_.charge(peer_address_, subscription(it->second).cost, -1);
-  server_.scheduler.table().remove(it->second);
+  host_.leave(peer_address_, it->second);
   return subs_.erase(it);
+}
+
+void Server::Impl::leave(const std::string& peer_address, SubscriptionRef ref) {
+  if (const Subscription* sub = scheduler.table().find(ref)) {
+    charge(peer_address, sub->cost, -1);
+    scheduler.table().remove(ref);
+  }
+}
+
+void Server::Impl::connected(const std::string& peer_address) { ++peers[peer_address].connections; }
+
+void Server::Impl::disconnected(const std::string& peer_address) {
+  if (auto peer = peers.find(peer_address); peer != peers.end()) {
+    --peer->second.connections;
+    if (peer->second.empty()) peers.erase(peer);
+  }
+}
+
+void Server::Impl::count(Counter counter, std::uint64_t n) {
+  switch (counter) {
+    case Counter::kBytesSent:
+      bytes_sent += n;
+      return;
+    case Counter::kFramesSent:
+      frames_sent += n;
+      return;
+    case Counter::kFramesDropped:
+      frames_dropped += n;
+      return;
+    case Counter::kIdleDisconnect:
+      disconnects_idle += n;
+      return;
+    case Counter::kRequestTimeoutDisconnect:
+      disconnects_request_timeout += n;
+      return;
+    case Counter::kRefusedConnection:
+      refused_connections += n;
+      return;
+  }
 }
 
 void Connection::clear_subscriptions() {

@@ -1,5 +1,7 @@
 // Private to the server: the state behind Server, a connection and a subscription. Everything
 // here lives on the I/O thread (see server.h), so nothing here takes a lock except the snapshot.
+// A Connection sees the server only through ConnectionHost (connection_host.h), which
+// Server::Impl implements: the library, the subscription table and the budgets stay behind it.
 #pragma once
 
 #include <flatbuffers/flatbuffers.h>
@@ -22,6 +24,7 @@
 #include "inbetween/websocket/frame.h"
 #include "inbetween/server/buffer_pool.h"
 #include "inbetween/server/clip_library.h"
+#include "inbetween/server/connection_host.h"
 #include "inbetween/server/outbox.h"
 #include "inbetween/server/playback.h"
 #include "inbetween/server/server.h"
@@ -54,7 +57,7 @@ enum class Transport { kTcp, kWebSocket };
 class Connection : public std::enable_shared_from_this<Connection> {
  public:
   // already_read: bytes the peer sent after its WebSocket upgrade request, read with it.
-  Connection(Server::Impl& server, tcp::socket socket, std::uint64_t id,
+  Connection(ConnectionHost& host, tcp::socket socket, std::uint64_t id,
              Transport transport = Transport::kTcp, std::vector<std::uint8_t> already_read = {});
 
   // Starts the reader and writer coroutines.
@@ -121,10 +124,6 @@ class Connection : public std::enable_shared_from_this<Connection> {
   void on_change_playback(std::uint32_t request_id, const protocol::ChangePlayback& change);
   void on_unsubscribe(std::uint32_t request_id, const protocol::Unsubscribe& unsubscribe);
   void on_change_composition(std::uint32_t request_id, const protocol::ChangeComposition& change);
-  // Applies one change to a composition subscription's layers at composition time now_s, or
-  // refuses it leaving them unchanged.
-  std::optional<Refusal> apply_change(Subscription& sub, const protocol::ChangeComposition& change,
-                                      double now_s);
   void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
   void send_error(protocol::ErrorCode code, const std::string& message, std::uint32_t request_id,
                   std::uint32_t subscription_id = 0);
@@ -133,7 +132,6 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // Every change to subs_ goes through these, so the peer's and the server's usage stay exact.
   // The subscription a ref of subs_ names (live while it is in subs_).
   Subscription& subscription(SubscriptionRef ref);
-  void add_subscription(Subscription sub);
   std::map<std::uint32_t, SubscriptionRef>::iterator erase_subscription(
       std::map<std::uint32_t, SubscriptionRef>::iterator it);
   void clear_subscriptions();
@@ -141,7 +139,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   // what it saw in the log and, to an HTTP client, in an HTTP response; then closes.
   void refuse_text_peer(std::span<const std::uint8_t> first_bytes);
 
-  Server::Impl& server_;
+  ConnectionHost& host_;
   tcp::socket socket_;
   const std::uint64_t id_;
   const Transport transport_;
@@ -186,7 +184,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::uint64_t frames_dropped_ = 0;
 };
 
-struct Server::Impl {
+struct Server::Impl final : ConnectionHost {
   Impl(ServerConfig config, ClipLibrary library);
   ~Impl();
 
@@ -233,7 +231,7 @@ struct Server::Impl {
   // that /readyz answers 503 during the drain.
   void close_http();
   // Counts an Error message sent (metrics.h: inbetween_errors_total).
-  void count_error(protocol::ErrorCode code) {
+  void count_error(protocol::ErrorCode code) override {
     ++errors_sent[std::min(std::size_t(code), kErrorCodeSlots - 1)];
   }
   // Drops the clips of deleted files, then loads changed files off the I/O thread.
@@ -282,6 +280,33 @@ struct Server::Impl {
   flatbuffers::Offset<protocol::ServerStats> build_stats(flatbuffers::FlatBufferBuilder& builder);
   // The answer to ListClips, for a connection and the NATS node alike: every clip, by name.
   flatbuffers::Offset<protocol::ClipList> build_clip_list(flatbuffers::FlatBufferBuilder& builder);
+  // Applies one change to a composition subscription's layers at composition time now_s, or
+  // refuses it leaving them unchanged (the added layers must fit peer_address's budgets).
+  std::optional<Refusal> apply_change(const std::string& peer_address, Subscription& sub,
+                                      const protocol::ChangeComposition& change, double now_s);
+
+  // ConnectionHost (connection_host.h): what a connection may use of the server.
+  const ServerConfig& server_config() const override { return config; }
+  spdlog::logger& logger() override { return *log; }
+  flatbuffers::FlatBufferBuilder& reply_scratch() override { return reply_builder; }
+  void connected(const std::string& peer_address) override;
+  void disconnected(const std::string& peer_address) override;
+  std::optional<Refusal> join(const protocol::Subscribe& request, const SubscriptionOwner& owner,
+                              SubscriptionRef& ref) override;
+  Subscription* subscription(SubscriptionRef ref) override { return scheduler.table().find(ref); }
+  void leave(const std::string& peer_address, SubscriptionRef ref) override;
+  std::optional<Refusal> change(Subscription& sub, const protocol::ChangePlayback& change) override;
+  std::optional<Refusal> change(const std::string& peer_address, Subscription& sub,
+                                const protocol::ChangeComposition& change) override;
+  Status renew(const std::string& peer_address, Subscription& sub) override;
+  Message welcome(std::uint32_t request_id) override;
+  Message subscribed(const Subscription& sub, protocol::SubscribedReason reason,
+                     std::uint32_t request_id) override;
+  Message playback_changed(const Subscription& sub, std::uint32_t request_id) override;
+  Message composition_changed(const Subscription& sub, std::uint32_t request_id) override;
+  Message clip_list(std::uint32_t request_id) override;
+  Message pong(std::uint32_t request_id, std::int64_t client_time_ns) override;
+  void count(Counter counter, std::uint64_t n) override;
 
   ServerConfig config;
   std::shared_ptr<spdlog::logger> log;

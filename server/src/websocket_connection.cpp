@@ -29,7 +29,7 @@ void Connection::on_websocket_message(std::span<std::uint8_t> message) {
 
 asio::awaitable<void> Connection::read_websocket() {
   websocket::ReaderLimits limits;
-  limits.max_message_bytes = server_.config.max_message_bytes;
+  limits.max_message_bytes = host_.server_config().max_message_bytes;
   limits.headroom = protocol::kWebSocketHeadroom;
   websocket::FrameReader reader(limits);
   read_buffer_.resize(16 * 1024);
@@ -55,7 +55,7 @@ asio::awaitable<void> Connection::read_websocket() {
       case Kind::kMessage:
         on_websocket_message(reader.message_with_headroom());
         // Back-pressure on requests, as on TCP: stop reading while replies pile up unread.
-        while (active() && outbox_.control_count() >= server_.config.max_queued_replies) {
+        while (active() && outbox_.control_count() >= host_.server_config().max_queued_replies) {
           reader_wake_.expires_at(Clock::time_point::max());
           co_await reader_wake_.async_wait(asio::redirect_error(asio::use_awaitable, ec));
         }
@@ -70,10 +70,10 @@ asio::awaitable<void> Connection::read_websocket() {
         const bool has_code = event.code != websocket::CloseCode::kNoStatus;
         close_code_ = has_code ? event.code : websocket::CloseCode::kNormal;
         close_code_set_ = true;
-        server_.log->debug("connection {} ({}): the client closed the WebSocket ({})", id_, peer_,
-                           has_code ? std::to_string(unsigned(event.code)) : "no code");
+        host_.logger().debug("connection {} ({}): the client closed the WebSocket ({})", id_, peer_,
+                             has_code ? std::to_string(unsigned(event.code)) : "no code");
         failing_ = true;
-        linger_deadline_ = Clock::now() + server_.config.linger_timeout;
+        linger_deadline_ = Clock::now() + host_.server_config().linger_timeout;
         clear_subscriptions();
         wake_writer();
         break;

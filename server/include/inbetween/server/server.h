@@ -6,7 +6,9 @@
 // takes the due subscriptions 64 at a time: samples them in one batch pass on `threads` threads,
 // encodes their frames into pooled buffers, hands those to the connections' bounded outboxes and
 // writes what each socket takes at once; the writers drain the rest. File reloads are loaded and
-// compiled on a separate loader thread and swapped in on the I/O thread.
+// compiled on a separate loader thread and swapped in on the I/O thread. A connection reaches the
+// rest of the server only through a narrow interface (src/inbetween/server/connection_host.h:
+// join, leave and change subscriptions, the replies that carry server state, counters).
 #pragma once
 
 #include <array>
