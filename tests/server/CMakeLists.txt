@@ -7,6 +7,7 @@ set(server_test_sources
   compact_test.cpp
   composition_reload_test.cpp
   composition_test.cpp
+  connection_host_test.cpp
   errors_test.cpp
   frame_extras_test.cpp
   hostile_peers_test.cpp
