@@ -142,7 +142,9 @@ TEST(ParallelWrites, EveryConnectionGetsItsWholeStreamWhileOthersStallOrVanish) 
         std::uint64_t& last = last_sequence[std::size_t(c)][frame->subscription->id];
         // In order and never twice; a gap is a frame replaced unsent while this reader was
         // slower than a tick (4 KB socket buffers make that easy under a sanitizer).
-        if (last != 0) ASSERT_GT(frame->sequence, last);
+        if (last != 0) {
+          ASSERT_GT(frame->sequence, last);
+        }
         last = frame->sequence;
         ++frames;
       }
