@@ -3,6 +3,7 @@ add_subdirectory(websocket)
 add_library(inbetween_server
   src/buffer_pool.cpp
   src/clip_library.cpp
+  src/compact_deltas.cpp
   src/connection.cpp
   src/http_session.cpp
   src/websocket_connection.cpp

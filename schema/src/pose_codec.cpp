@@ -149,9 +149,12 @@ std::optional<FrameHeaderOffsets> locate_frame_header(std::span<const std::uint8
   const auto offset_of = [&frame](const std::uint8_t* p) {
     return std::uint32_t(p - frame.data());
   };
-  const FrameHeaderOffsets offsets{offset_of(id), offset_of(sequence)};
+  const std::uint8_t* base = table->GetAddressOf(PoseFrame::VT_COMPACT_BASE);
+  const FrameHeaderOffsets offsets{offset_of(id), offset_of(sequence),
+                                   base == nullptr ? 0u : offset_of(base)};
   if (offsets.subscription_id + sizeof(std::uint32_t) > frame.size() ||
-      offsets.sequence + sizeof(std::uint64_t) > frame.size()) {
+      offsets.sequence + sizeof(std::uint64_t) > frame.size() ||
+      offsets.compact_base + sizeof(std::uint64_t) > frame.size()) {
     return std::nullopt;
   }
   return offsets;
@@ -163,6 +166,14 @@ void patch_frame_header(std::span<std::uint8_t> frame, const FrameHeaderOffsets&
   assert(offsets.sequence + sizeof sequence <= frame.size());
   flatbuffers::WriteScalar(frame.data() + offsets.subscription_id, subscription_id);
   flatbuffers::WriteScalar(frame.data() + offsets.sequence, sequence);
+}
+
+void patch_frame_header(std::span<std::uint8_t> frame, const FrameHeaderOffsets& offsets,
+                        std::uint32_t subscription_id, std::uint64_t sequence,
+                        std::uint64_t compact_base) {
+  patch_frame_header(frame, offsets, subscription_id, sequence);
+  assert(offsets.compact_base != 0 && offsets.compact_base + sizeof compact_base <= frame.size());
+  flatbuffers::WriteScalar(frame.data() + offsets.compact_base, compact_base);
 }
 
 bool patch_frame_header(std::span<std::uint8_t> frame, std::uint32_t subscription_id,

@@ -486,15 +486,28 @@ void Connection::handle(const protocol::Envelope& envelope) {
     case Message::ChangeComposition:
       return on_change_composition(rid, *envelope.message_as_ChangeComposition());
     case Message::Ack:
-      // (1.3) Optional and unanswered. This server sends Compact subscriptions key frames only
-      // (shared by every subscriber of the frame), which the protocol allows: a delta would
-      // depend on what each subscriber acknowledged. So an Ack changes nothing yet.
-      return;
+      return on_ack(*envelope.message_as_Ack());
     default:
       send_error(ErrorCode::UnknownMessage,
                  protocol::message_name(type) + " is a server-to-client message", rid);
       return;
   }
+}
+
+void Connection::on_ack(const protocol::Ack& ack) {
+  // (1.3) Optional and unanswered: an Ack of a subscription this connection no longer has (or
+  // never had), of a Float32 one, or of a frame not among the last few sent is ignored.
+  const auto it = subs_.find(ack.subscription_id());
+  if (it == subs_.end()) return;
+  Subscription& sub = subscription(it->second);
+  if (!sub.compact) return;
+  if (!sub.acks) {
+    // The first Ack: from now on the subscription's frames are recorded, so later Acks can make
+    // them bases (this one names a frame sent before the record began).
+    sub.acks = std::make_unique<CompactAcks>();
+    return;
+  }
+  sub.acks->acknowledge(ack.sequence());
 }
 
 void Connection::send_error(ErrorCode code, const std::string& message, std::uint32_t request_id,
@@ -887,6 +900,7 @@ void Connection::on_clips_replaced(const std::vector<std::string>& names) {
     sub.clip = std::move(next);
     sub.joints = std::move(joints);
     if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
+    sub.acks.reset();  // the client drops its bases at the new Subscribed
     // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
     server_.charge(peer_address_, sub.cost, -1);
     sub.cost = server_.cost_for(sub, *sub.clip, sub.schedule.send_hz(server_.config.tick_hz));
@@ -1068,6 +1082,7 @@ void Connection::on_change_composition(std::uint32_t rid,
     assert(!refusal);
   }
   if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
+  sub.acks.reset();  // bases of the old layers' layout are not the new one's
   server_.charge(peer_address_, sub.cost, -1);
   sub.cost = server_.cost_for(sub, *sub.clip, sub.schedule.send_hz(hz));
   server_.charge(peer_address_, sub.cost, +1);

@@ -9,6 +9,34 @@
 
 namespace inbetween::server {
 
+namespace {
+
+// Room for a frame's root motion and events.
+std::size_t extras_bytes(const FrameFields& fields) {
+  if (fields.extras == nullptr) return 0;
+  std::size_t bytes = sizeof(protocol::RootMotion) + 8;
+  for (const protocol::FrameEventView& e : fields.extras->events) bytes += e.name.size() + 40;
+  return bytes;
+}
+
+// Where head_for() patches out's bytes.
+void record_patch(SharedFrame& out) {
+  // FlatBuffers writes back to front: the tables built last (PoseFrame, the envelope) come first,
+  // so the per-subscriber fields sit in the first hundred bytes or so, before the pose.
+  const std::optional<protocol::FrameHeaderOffsets> at =
+      protocol::locate_frame_header({out.bytes.data(), out.bytes.size()});
+  assert(at.has_value());
+  out.patch.subscription_id_offset = at->subscription_id;
+  out.patch.sequence_offset = at->sequence;
+  out.patch.compact_base_offset = at->compact_base;
+  out.patch.head_bytes = std::max<std::uint32_t>(
+      {at->subscription_id + std::uint32_t(sizeof(std::uint32_t)),
+       at->sequence + std::uint32_t(sizeof(std::uint64_t)),
+       at->compact_base == 0 ? 0u : at->compact_base + std::uint32_t(sizeof(std::uint64_t))});
+}
+
+}  // namespace
+
 void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, BufferPool& pool,
                          std::span<protocol::QuantizedJoint> quantized, SharedFrame& out) {
   const std::size_t n = fields.all_joints ? pose.local.size() : fields.joints.size();
@@ -18,13 +46,8 @@ void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, Buf
                                       : sizeof(protocol::Affine);
   // Big enough for the frame and the builder's scratch: it never grows, and the buffer moves
   // into the SharedFrame as it is.
-  std::size_t extras_bytes = 0;
-  if (fields.extras != nullptr) {
-    extras_bytes = sizeof(protocol::RootMotion) + 8;
-    for (const protocol::FrameEventView& e : fields.extras->events) extras_bytes += e.name.size() + 40;
-  }
   flatbuffers::FlatBufferBuilder b(
-      n * joint_bytes + pose.floats.size() * sizeof(float) + extras_bytes + 512, &pool);
+      n * joint_bytes + pose.floats.size() * sizeof(float) + extras_bytes(fields) + 512, &pool);
   // Id and sequence 0 but stored (HeaderFields::kPatchable): every subscriber's frame has this
   // one layout, and head_for() patches the two fields in a copy of the head.
   const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s,
@@ -42,16 +65,25 @@ void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, Buf
     protocol::encode_pose_frame(b, header, pose.model, joints, pose.floats);
   }
   out.bytes = b.Release();
+  record_patch(out);
+}
 
-  // FlatBuffers writes back to front: the tables built last (PoseFrame, the envelope) come first,
-  // so the two fields sit in the first hundred bytes or so, before the pose.
-  const std::optional<protocol::FrameHeaderOffsets> at =
-      protocol::locate_frame_header({out.bytes.data(), out.bytes.size()});
-  assert(at.has_value());
-  out.patch.subscription_id_offset = at->subscription_id;
-  out.patch.sequence_offset = at->sequence;
-  out.patch.head_bytes = std::max<std::uint32_t>(at->subscription_id + sizeof(std::uint32_t),
-                                                 at->sequence + sizeof(std::uint64_t));
+void encode_shared_delta(const FrameFields& fields, std::span<const protocol::QuantizedJoint> pose,
+                         std::span<const protocol::QuantizedJoint> base,
+                         std::span<const float> floats, BufferPool& pool, SharedFrame& out) {
+  assert(fields.compact != nullptr && pose.size() == fields.compact->joint_count() &&
+         base.size() == pose.size());
+  const std::size_t size_hint =
+      protocol::compact_stream_bytes(*fields.compact, pose, base) + floats.size() * sizeof(float) +
+      extras_bytes(fields) + 512;
+  flatbuffers::FlatBufferBuilder b(size_hint, &pool);
+  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s,
+                                     fields.extras};
+  // Base sequence 0, stored (every delta stores compact_base): head_for() patches it.
+  protocol::encode_compact_pose_frame(b, header, *fields.compact, pose, floats, {0, base});
+  out.bytes = b.Release();
+  record_patch(out);
+  assert(out.patch.compact_base_offset != 0);
 }
 
 }  // namespace inbetween::server

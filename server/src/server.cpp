@@ -305,12 +305,16 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
   scheduler.plan(tick, config.tick_hz, plan);
   const std::int64_t time_ns = clock_ns(due_time);
   group_frames.resize(plan.groups.size());
+  // (1.3) Which acknowledging Compact subscribers get a delta, against which base.
+  compact_deltas.choose_bases(plan, scheduler.table());
   for (std::size_t first = 0; first < plan.groups.size(); first += kTickChunk) {
     build_frames(first, std::min(first + kTickChunk, plan.groups.size()), tick, time_ns);
   }
+  compact_deltas.record_sent(plan, scheduler.table());
   deliver_frames();
   for (SharedFrame* frame : group_frames) frame->release();  // the views keep what is unsent
   group_frames.clear();
+  compact_deltas.release_frames();
 
   ++ticks;
   const Clock::time_point done = Clock::now();
@@ -385,6 +389,10 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
     if (quantized.size() < g.joints->size()) quantized.resize(g.joints->size());
     encode_shared_frame(pose, fields, frame_pool, quantized, frame);
     group_frames[order[k]] = &frame;
+    if (g.compact != nullptr) {
+      compact_deltas.encode_group(order[k], fields, std::span(quantized).first(g.compact->joint_count()),
+                                  pose.floats, frame_pool, shared_frames);
+    }
   }
 }
 
@@ -411,6 +419,12 @@ void Server::Impl::deliver_frames() {
     // closes it and removes its subscriptions: their refs then find nothing.
     Subscription* sub = scheduler.table().find(due.ref);
     if (connection == nullptr || sub == nullptr || !connection->active()) continue;
+    if (SharedFrame* delta = compact_deltas.frame_of(due.delta)) {
+      connection->put_frame(
+          sub->id, delta->head_for(sub->id, sub->sequence++, due.compact_base, head_pool),
+          delta->tail_view());
+      continue;
+    }
     SharedFrame& frame = *group_frames[due.group];
     connection->put_frame(sub->id, frame.head_for(sub->id, sub->sequence++, head_pool),
                           frame.tail_view());
@@ -705,6 +719,9 @@ void Server::Impl::update_snapshot() {
   s.frames_sent = frames_sent;
   s.frames_dropped = frames_dropped;
   s.bytes_sent = bytes_sent;
+  s.compact_delta_frames = compact_deltas.delta_frames();
+  s.compact_delta_bodies = compact_deltas.delta_bodies();
+  s.compact_cached_frames = compact_deltas.cache().entries();
   for (const auto& [id, connection] : connections) {
     if (!connection->closed()) {
       s.max_connection_backlog_bytes =

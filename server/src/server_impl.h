@@ -126,6 +126,7 @@ class Connection : public std::enable_shared_from_this<Connection> {
   std::optional<Refusal> apply_change(Subscription& sub, const protocol::ChangeComposition& change,
                                       double now_s);
   void on_ping(std::uint32_t request_id, const protocol::Ping& ping);
+  void on_ack(const protocol::Ack& ack);
   void send_error(protocol::ErrorCode code, const std::string& message, std::uint32_t request_id,
                   std::uint32_t subscription_id = 0);
   void send_subscribed(const Subscription& sub, protocol::SubscribedReason reason,
@@ -369,6 +370,8 @@ struct Server::Impl {
   std::vector<SharedFrame*> group_frames;
   // Scratch for a Compact frame's quantised joints.
   std::vector<protocol::QuantizedJoint> quantized;
+  // (1.3) The delta frames of acknowledging Compact subscribers and the bases they refer to.
+  CompactDeltas compact_deltas{config.compact_base_cache_bytes};
   // A frame's event crossings and the events it reports (scratch, grow-only).
   std::vector<EventCrossing> crossings;
   std::vector<protocol::FrameEventView> frame_events;

@@ -17,6 +17,14 @@ Message SharedFrame::head_for(std::uint32_t subscription_id, std::uint64_t seque
   return Message(&heads, false, p, n, p, n);
 }
 
+Message SharedFrame::head_for(std::uint32_t subscription_id, std::uint64_t sequence,
+                              std::uint64_t compact_base, BufferPool& heads) const {
+  assert(patch.compact_base_offset != 0);
+  Message head = head_for(subscription_id, sequence, heads);
+  flatbuffers::WriteScalar(head.data() + patch.compact_base_offset, compact_base);
+  return head;
+}
+
 Message SharedFrame::tail_view() {
   ++refs_;
   // The buffer pointer is only handed back to deallocate(), which ignores it; the data pointer

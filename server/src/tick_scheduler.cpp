@@ -146,7 +146,7 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
       }
     }
     ++plan.groups[group].members;
-    plan.due.push_back({table_.ref_at(slot), sub->connection, group});
+    plan.due.push_back({table_.ref_at(slot), sub->connection, group, CompactDeltas::kKeyFrame, 0});
     // The next frame's interval starts here (a frame a slow reader then drops is not sent again).
     sub->chain = {true, time_s};
   }

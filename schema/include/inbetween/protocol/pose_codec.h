@@ -3,7 +3,8 @@
 // one encoding can be shared by many subscribers.
 //
 // Shared frames. A PoseFrame's bytes depend on (clip, clip time, space/encoding, joint selection)
-// and on two per-subscriber fields, subscription_id and sequence. encode_pose_frame() writes those
+// and on two per-subscriber fields, subscription_id and sequence (and a Compact delta's on the
+// integers of its base and on a third, compact_base). encode_pose_frame() writes those
 // two fields always (even when 0, where FlatBuffers would normally leave a default out), so they
 // sit at fixed offsets inside that one encoding. locate_frame_header() finds the offsets once;
 // patch_frame_header() then overwrites the two scalars in a copy of the bytes, which is a valid
@@ -120,18 +121,30 @@ void add_frame_subscription_id(flatbuffers::FlatBufferBuilder& builder, PoseFram
 struct FrameHeaderOffsets {
   std::uint32_t subscription_id = 0;
   std::uint32_t sequence = 0;
+  // (1.3) A Compact delta frame's compact_base; 0 when the frame has none (a key frame or
+  // Float32). encode_compact_pose_frame() stores it whenever the frame is a delta, even when the
+  // base is frame 0, so every delta of one encoding can be patched to another base.
+  std::uint32_t compact_base = 0;
 };
 
-// The offsets of subscription_id and sequence in a size-prefixed PoseFrame message, or nullopt
-// when frame is not a PoseFrame envelope or lacks either field (one encoded with
-// HeaderFields::kOmitDefaults and a 0 in it). frame must be a message this process encoded or
-// one that passed verify_envelope(): it is read without bounds checks beyond the fields' own.
+// The offsets of subscription_id, sequence and (when present) compact_base in a size-prefixed
+// PoseFrame message, or nullopt when frame is not a PoseFrame envelope or lacks id or sequence
+// (one encoded with HeaderFields::kOmitDefaults and a 0 in it). frame must be a message this
+// process encoded or one that passed verify_envelope(): it is read without bounds checks beyond
+// the fields' own.
 std::optional<FrameHeaderOffsets> locate_frame_header(std::span<const std::uint8_t> frame);
 
 // Overwrites subscription_id and sequence of a frame at offsets from locate_frame_header() on the
 // same encoding (or a byte copy of it). Two unaligned little-endian stores; no allocation.
 void patch_frame_header(std::span<std::uint8_t> frame, const FrameHeaderOffsets& offsets,
                         std::uint32_t subscription_id, std::uint64_t sequence);
+
+// The same for a Compact delta frame (offsets.compact_base != 0), whose compact_base becomes
+// compact_base too: one delta encoding serves every subscriber whose base holds the same
+// integers, whatever its sequence.
+void patch_frame_header(std::span<std::uint8_t> frame, const FrameHeaderOffsets& offsets,
+                        std::uint32_t subscription_id, std::uint64_t sequence,
+                        std::uint64_t compact_base);
 
 // Locates and patches in one call; false (frame unchanged) when locate_frame_header() fails.
 [[nodiscard]] bool patch_frame_header(std::span<std::uint8_t> frame, std::uint32_t subscription_id,

@@ -100,6 +100,9 @@ struct ServerConfig {
   // SO_SNDBUF for accepted sockets (0: the system's default). Tests make it small to provoke
   // back-pressure quickly.
   int socket_send_buffer_bytes = 0;
+  // (1.3) The most memory the quantised integers of recent Compact frames (the bases of delta
+  // frames) take. A base evicted before its subscriber's next frame means a key frame instead.
+  std::size_t compact_base_cache_bytes = std::size_t(64) << 20;
 
   // (1.5) A NATS cluster to join (schema/README.md, "A cluster on NATS"): its URLs
   // ("nats://127.0.0.1:4222"); empty: none. The server then also serves characters on
@@ -134,6 +137,11 @@ struct ServerSnapshot {
   std::uint64_t frames_sent = 0;
   std::uint64_t frames_dropped = 0;
   std::uint64_t bytes_sent = 0;
+  // (1.3) Compact delta frames handed to connections, the delta bodies encoded for them (members
+  // of a frame with the same base share one), and the frames whose integers are kept as bases.
+  std::uint64_t compact_delta_frames = 0;
+  std::uint64_t compact_delta_bodies = 0;
+  std::size_t compact_cached_frames = 0;
   // The largest unsent backlog (outbox bytes plus the batch being written) of any connection.
   std::size_t max_connection_backlog_bytes = 0;
   std::size_t clips = 0;

@@ -43,10 +43,17 @@ struct FrameFields {
 // id and sequence left 0 but present, and records where they are (out.patch): head_for() then
 // gives each subscriber its own. The bytes equal, for any id and sequence patched in, what
 // protocol::encode_pose_frame builds for them.
-// A Compact frame is a key frame (never a delta: a delta depends on what one subscriber
-// acknowledged, so it cannot be shared), its joints quantised into quantized, caller-owned
-// scratch of at least the frame's joint count.
+// A Compact frame is a key frame, its joints quantised into quantized, caller-owned scratch of at
+// least the frame's joint count (the integers encode_shared_delta() then takes).
 void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, BufferPool& pool,
                          std::span<protocol::QuantizedJoint> quantized, SharedFrame& out);
+
+// (1.3) The Compact delta of the same frame (fields.compact set; pose: its integers, one per
+// frame joint) against base (the integers of an earlier frame, as many), with compact_base
+// present too (out.patch.compact_base_offset): every subscriber whose acknowledged base holds
+// these integers shares it, head_for() writing in its own id, sequence and base sequence.
+void encode_shared_delta(const FrameFields& fields, std::span<const protocol::QuantizedJoint> pose,
+                         std::span<const protocol::QuantizedJoint> base,
+                         std::span<const float> floats, BufferPool& pool, SharedFrame& out);
 
 }  // namespace inbetween::server

@@ -31,6 +31,8 @@ class SharedFramePool;
 struct FramePatch {
   std::uint32_t subscription_id_offset = 0;
   std::uint32_t sequence_offset = 0;
+  // (1.3) A Compact delta's compact_base, patched like the sequence; 0 for any other frame.
+  std::uint32_t compact_base_offset = 0;
   std::uint32_t head_bytes = 0;
 };
 
@@ -44,6 +46,9 @@ class SharedFrame final : public flatbuffers::Allocator {
   // written in, in a buffer of heads) and the shared rest as a borrowed view. Concatenated, they
   // are exactly the frame the encoder would have built for that subscriber.
   Message head_for(std::uint32_t subscription_id, std::uint64_t sequence, BufferPool& heads) const;
+  // The same for a Compact delta (patch.compact_base_offset != 0), based on frame compact_base.
+  Message head_for(std::uint32_t subscription_id, std::uint64_t sequence,
+                   std::uint64_t compact_base, BufferPool& heads) const;
   Message tail_view();
 
   // The encoder's own reference: taken when the frame is built, dropped by release() once every

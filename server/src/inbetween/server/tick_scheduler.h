@@ -28,6 +28,7 @@
 #include "inbetween/clip.h"
 #include "inbetween/protocol/wire.h"
 #include "inbetween/server/clip_library.h"
+#include "inbetween/server/compact_deltas.h"
 #include "inbetween/server/frame_extras.h"
 #include "inbetween/server/playback.h"
 #include "inbetween/server/served_composition.h"
@@ -74,6 +75,10 @@ struct Subscription {
   // (1.5) A root-motion subscription's motion root and state, else null. Its frames are never
   // shared (each has its own motion).
   std::unique_ptr<RootMotionStream> root_motion;
+  // (1.3) Encoding Compact, once the client has acknowledged a frame: what it was sent and
+  // acknowledged, so its frames may be deltas (compact_deltas.h). Null: key frames only. Reset
+  // whenever a new Subscribed replaces the layout (the client then drops its bases).
+  std::unique_ptr<CompactAcks> acks;
 
   // Its frames are its own: a composition's layers or a root motion are no one else's.
   bool solo() const { return composition != nullptr || root_motion != nullptr; }
@@ -148,6 +153,10 @@ struct TickPlan {
     SubscriptionRef ref;
     std::uint64_t connection = 0;
     std::uint32_t group = 0;
+    // (1.3) The delta body it gets (CompactDeltas::frame_of), based on its frame compact_base;
+    // CompactDeltas::kKeyFrame: the group's frame.
+    std::uint32_t delta = CompactDeltas::kKeyFrame;
+    std::uint64_t compact_base = 0;
   };
   std::vector<Group> groups;
   // Sorted by connection, so each connection's frames are delivered together and flushed once.
