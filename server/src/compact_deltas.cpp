@@ -51,50 +51,75 @@ void QuantizedFrameCache::grow_entries() {
   by_key_.assign(2 * size, 0);
 }
 
+void QuantizedFrameCache::pop_front() {
+  ++first_;
+  if (first_ == next_) {
+    // Empty: start again at the beginning.
+    write_ = 0;
+    wrapped_ = false;
+  } else if (wrapped_ && entry(first_).offset < write_) {
+    wrapped_ = false;  // the previous lap is gone
+  }
+}
+
 std::size_t QuantizedFrameCache::place(std::size_t count) {
   if (entries() == entries_.size()) {
     if (entries_.size() < max_entries_) {
       grow_entries();
     } else {
-      ++first_;  // the bookkeeping is full: the oldest entry goes
+      pop_front();  // the bookkeeping is full: the oldest entry goes
     }
   }
-  if (write_ + count > arena_.size()) {
-    if (arena_.size() < max_joints_) {
-      // Not wrapped yet (the arena wraps only at its cap): grow, keeping every offset.
-      arena_.resize(std::min(max_joints_, std::max({2 * arena_.size(), write_ + count,
-                                                    std::size_t(4096)})));
+  for (;;) {
+    const bool empty = first_ == next_;
+    const std::size_t front = empty ? 0 : entry(first_).offset;
+    if (wrapped_) {
+      // Free: [write_, front).
+      if (write_ + count <= front) break;
+      pop_front();
+      continue;
     }
-    if (write_ + count > arena_.size()) {
-      // At the cap: wrap. The entries from write_ to the end are the oldest (the previous lap's).
-      while (first_ < next_ && entry(first_).offset >= write_) ++first_;
+    // Free: [write_, end) and [0, front).
+    if (write_ + count <= arena_.size()) break;
+    if (!empty && count <= front) {
       write_ = 0;
+      wrapped_ = true;
+      break;
     }
-  }
-  // The oldest entries lie just after write_: drop those the new one overwrites.
-  while (first_ < next_ && entry(first_).offset < write_ + count &&
-         write_ < entry(first_).offset + entry(first_).count) {
-    ++first_;
+    if (arena_.size() < max_joints_) {
+      // Grown in place of wrapping: offsets stay valid.
+      arena_.resize(
+          std::min(max_joints_, std::max({2 * arena_.size(), write_ + count, std::size_t(4096)})));
+      continue;
+    }
+    pop_front();  // at the cap: the oldest entry makes room
   }
   const std::size_t offset = write_;
   write_ += count;
   return offset;
 }
 
+void QuantizedFrameCache::expire(std::uint64_t tick) {
+  while (first_ < next_ && entry(first_).tick + kMaxAgeTicks <= tick) pop_front();
+}
+
 std::uint64_t QuantizedFrameCache::insert(const QuantizedKey& key,
-                                          std::span<const protocol::QuantizedJoint> joints) {
+                                          std::span<const protocol::QuantizedJoint> joints,
+                                          std::uint64_t tick) {
   if (joints.empty() || joints.size() > max_joints_) return 0;
   if (by_key_.empty()) grow_entries();
-  std::uint64_t& indexed = by_key_[std::size_t(hash_of(key)) & (by_key_.size() - 1)];
+  const std::uint64_t indexed = by_key_[std::size_t(hash_of(key)) & (by_key_.size() - 1)];
+  // An old entry is stored again rather than found: entries then leave in the order they came,
+  // and expire() can drop them from the front.
   if (indexed >= first_ && indexed < next_ && entry(indexed).key == key &&
-      same_integers(find(indexed), joints)) {
+      entry(indexed).tick + kMaxAgeTicks / 2 > tick && same_integers(find(indexed), joints)) {
     return indexed;
   }
   const std::size_t offset = place(joints.size());
   std::copy(joints.begin(), joints.end(), arena_.begin() + std::ptrdiff_t(offset));
   const std::uint64_t id = next_++;
-  entry(id) = {key, offset, joints.size()};
-  // place() may have grown the index: look the slot up again.
+  entry(id) = {key, offset, joints.size(), tick};
+  // place() may have grown the index: the slot is looked up again.
   by_key_[std::size_t(hash_of(key)) & (by_key_.size() - 1)] = id;
   return id;
 }
@@ -137,8 +162,10 @@ std::optional<CompactAcks::Base> CompactAcks::base_for(std::uint64_t next,
   return best;
 }
 
-void CompactDeltas::choose_bases(TickPlan& plan, SubscriptionTable& table) {
+void CompactDeltas::choose_bases(TickPlan& plan, SubscriptionTable& table, std::uint64_t tick) {
   plan_ = &plan;
+  tick_ = tick;
+  cache_.expire(tick);
   groups_.assign(plan.groups.size(), GroupState{});
   variants_.clear();
   // A group with more distinct bases than this gets a delta body per further member: a bound on
@@ -182,7 +209,7 @@ void CompactDeltas::encode_group(std::uint32_t group, const FrameFields& fields,
   }
   std::uint64_t time_bits;
   std::memcpy(&time_bits, &g.clip_time_s, sizeof time_bits);
-  state.entry = cache_.insert({g.clip, time_bits, fields.compact, joints_hash}, quantized);
+  state.entry = cache_.insert({g.clip, time_bits, fields.compact, joints_hash}, quantized, tick_);
   for (std::uint32_t v = state.first_variant; v != kKeyFrame; v = variants_[v].next) {
     // Keeping this tick's integers may have evicted the base: those members get the key frame.
     const std::span<const protocol::QuantizedJoint> base = cache_.find(variants_[v].base_entry);

@@ -306,7 +306,7 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
   const std::int64_t time_ns = clock_ns(due_time);
   group_frames.resize(plan.groups.size());
   // (1.3) Which acknowledging Compact subscribers get a delta, against which base.
-  compact_deltas.choose_bases(plan, scheduler.table());
+  compact_deltas.choose_bases(plan, scheduler.table(), tick);
   for (std::size_t first = 0; first < plan.groups.size(); first += kTickChunk) {
     build_frames(first, std::min(first + kTickChunk, plan.groups.size()), tick, time_ns);
   }
@@ -390,8 +390,10 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
     encode_shared_frame(pose, fields, frame_pool, quantized, frame);
     group_frames[order[k]] = &frame;
     if (g.compact != nullptr) {
-      compact_deltas.encode_group(order[k], fields, std::span(quantized).first(g.compact->joint_count()),
-                                  pose.floats, frame_pool, shared_frames);
+      const std::span<const protocol::QuantizedJoint> integers =
+          std::span(quantized).first(g.compact->joint_count());
+      compact_deltas.encode_group(order[k], fields, integers, pose.floats, frame_pool,
+                                  shared_frames);
     }
   }
 }

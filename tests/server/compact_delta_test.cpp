@@ -15,6 +15,7 @@
 
 #include "inbetween/demo_rig.h"
 #include "inbetween/protocol/compact_codec.h"
+#include "inbetween/server/compact_deltas.h"
 #include "server/raw_session.h"
 #include "server/server_test_support.h"
 
@@ -80,6 +81,11 @@ class RecordingProxy {
       ::close(server);
       ::close(client);
       return;
+    }
+    // As the clients and the server do: no Nagle delay (an Ack held back is a later base).
+    const int one = 1;
+    for (const int fd : {client, server}) {
+      ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
     }
     pollfd fds[2] = {{client, POLLIN, 0}, {server, POLLIN, 0}};
     std::uint8_t buffer[65536];
@@ -151,7 +157,9 @@ double angle_between_rad(const glm::quat& a, const glm::quat& b) {
   return 2.0 * std::acos(std::min(1.0, std::fabs(glm::dot(x, y))));
 }
 
-bool same_bits(const Transform& a, const Transform& b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool same_bits(const Transform& a, const Transform& b) {
+  return std::memcmp(&a, &b, sizeof a) == 0;
+}
 
 client::Client connect_to(const std::string& address, bool acknowledge) {
   client::ClientOptions options;
@@ -223,8 +231,8 @@ TEST_F(CompactDeltaTest, AnAcknowledgingClientGetsDeltasThatDecodeToTheKeyFrames
   // one in key_interval is a key frame once they begin.
   EXPECT_GE(deltas, wire.size() * 8 / 10) << deltas << " deltas in " << wire.size() << " frames";
   for (const WireFrame& w : frames_of(plain_proxy.messages())) {
-    EXPECT_EQ(w.compact_base, std::nullopt) << "the non-acknowledging subscription's frame "
-                                            << w.sequence << " is a delta";
+    EXPECT_EQ(w.compact_base, std::nullopt)
+        << "the non-acknowledging subscription's frame " << w.sequence << " is a delta";
   }
 
   const double rotation_bound =
@@ -391,6 +399,161 @@ TEST(CompactDeltaCacheTest, ABaseTheCacheNoLongerHoldsMeansAKeyFrame) {
   const server::ServerSnapshot s = server.server().snapshot();
   EXPECT_EQ(s.compact_delta_frames, 0u);
   EXPECT_EQ(s.compact_cached_frames, 0u);
+}
+
+// --- The pieces, white-box ---
+
+std::vector<protocol::QuantizedJoint> joints_numbered(std::uint32_t n, std::size_t count) {
+  std::vector<protocol::QuantizedJoint> joints(count);
+  for (std::size_t k = 0; k < count; ++k) {
+    joints[k].translation[0] = n;
+    joints[k].translation[1] = std::uint32_t(k);
+    joints[k].rotation[2] = std::uint16_t(n * 7u + k);
+  }
+  return joints;
+}
+
+server::QuantizedKey key_numbered(std::uint32_t n) { return {nullptr, n, nullptr, 0}; }
+
+TEST(QuantizedFrameCacheTest, KeepsTheNewestFramesWithinItsCapOldestOutFirst) {
+  // Room for ten frames of four joints.
+  server::QuantizedFrameCache cache(10 * 4 * sizeof(protocol::QuantizedJoint));
+  std::vector<std::uint64_t> ids;
+  for (std::uint32_t n = 0; n < 25; ++n) {
+    ids.push_back(cache.insert(key_numbered(n), joints_numbered(n, 4), n));
+    ASSERT_NE(ids.back(), 0u);
+  }
+  for (std::uint32_t n = 0; n < 25; ++n) {
+    const auto found = cache.find(ids[n]);
+    if (n < 15) {
+      EXPECT_TRUE(found.empty()) << "frame " << n << " should have made room";
+    } else {
+      const auto want = joints_numbered(n, 4);
+      EXPECT_TRUE(std::equal(found.begin(), found.end(), want.begin(), want.end())) << n;
+    }
+  }
+  EXPECT_EQ(cache.entries(), 10u);
+  EXPECT_EQ(cache.arena_bytes(), 10 * 4 * sizeof(protocol::QuantizedJoint));
+  // More than the cap is not kept at all.
+  EXPECT_EQ(cache.insert(key_numbered(99), joints_numbered(99, 41), 30), 0u);
+  EXPECT_TRUE(cache.find(0).empty());
+}
+
+TEST(QuantizedFrameCacheTest, AKeyFindsItsEntryOnlyWithTheSameIntegersAndWhileYoung) {
+  server::QuantizedFrameCache cache;
+  const std::uint64_t a = cache.insert(key_numbered(1), joints_numbered(1, 3), 0);
+  EXPECT_EQ(cache.insert(key_numbered(1), joints_numbered(1, 3), 10), a);
+  // The same key with other integers (a freed scheme's address reused) is another entry.
+  const std::uint64_t b = cache.insert(key_numbered(1), joints_numbered(2, 3), 11);
+  EXPECT_NE(b, a);
+  EXPECT_NE(cache.insert(key_numbered(2), joints_numbered(2, 3), 12), b);
+  // Half the age limit on, the same frame is stored again, so entries leave in order.
+  const std::uint64_t half = server::QuantizedFrameCache::kMaxAgeTicks / 2;
+  EXPECT_NE(cache.insert(key_numbered(1), joints_numbered(1, 3), half), a);
+  cache.expire(server::QuantizedFrameCache::kMaxAgeTicks - 1);
+  EXPECT_FALSE(cache.find(a).empty());
+  cache.expire(server::QuantizedFrameCache::kMaxAgeTicks);
+  EXPECT_TRUE(cache.find(a).empty());
+  EXPECT_FALSE(cache.find(b).empty());  // stored on tick 11
+}
+
+TEST(QuantizedFrameCacheTest, RandomSizesAndAgesKeepEveryLiveEntryWholeAndTheMemoryCapped) {
+  constexpr std::size_t kCapJoints = 100;
+  server::QuantizedFrameCache cache(kCapJoints * sizeof(protocol::QuantizedJoint));
+  std::mt19937 random(11);
+  std::map<std::uint64_t, std::vector<protocol::QuantizedJoint>> inserted;
+  std::uint64_t tick = 0;
+  for (std::uint32_t n = 0; n < 5000; ++n) {
+    tick += random() % 8 == 0 ? random() % 40 : 0;
+    if (random() % 4 == 0) cache.expire(tick);
+    std::vector<protocol::QuantizedJoint> joints = joints_numbered(n, 1 + random() % 30);
+    const std::uint64_t id = cache.insert(key_numbered(n), joints, tick);
+    ASSERT_NE(id, 0u);
+    inserted[id] = std::move(joints);
+    // The live entries are the newest ids, each holding what was stored, within the cap.
+    std::size_t live_joints = 0;
+    bool live = true;
+    for (auto it = inserted.rbegin(); it != inserted.rend(); ++it) {
+      const auto found = cache.find(it->first);
+      if (found.empty()) {
+        live = false;
+        continue;
+      }
+      ASSERT_TRUE(live) << "entry " << it->first << " outlived a newer one";
+      ASSERT_TRUE(std::equal(found.begin(), found.end(), it->second.begin(), it->second.end()));
+      live_joints += found.size();
+    }
+    ASSERT_FALSE(cache.find(id).empty());
+    ASSERT_LE(live_joints, kCapJoints);
+    ASSERT_LE(cache.arena_bytes(), kCapJoints * sizeof(protocol::QuantizedJoint));
+    if (inserted.size() > 64) inserted.erase(inserted.begin());
+  }
+}
+
+TEST(CompactAcksTest, TheBaseIsTheNewestAcknowledgedFrameInTheWindowWithinTheKeyInterval) {
+  server::QuantizedFrameCache cache;
+  server::CompactAcks acks;
+  std::vector<std::uint64_t> entries;
+  for (std::uint32_t n = 0; n < 100; ++n) {
+    entries.push_back(cache.insert(key_numbered(n), joints_numbered(n, 2), 0));
+  }
+  EXPECT_FALSE(acks.acknowledge(0));  // nothing sent yet
+  acks.sent(0, entries[0], true);
+  EXPECT_EQ(acks.base_for(1, 60, cache), std::nullopt);  // nothing acknowledged
+  EXPECT_TRUE(acks.acknowledge(0));
+  EXPECT_FALSE(acks.acknowledge(1));  // not sent
+  for (std::uint64_t s = 1; s < 10; ++s) acks.sent(s, entries[s], false);
+  ASSERT_TRUE(acks.base_for(10, 60, cache));
+  EXPECT_EQ(acks.base_for(10, 60, cache)->sequence, 0u);
+  EXPECT_TRUE(acks.acknowledge(7));
+  EXPECT_TRUE(acks.acknowledge(5));
+  EXPECT_EQ(acks.base_for(10, 60, cache)->sequence, 7u);
+  EXPECT_EQ(acks.base_for(10, 60, cache)->entry, entries[7]);
+  // The window: 7 is a base for frames up to 38, not 39 (32 back).
+  EXPECT_TRUE(acks.base_for(38, 60, cache));
+  EXPECT_EQ(acks.base_for(39, 60, cache), std::nullopt);
+  for (std::uint64_t s = 10; s < 40; ++s) acks.sent(s, entries[s], false);
+  EXPECT_EQ(acks.base_for(40, 60, cache), std::nullopt);  // 7 and 5 overwritten or too old
+  // The key interval: 60 frames after the key frame at 0, the next must be a key.
+  acks.acknowledge(39);
+  EXPECT_TRUE(acks.base_for(59, 60, cache));
+  EXPECT_EQ(acks.base_for(60, 60, cache), std::nullopt);
+  // An acknowledgement of a frame recorded with no integers kept (entry 0) is no base.
+  acks.sent(40, 0, true);
+  EXPECT_FALSE(acks.acknowledge(40));
+}
+
+TEST(CompactDeltaPatchTest, ADeltaPatchedForAnotherSubscriberIsTheDeltaEncodedForIt) {
+  const Asset rig = make_test_asset("Rig");
+  protocol::CompactRangeBuilder ranges(rig.skeleton.joint_count());
+  std::vector<Pose> poses;
+  for (const double t : {0.0, 0.4, 0.9}) {
+    poses.push_back(reference_pose(rig.clips[0], rig.skeleton, t));
+    ranges.add(poses.back().local);
+  }
+  const protocol::CompactScheme scheme = ranges.build();
+  std::vector<protocol::QuantizedJoint> base(scheme.joint_count()), now(scheme.joint_count());
+  protocol::quantize_pose(scheme, poses[0].local, {}, base);
+  protocol::quantize_pose(scheme, poses[2].local, {}, now);
+  flatbuffers::FlatBufferBuilder shared, mine;
+  protocol::encode_compact_pose_frame(shared, {0, 0, 9, 99, 0.9, nullptr}, scheme, now, {},
+                                      {0, base});
+  protocol::encode_compact_pose_frame(mine, {5, 77, 9, 99, 0.9, nullptr}, scheme, now, {},
+                                      {70, base});
+  std::vector<std::uint8_t> patched(shared.GetBufferPointer(),
+                                    shared.GetBufferPointer() + shared.GetSize());
+  const std::optional<protocol::FrameHeaderOffsets> at = protocol::locate_frame_header(patched);
+  ASSERT_TRUE(at);
+  ASSERT_NE(at->compact_base, 0u);
+  protocol::patch_frame_header(patched, *at, 5, 77, 70);
+  EXPECT_EQ(patched, std::vector<std::uint8_t>(mine.GetBufferPointer(),
+                                               mine.GetBufferPointer() + mine.GetSize()));
+  // A key frame has no compact_base to patch.
+  flatbuffers::FlatBufferBuilder key;
+  protocol::encode_compact_pose_frame(key, {0, 0, 9, 99, 0.9, nullptr}, scheme, now, {});
+  const auto key_at = protocol::locate_frame_header(key.GetBufferSpan());
+  ASSERT_TRUE(key_at);
+  EXPECT_EQ(key_at->compact_base, 0u);
 }
 
 }  // namespace

@@ -54,13 +54,22 @@ class QuantizedFrameCache {
   // bounds the memory, not the deltas' reach (ServerConfig::compact_base_cache_bytes sets it).
   static constexpr std::size_t kDefaultBytes = std::size_t(64) << 20;
 
+  // An entry is dropped this many ticks after it was stored: a base is normally the frame
+  // before (or the one before that), so only a subscription sending fewer than one frame in 128
+  // ticks (0.47 Hz at 60 Hz) loses its deltas to this, and a server with a few subscribers keeps
+  // a few hundred kilobytes rather than growing to the cap.
+  static constexpr std::uint64_t kMaxAgeTicks = 128;
+
   // max_bytes bounds the integers kept; the entries' bookkeeping adds at most an eighth of it.
   explicit QuantizedFrameCache(std::size_t max_bytes = kDefaultBytes);
 
-  // The id of an entry holding joints: the one last stored under key when it holds the same
-  // integers, else a new one (evicting the oldest entries to make room). 0, storing nothing, when
-  // joints alone exceed the cap.
-  std::uint64_t insert(const QuantizedKey& key, std::span<const protocol::QuantizedJoint> joints);
+  // The id of an entry holding joints, stored on tick: the one last stored under key when it
+  // holds the same integers and is less than half kMaxAgeTicks old, else a new one (evicting the
+  // oldest entries to make room). 0, storing nothing, when joints alone exceed the cap.
+  std::uint64_t insert(const QuantizedKey& key, std::span<const protocol::QuantizedJoint> joints,
+                       std::uint64_t tick);
+  // Drops the entries stored kMaxAgeTicks or more before tick.
+  void expire(std::uint64_t tick);
   // The integers of entry id; empty once it has been evicted (and for 0). Valid until the next
   // insert().
   std::span<const protocol::QuantizedJoint> find(std::uint64_t id) const;
@@ -74,19 +83,23 @@ class QuantizedFrameCache {
     QuantizedKey key;
     std::size_t offset = 0;  // into arena_
     std::size_t count = 0;
+    std::uint64_t tick = 0;  // when it was stored
   };
   Entry& entry(std::uint64_t id) { return entries_[std::size_t(id) & (entries_.size() - 1)]; }
   const Entry& entry(std::uint64_t id) const {
     return entries_[std::size_t(id) & (entries_.size() - 1)];
   }
   std::size_t place(std::size_t count);
+  void pop_front();
   void grow_entries();
 
   std::size_t max_joints_;
   std::size_t max_entries_;
-  // The live entries' integers lie in FIFO order around this ring, from first_'s to write_.
+  // The live entries' integers lie in FIFO order around this ring, from first_'s to write_:
+  // [front, write_) or, wrapped, from front to the previous lap's end then [0, write_).
   std::vector<protocol::QuantizedJoint> arena_;
   std::size_t write_ = 0;
+  bool wrapped_ = false;
   // Live ids are [first_, next_); entry id sits at entries_[id mod size] (a power of two).
   std::vector<Entry> entries_;
   std::uint64_t first_ = 1;
@@ -137,7 +150,7 @@ class CompactDeltas {
   // After planning, before the groups are built: picks each acknowledging due subscriber's base
   // (Due::delta, Due::compact_base) and which groups' integers to keep. plan must stay unchanged
   // until release_frames().
-  void choose_bases(TickPlan& plan, SubscriptionTable& table);
+  void choose_bases(TickPlan& plan, SubscriptionTable& table, std::uint64_t tick);
   // Right after group's key frame was encoded from quantized (its frame joints' integers, fields
   // its fields): keeps them (when an acknowledging member may base a later delta on them) and
   // encodes the group's deltas, out of pool and frames.
@@ -175,6 +188,7 @@ class CompactDeltas {
 
   QuantizedFrameCache cache_;
   const TickPlan* plan_ = nullptr;
+  std::uint64_t tick_ = 0;
   std::vector<GroupState> groups_;
   std::vector<Variant> variants_;
   std::uint64_t delta_frames_ = 0;
