@@ -256,5 +256,110 @@ class CompactAgainstTheServer(unittest.TestCase):
                                      cj["name"])
                 self.assertLessEqual(math.dist(cj["scale"], fj["scale"]), 1e-4, cj["name"])
 
+class RecordingProxy:
+    """Forwards one loopback connection to the server, keeping what the server sent. Ends when
+    either side closes, or after 60 s."""
+
+    def __init__(self, server_address: str):
+        host, port = server_address.rsplit(":", 1)
+        self.upstream = (host, int(port))
+        self.listener = socket.socket()
+        self.listener.bind(("127.0.0.1", 0))
+        self.listener.listen(1)
+        self.listener.settimeout(20)
+        self.address = f"127.0.0.1:{self.listener.getsockname()[1]}"
+        self.recorded = bytearray()
+        self.thread = threading.Thread(target=self._run)
+        self.thread.start()
+
+    def _run(self):
+        import select
+        import time
+        try:
+            client, _ = self.listener.accept()
+        except OSError:
+            return
+        server = socket.create_connection(self.upstream, timeout=10)
+        for s in (client, server):  # as the clients and the server do: no Nagle delay
+            s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        deadline = time.monotonic() + 60
+        try:
+            while time.monotonic() < deadline:
+                ready, _, _ = select.select([client, server], [], [], 0.05)
+                for s in ready:
+                    data = s.recv(65536)
+                    if not data:
+                        return
+                    if s is server:
+                        self.recorded.extend(data)
+                        client.sendall(data)
+                    else:
+                        server.sendall(data)
+        finally:
+            client.close()
+            server.close()
+
+    def close(self):
+        self.thread.join(70)
+        self.listener.close()
+
+
+@unittest.skipUnless(INBETWEEN, "INBETWEEN_BIN (the inbetween executable) is not set")
+class CompactDeltasFromTheServer(unittest.TestCase):
+    """One stream of the real server's deltas, decoded by both clients: the C++ client watches
+    through a proxy (acknowledging every frame, so the server sends deltas) and the Python client
+    decodes the bytes the proxy saw."""
+
+    def setUp(self):
+        self.server = subprocess.Popen([INBETWEEN, "serve", "--listen", "127.0.0.1:0",
+                                        "--log-level", "warn"],
+                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.server.stdout.readline()
+        if "listening on" not in line:
+            self.server.kill()
+            self.fail(f"server did not start: {line!r}")
+        self.address = line.split("listening on ")[1].split()[0]
+
+    def tearDown(self):
+        self.server.terminate()
+        self.server.communicate(timeout=30)
+
+    def test_python_decodes_the_servers_deltas_to_the_cpp_clients_floats(self):
+        proxy = RecordingProxy(self.address)
+        try:
+            out = subprocess.run([INBETWEEN, "client", "watch", "DemoRig/walk", "--server",
+                                  proxy.address, "--count", "200", "--json", "--encoding",
+                                  "compact"],
+                                 check=True, capture_output=True, text=True, timeout=60).stdout
+        finally:
+            proxy.close()
+        cpp = {f["sequence"]: f for f in map(json.loads, out.splitlines())}
+        self.assertEqual(len(cpp), 200)
+        decoder, decoded, deltas = None, {}, 0
+        for mtype, table in messages(bytes(proxy.recorded)):
+            if mtype == g.Message.Message.Subscribed:
+                s = g.Subscribed.Subscribed()
+                s.Init(table.Bytes, table.Pos)
+                decoder = FrameDecoder(read_subscription(s))
+            elif mtype == g.Message.Message.PoseFrame:
+                f = g.PoseFrame.PoseFrame()
+                f.Init(table.Bytes, table.Pos)
+                if f.CompactBase() is not None:
+                    deltas += 1
+                    self.assertLess(f.Sequence() - f.CompactBase(), 32)
+                frame = decoder.decode(f)
+                decoded[frame.sequence] = frame
+        # Most of the stream is deltas (the first frames, before the first Acks, are keys).
+        self.assertGreaterEqual(deltas, 150, f"{deltas} deltas in {len(decoded)} frames")
+        for sequence, want in cpp.items():
+            mine = decoded[sequence]
+            self.assertEqual(len(mine.joints), len(want["joints"]))
+            for joint, printed in zip(mine.joints, want["joints"]):
+                for field in ("translation", "rotation", "scale"):
+                    self.assertEqual([float_bits(v) for v in getattr(joint, field)],
+                                     [float_bits(v) for v in printed[field]],
+                                     f"frame {sequence} joint {printed['name']} {field}")
+
+
 if __name__ == "__main__":
     unittest.main()
