@@ -74,10 +74,43 @@ test("watch --json, float32: the C++ client's lines", async () => {
   await compareWatch(["DemoRig/walk"]);
 });
 
-// (Today's server sends Compact subscriptions key frames only, Acks or not; test_decoding.mjs
-// decodes deltas against the C++ decoder.)
+// Both clients acknowledge, so the server sends both deltas (test_decoding.mjs also decodes a
+// recorded stream against the C++ decoder).
 test("watch --json --encoding compact: the C++ client's decoded floats", async () => {
   await compareWatch(["DemoRig/walk", "--encoding", "compact"], 90);
+});
+
+// The JavaScript client acknowledges every Compact frame, so the server sends it deltas: they
+// decode to exactly the key frames a client that does not acknowledge gets at that clip time.
+test("the server's Compact deltas decode to its key frames, bit for bit", async () => {
+  const acking = await web.Client.connect(server.url, { timeoutMs: 5000 });
+  const plain = await web.Client.connect(server.url, { timeoutMs: 5000,
+                                                       acknowledgeCompact: false });
+  try {
+    await acking.subscribe({ clip: "DemoRig/walk", encoding: "compact" });
+    await plain.subscribe({ clip: "DemoRig/walk", encoding: "compact" });
+    const frames = [], keys = new Map();
+    for (let n = 0; n < 150; ++n) {
+      const [a, p] = await Promise.all([acking.nextFrame(), plain.nextFrame()]);
+      frames.push(a);
+      assert.equal(p.compactBase, null, `the non-acknowledging client's frame ${p.sequence}`);
+      keys.set(p.clipTime, p);
+    }
+    const deltas = frames.filter((f) => f.compactBase !== null);
+    assert.ok(deltas.length >= 120, `${deltas.length} deltas in ${frames.length} frames`);
+    let compared = 0;
+    for (const f of deltas) {
+      assert.ok(f.compactBase < f.sequence && f.sequence - f.compactBase < 32n);
+      const key = keys.get(f.clipTime);
+      if (key === undefined) continue;
+      ++compared;
+      assert.equal(JSON.stringify(f.joints), JSON.stringify(key.joints), `clip time ${f.clipTime}`);
+    }
+    assert.ok(compared >= 60, `${compared} deltas met a key frame of the same clip time`);
+  } finally {
+    acking.close();
+    plain.close();
+  }
 });
 
 test("watch --json --space model and --joints", async () => {
