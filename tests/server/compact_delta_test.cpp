@@ -10,14 +10,34 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <map>
 #include <mutex>
+#include <new>
 
 #include "inbetween/demo_rig.h"
 #include "inbetween/protocol/compact_codec.h"
 #include "inbetween/server/compact_deltas.h"
+#include "inbetween/server/frame_encoder.h"
+#include "inbetween/server/shared_frame.h"
+#include "inbetween/server/tick_scheduler.h"
 #include "server/raw_session.h"
 #include "server/server_test_support.h"
+
+// Counts the heap allocations made while a test asks (TickAllocationTest); otherwise the usual
+// operator new. The server's threads of other tests never run while it counts.
+namespace {
+std::atomic<bool> g_count_allocations{false};
+std::atomic<std::size_t> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t size) {
+  if (g_count_allocations.load(std::memory_order_relaxed)) ++g_allocations;
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace inbetween::testing {
 namespace {
@@ -554,6 +574,86 @@ TEST(CompactDeltaPatchTest, ADeltaPatchedForAnotherSubscriberIsTheDeltaEncodedFo
   const auto key_at = protocol::locate_frame_header(key.GetBufferSpan());
   ASSERT_TRUE(key_at);
   EXPECT_EQ(key_at->compact_base, 0u);
+}
+
+// The tick's delta work, driven as run_tick() drives it (choose bases, encode the key frame and
+// the group's deltas, record, hand out heads, acknowledge), allocates nothing once warmed up.
+TEST(TickAllocationTest, TheDeltaPassAllocatesNothingOnceWarm) {
+  const Asset rig = make_test_asset("Rig");
+  protocol::CompactRangeBuilder ranges(rig.skeleton.joint_count());
+  std::vector<Pose> poses;
+  constexpr std::uint64_t kTicks = 400;
+  for (std::uint64_t t = 0; t < kTicks; ++t) {
+    poses.push_back(reference_pose(rig.clips[0], rig.skeleton, double(t % 100) * 0.01));
+    ranges.add(poses.back().local);
+  }
+  const auto scheme = std::make_shared<const protocol::CompactScheme>(ranges.build());
+  server::SubscriptionTable table;
+  std::vector<server::SubscriptionRef> refs;
+  for (int i = 0; i < 4; ++i) {
+    server::Subscription sub;
+    sub.compact = scheme;
+    sub.acks = std::make_unique<server::CompactAcks>();
+    refs.push_back(table.add(std::move(sub)));
+  }
+  const std::vector<std::uint32_t> joints = {0, 1, 2, 3};
+  server::CompactDeltas deltas;
+  server::BufferPool pool, heads;
+  server::SharedFramePool frames;
+  server::TickPlan plan;
+  std::vector<protocol::QuantizedJoint> quantized(scheme->joint_count());
+  std::vector<server::Message> sent;
+  sent.reserve(8);
+  std::size_t warm_allocations = 0;
+  std::uint64_t warm_deltas = 0, warm_bodies = 0;
+  for (std::uint64_t tick = 0; tick < kTicks; ++tick) {
+    if (tick == kTicks / 2) {
+      warm_deltas = deltas.delta_frames();
+      warm_bodies = deltas.delta_bodies();
+      g_allocations = 0;
+      g_count_allocations = true;
+    }
+    server::TickPlan::Group group;
+    group.clip_time_s = double(tick % 100) * 0.01;
+    group.compact = scheme.get();
+    group.leader = refs[0];
+    group.joints = &joints;
+    group.members = std::uint32_t(refs.size());
+    plan.groups.clear();
+    plan.groups.push_back(group);
+    plan.due.clear();
+    for (const server::SubscriptionRef ref : refs) {
+      plan.due.push_back({ref, 1, 0, server::CompactDeltas::kKeyFrame, 0});
+    }
+    deltas.choose_bases(plan, table, tick);
+    const server::FrameFields fields{tick,   0,    group.clip_time_s, protocol::Space::Local,
+                                     joints, true, scheme.get(),      nullptr};
+    server::SharedFrame& key = frames.acquire();
+    server::encode_shared_frame({poses[tick].local, {}, {}}, fields, pool, quantized, key);
+    deltas.encode_group(0, fields, quantized, {}, pool, frames);
+    deltas.record_sent(plan, table);
+    for (const server::TickPlan::Due& due : plan.due) {
+      server::Subscription& sub = *table.find(due.ref);
+      server::SharedFrame* delta = deltas.frame_of(due.delta);
+      sent.push_back(delta ? delta->head_for(sub.id, sub.sequence, due.compact_base, heads)
+                           : key.head_for(sub.id, sub.sequence, heads));
+      sent.push_back(delta ? delta->tail_view() : key.tail_view());
+      sub.acks->acknowledge(sub.sequence++);  // the client decoded it
+    }
+    sent.clear();  // written: the views go back
+    key.release();
+    deltas.release_frames();
+  }
+  g_count_allocations = false;
+  warm_allocations = g_allocations;
+  EXPECT_EQ(warm_allocations, 0u);
+  // It did the work: deltas after the first frames, one body for the four members of each.
+  const std::uint64_t delta_frames = deltas.delta_frames() - warm_deltas;
+  const std::uint64_t bodies = deltas.delta_bodies() - warm_bodies;
+  EXPECT_GE(delta_frames, 4 * (kTicks / 2) * 9 / 10);
+  EXPECT_EQ(bodies * 4, delta_frames);
+  EXPECT_GT(deltas.cache().entries(), 0u);
+  EXPECT_LE(deltas.cache().entries(), server::QuantizedFrameCache::kMaxAgeTicks);
 }
 
 }  // namespace
