@@ -1,7 +1,8 @@
 // One encoded pose frame sent to many subscribers. Subscribers that share a (clip, clip time,
 // space, joint selection) get the same pose, so the server samples and encodes it once; what
-// differs per subscriber (its subscription id and sequence number) sits in the first bytes of
-// the buffer, the envelope and PoseFrame tables that FlatBuffers writes last and so places first.
+// differs per subscriber (its subscription id and sequence number, and a Compact delta's
+// compact_base: compact_deltas.h) sits in the first bytes of the buffer, the envelope and
+// PoseFrame tables that FlatBuffers writes last and so places first.
 // Each subscriber gets its own copy of those head bytes, patched, followed by a borrowed view of
 // the rest: two gathered buffers on the socket, 2.5 KB copied once instead of once per subscriber.
 //
