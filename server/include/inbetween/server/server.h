@@ -137,8 +137,9 @@ struct ServerSnapshot {
   std::uint64_t frames_sent = 0;
   std::uint64_t frames_dropped = 0;
   std::uint64_t bytes_sent = 0;
-  // (1.3) Compact delta frames handed to connections, the delta bodies encoded for them (members
-  // of a frame with the same base share one), and the frames whose integers are kept as bases.
+  // (1.3) Compact delta frames the ticks gave out (to connections and their outboxes), the delta
+  // bodies encoded for them (members of a frame with the same base share one), and the frames
+  // whose integers are kept as bases now.
   std::uint64_t compact_delta_frames = 0;
   std::uint64_t compact_delta_bodies = 0;
   std::size_t compact_cached_frames = 0;

@@ -167,7 +167,7 @@ class CompactDeltas {
   // After delivery: drops the pass's references to its delta bodies.
   void release_frames();
 
-  // Since the server started: delta frames handed out, and delta bodies encoded for them.
+  // Since the server started: delta frames given out, and delta bodies encoded for them.
   std::uint64_t delta_frames() const { return delta_frames_; }
   std::uint64_t delta_bodies() const { return delta_bodies_; }
   const QuantizedFrameCache& cache() const { return cache_; }
