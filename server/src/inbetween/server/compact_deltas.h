@@ -12,8 +12,9 @@
 //   whose bases are the same cache entry get one encoded delta, each with its own id, sequence and
 //   compact_base patched into its head (FramePatch::compact_base_offset).
 //
-// Single-threaded (the I/O thread). Nothing here allocates once its buffers have grown to the
-// largest tick seen, except the cache while it grows to its cap.
+// Single-threaded (the I/O thread). Nothing here allocates once its buffers (the cache's among
+// them) have grown to the largest tick and the most frames of the last 128 ticks seen
+// (TickAllocationTest counts).
 #pragma once
 
 #include <array>
