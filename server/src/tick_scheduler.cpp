@@ -88,6 +88,7 @@ void prefetch(const Subscription& sub) {
   __builtin_prefetch(p + 64);
   __builtin_prefetch(p + 128);
   __builtin_prefetch(&sub.chain);
+  __builtin_prefetch(&sub.acks);
 }
 
 }  // namespace
@@ -95,6 +96,7 @@ void prefetch(const Subscription& sub) {
 void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
   plan.groups.clear();
   plan.due.clear();
+  plan.acking.clear();
   // A table at most half full: its size is a power of two at least twice the subscriptions.
   const std::size_t want = std::bit_ceil(std::max<std::size_t>(16, 2 * table_.size()));
   if (group_index_.size() < want) {
@@ -162,7 +164,10 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
       }
     }
     ++plan.groups[group].members;
-    plan.due.push_back({table_.ref_at(slot), sub->connection, group});
+    plan.due.push_back({table_.ref_at(slot), sub->connection, group, CompactDeltas::kKeyFrame, 0});
+    if (sub->acks != nullptr && sub->compact != nullptr) {
+      plan.acking.push_back(std::uint32_t(plan.due.size() - 1));
+    }
     // The next frame's interval starts here (a frame a slow reader then drops is not sent again).
     sub->chain = {true, time_s};
   }

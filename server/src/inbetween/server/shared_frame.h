@@ -1,7 +1,8 @@
 // One encoded pose frame sent to many subscribers. Subscribers that share a (clip, clip time,
 // space, joint selection) get the same pose, so the server samples and encodes it once; what
-// differs per subscriber (its subscription id and sequence number) sits in the first bytes of
-// the buffer, the envelope and PoseFrame tables that FlatBuffers writes last and so places first.
+// differs per subscriber (its subscription id and sequence number, and a Compact delta's
+// compact_base: compact_deltas.h) sits in the first bytes of the buffer, the envelope and
+// PoseFrame tables that FlatBuffers writes last and so places first.
 // Each subscriber gets its own copy of those head bytes, patched, followed by a borrowed view of
 // the rest: two gathered buffers on the socket, 2.5 KB copied once instead of once per subscriber.
 //
@@ -31,6 +32,8 @@ class SharedFramePool;
 struct FramePatch {
   std::uint32_t subscription_id_offset = 0;
   std::uint32_t sequence_offset = 0;
+  // (1.3) A Compact delta's compact_base, patched like the sequence; 0 for any other frame.
+  std::uint32_t compact_base_offset = 0;
   std::uint32_t head_bytes = 0;
 };
 
@@ -44,6 +47,9 @@ class SharedFrame final : public flatbuffers::Allocator {
   // written in, in a buffer of heads) and the shared rest as a borrowed view. Concatenated, they
   // are exactly the frame the encoder would have built for that subscriber.
   Message head_for(std::uint32_t subscription_id, std::uint64_t sequence, BufferPool& heads) const;
+  // The same for a Compact delta (patch.compact_base_offset != 0), based on frame compact_base.
+  Message head_for(std::uint32_t subscription_id, std::uint64_t sequence,
+                   std::uint64_t compact_base, BufferPool& heads) const;
   Message tail_view();
 
   // The encoder's own reference: taken when the frame is built, dropped by release() once every
