@@ -5,6 +5,7 @@ set(server_test_sources
   buffer_pool_test.cpp
   clip_library_test.cpp
   compact_delta_test.cpp
+  counting_allocator.cpp
   compact_test.cpp
   composition_reload_test.cpp
   composition_test.cpp
