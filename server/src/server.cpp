@@ -62,7 +62,12 @@ Server::Impl::Impl(ServerConfig config_in, ClipLibrary library_in)
     : config(std::move(config_in)),
       log(config.logger ? config.logger : spdlog::default_logger()),
       library(std::move(library_in)),
-      evaluator(config.threads) {}
+      evaluator(config.threads),
+      encode_scratch(evaluator.threads()) {
+  for (std::size_t t = 1; t < evaluator.threads(); ++t) {
+    encode_pools.push_back(std::make_unique<BufferPool>());
+  }
+}
 
 Server::Impl::~Impl() = default;
 
@@ -386,9 +391,14 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
     const bool has_extras = extras.root_motion != nullptr || !frame_events.empty();
     const FrameFields fields{tick,      time_ns,      g.clip_time_s, g.space,
                              *g.joints, g.all_joints, g.compact,     has_extras ? &extras : nullptr};
+    group_frames[order[k]] = &frame;
+    if (!has_extras && !(g.compact != nullptr && compact_deltas.keeps(order[k]))) {
+      // Encoded on the pool below: its pose and fields point at nothing this loop reuses.
+      pending_encodes.push_back({pose, fields, &frame});
+      continue;
+    }
     if (quantized.size() < g.joints->size()) quantized.resize(g.joints->size());
     encode_shared_frame(pose, fields, frame_pool, quantized, frame);
-    group_frames[order[k]] = &frame;
     if (g.compact != nullptr) {
       const std::span<const protocol::QuantizedJoint> integers =
           std::span(quantized).first(g.compact->joint_count());
@@ -396,6 +406,28 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
                                   shared_frames);
     }
   }
+  encode_pending();
+}
+
+void Server::Impl::encode_pending() {
+  // Each thread encodes into its own pool and scratch. The pools are touched by nothing else
+  // meanwhile: a frame's memory goes back to its pool only on the I/O thread, outside this run.
+  std::size_t joints = 0;
+  for (const PendingEncode& p : pending_encodes) {
+    joints = std::max(joints, p.fields.all_joints ? p.pose.local.size() : p.fields.joints.size());
+  }
+  for (std::vector<protocol::QuantizedJoint>& scratch : encode_scratch) {
+    if (scratch.size() < joints) scratch.resize(joints);
+  }
+  auto encode = [this](std::size_t begin, std::size_t end, std::size_t thread) {
+    BufferPool& pool = thread == 0 ? frame_pool : *encode_pools[thread - 1];
+    for (std::size_t i = begin; i < end; ++i) {
+      const PendingEncode& p = pending_encodes[i];
+      encode_shared_frame(p.pose, p.fields, pool, encode_scratch[thread], *p.frame);
+    }
+  };
+  evaluator.for_each_chunk(pending_encodes.size(), encode);
+  pending_encodes.clear();
 }
 
 void Server::Impl::deliver_frames() {
@@ -435,7 +467,7 @@ void Server::Impl::deliver_frames() {
   }
   close_out();
   // Each connection is written by one thread, and nothing else runs on the I/O thread meanwhile.
-  auto write = [this](std::size_t begin, std::size_t end) {
+  auto write = [this](std::size_t begin, std::size_t end, std::size_t) {
     for (std::size_t i = begin; i < end; ++i) writable[i]->write_ready();
   };
   evaluator.for_each_chunk(writable.size(), write);

@@ -24,6 +24,7 @@
 #include "inbetween/websocket/frame.h"
 #include "inbetween/server/buffer_pool.h"
 #include "inbetween/server/clip_library.h"
+#include "inbetween/server/frame_encoder.h"
 #include "inbetween/server/connection_host.h"
 #include "inbetween/server/outbox.h"
 #include "inbetween/server/playback.h"
@@ -236,6 +237,9 @@ struct Server::Impl final : ConnectionHost {
   void run_tick(std::uint64_t tick, Clock::time_point due, Clock::time_point woke);
   // Samples and encodes the plan's groups first..last, one frame each.
   void build_frames(std::size_t first, std::size_t last, std::uint64_t tick, std::int64_t time_ns);
+  // Encodes pending_encodes on the worker pool, in chunks (build_frames' frames with nothing but
+  // a pose: no events, no root motion, no integers the delta pass keeps).
+  void encode_pending();
   // Gives every due subscriber its frame (its own head, the group's shared body), then writes
   // every connection's frames, on the worker pool.
   void deliver_frames();
@@ -329,6 +333,8 @@ struct Server::Impl final : ConnectionHost {
   // Every frame's memory: declared before the connections and the I/O context (whose pending
   // handlers hold connections), so it outlives every frame in an outbox.
   BufferPool frame_pool;
+  // The frames the pool's other threads encode (encode_pending): one pool each, thread 1 first.
+  std::vector<std::unique_ptr<BufferPool>> encode_pools;
   BufferPool head_pool;
   SharedFramePool shared_frames;
   asio::io_context io{1};
@@ -412,6 +418,14 @@ struct Server::Impl final : ConnectionHost {
   std::vector<SharedFrame*> group_frames;
   // Scratch for a Compact frame's quantised joints.
   std::vector<protocol::QuantizedJoint> quantized;
+  // Frames to encode on the pool, and each pool thread's quantisation scratch.
+  struct PendingEncode {
+    SampledPose pose;
+    FrameFields fields;
+    SharedFrame* frame = nullptr;
+  };
+  std::vector<PendingEncode> pending_encodes;
+  std::vector<std::vector<protocol::QuantizedJoint>> encode_scratch;
   // (1.3) The delta frames of acknowledging Compact subscribers and the bases they refer to.
   CompactDeltas compact_deltas{config.compact_base_cache_bytes};
   // A frame's event crossings and the events it reports (scratch, grow-only).

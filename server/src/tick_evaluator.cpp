@@ -97,7 +97,8 @@ TickEvaluator::~TickEvaluator() = default;
 
 std::size_t TickEvaluator::threads() const { return impl_->pool.thread_count(); }
 
-void TickEvaluator::run_chunks(std::size_t units, void (*fn)(void*, std::size_t, std::size_t),
+void TickEvaluator::run_chunks(std::size_t units,
+                               void (*fn)(void*, std::size_t, std::size_t, std::size_t),
                                void* context) {
   impl_->pool.run(units, fn, context);
 }

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstring>
@@ -147,18 +148,27 @@ TEST(WorkerPool, AChunkFunctionVisitsEveryUnitOnce) {
     WorkerPool pool(threads);
     for (const std::size_t units : {0u, 1u, 2u, 7u, 31u, 48u, 100u, 1000u, 4099u}) {
       std::vector<std::atomic<int>> visits(units);
+      // Each thread index is held by one chunk at a time: per-thread scratch is safe.
       struct Context {
         std::vector<std::atomic<int>>* visits;
+        std::size_t threads = 0;
         std::atomic<int> calls{0};
-      } context{&visits};
+        std::atomic<int> bad_thread{0};
+        std::array<std::atomic<int>, 4> running{};
+      } context{&visits, threads};
       pool.run(
           units,
-          [](void* c, std::size_t begin, std::size_t end) {
+          [](void* c, std::size_t begin, std::size_t end, std::size_t thread) {
             auto& ctx = *static_cast<Context*>(c);
             ctx.calls.fetch_add(1);
+            if (thread >= ctx.threads || ctx.running[thread].fetch_add(1) != 0) {
+              ctx.bad_thread.fetch_add(1);
+            }
             for (std::size_t u = begin; u < end; ++u) (*ctx.visits)[u].fetch_add(1);
+            if (thread < ctx.threads) ctx.running[thread].fetch_sub(1);
           },
           &context);
+      EXPECT_EQ(context.bad_thread.load(), 0) << units << " units, " << threads << " threads";
       for (std::size_t u = 0; u < units; ++u) {
         ASSERT_EQ(visits[u].load(), 1) << "unit " << u << " of " << units << ", " << threads
                                        << " threads";

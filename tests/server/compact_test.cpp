@@ -7,6 +7,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <utility>
+#include <vector>
 #include <glm/gtc/quaternion.hpp>
 
 #include "inbetween/demo_rig.h"
@@ -110,6 +113,65 @@ TEST_F(CompactTest, DecodedFramesAreWithinTheBoundsOfTheReferencePose) {
       EXPECT_NEAR(frame->floats[i], pose.floats[i], kPositionTolerance);
     }
   }
+}
+
+// On a pool of two threads the frames no delta pass needs are encoded on the pool, each thread
+// with its own buffers and scratch (Server::Impl::encode_pending); those of an acknowledging
+// client stay on the I/O thread. Both kinds, at many distinct clip times a tick, decode to within
+// the codec's bounds of the reference pose, and every stream is whole and in order.
+TEST(CompactThreads, FramesEncodedOnTheWorkerPoolAreWithinTheBoundsOfTheReferencePose) {
+  server::ServerConfig config = test_config();
+  config.threads = 2;
+  TestServer server(demo_and_rig(), config);
+  const Asset rig = make_test_asset("Rig");
+  std::vector<client::Client> clients;
+  for (const bool acks : {false, true}) {
+    client::ClientOptions options;
+    options.client_name = acks ? "acks" : "no acks";
+    options.connect_timeout = 3s;
+    options.request_timeout = 3s;
+    options.acknowledge_compact_frames = acks;
+    Result<client::Client> c = client::Client::connect(server.address(), options);
+    ASSERT_TRUE(c.ok()) << c.error().message;
+    clients.push_back(std::move(*c));
+    for (int i = 0; i < 8; ++i) {
+      client::SubscribeOptions sub;
+      sub.clip = "Rig/move";
+      sub.start_time_s = 0.037 * i;
+      sub.rate = 0.5f + 0.25f * float(i % 4);
+      sub.encoding = client::Encoding::kCompact;
+      ASSERT_TRUE(clients.back().subscribe(sub).ok());
+    }
+  }
+  std::map<std::pair<int, std::uint32_t>, std::uint64_t> last_sequence;
+  for (int n = 0; n < 160; ++n) {
+    const int which = n % 2;
+    std::optional<client::Frame> frame = next_frame(clients[std::size_t(which)]);
+    ASSERT_TRUE(frame);
+    const client::SubscriptionInfo& info = *frame->subscription;
+    const auto key = std::make_pair(which, info.id);
+    if (last_sequence.count(key)) {
+      ASSERT_GT(frame->sequence, last_sequence[key]);
+    }
+    last_sequence[key] = frame->sequence;
+    const protocol::CompactScheme& scheme = *info.compact;
+    const double rotation_bound =
+        protocol::rotation_error_bound_rad(scheme.rotation_bits) + 2.0 * kRotationTolerance;
+    const Pose pose = reference_pose(rig.clips[0], rig.skeleton, frame->clip_time_s);
+    ASSERT_EQ(frame->local.size(), 4u);
+    for (std::size_t j = 0; j < 4; ++j) {
+      EXPECT_LE(angle_between_rad(frame->local[j].rotation, pose.local[j].rotation),
+                rotation_bound)
+          << "joint " << j;
+      for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(frame->local[j].translation[a], pose.local[j].translation[a],
+                    protocol::axis_error_bound(scheme.translation[j], scheme.translation_bits) +
+                        kPositionTolerance)
+            << "joint " << j;
+      }
+    }
+  }
+  EXPECT_EQ(last_sequence.size(), 16u);
 }
 
 TEST_F(CompactTest, SubscribersOfOneFrameEachGetItWithTheirOwnIdAndSequence) {

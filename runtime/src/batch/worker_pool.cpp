@@ -67,7 +67,7 @@ void process(WorkerPool::Work& work, std::size_t home) {
     const std::size_t begin = chunk * work.chunk_units;
     const std::size_t end = std::min(begin + work.chunk_units, work.total_units);
     if (work.function != nullptr) {
-      work.function(work.function_context, begin, end);
+      work.function(work.function_context, begin, end, home);
       continue;
     }
     if (work.model != nullptr) {

@@ -104,15 +104,18 @@ class TickEvaluator {
 
   std::size_t threads() const;
 
-  // Runs fn(begin, end) over [0, units) in chunks on the same threads as a pass, and returns when
-  // every unit is done: the tick's other parallel work (socket writes). fn must not throw.
+  // Runs fn(begin, end, thread) over [0, units) in chunks on the same threads as a pass, and
+  // returns when every unit is done: the tick's other parallel work (encoding, socket writes).
+  // thread < threads() names the thread running the chunk (0: the caller), for per-thread
+  // scratch. fn must not throw.
   template <class Fn>
   void for_each_chunk(std::size_t units, Fn& fn) {
-    run_chunks(units, [](void* f, std::size_t begin, std::size_t end) {
-      (*static_cast<Fn*>(f))(begin, end);
+    run_chunks(units, [](void* f, std::size_t begin, std::size_t end, std::size_t thread) {
+      (*static_cast<Fn*>(f))(begin, end, thread);
     }, &fn);
   }
-  void run_chunks(std::size_t units, void (*fn)(void*, std::size_t, std::size_t), void* context);
+  void run_chunks(std::size_t units,
+                  void (*fn)(void*, std::size_t, std::size_t, std::size_t), void* context);
 
   struct Impl;
 

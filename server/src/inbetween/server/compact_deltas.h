@@ -153,6 +153,11 @@ class CompactDeltas {
   // plan.acking are looked at (every other one keeps its key frame). plan must stay unchanged
   // until release_frames().
   void choose_bases(TickPlan& plan, SubscriptionTable& table, std::uint64_t tick);
+  // Whether encode_group() wants group's integers (an acknowledging member may base a delta on
+  // them): such a group is encoded on the I/O thread, the others may go to the worker pool.
+  bool keeps(std::uint32_t group) const {
+    return plan_ != nullptr && group < groups_.size() && groups_[group].keep;
+  }
   // Right after group's key frame was encoded from quantized (its frame joints' integers, fields
   // its fields): keeps them (when an acknowledging member may base a later delta on them) and
   // encodes the group's deltas, out of pool and frames.

@@ -35,11 +35,14 @@ class WorkerPool {
   // (validate()). One run at a time: run() must not be called from two threads at once.
   void run(const SampleJob& job);
   void run(const LocalToModelJob& job);
-  // Runs fn(context, begin, end) over the units [0, units) in chunks across the pool, the same
-  // way, and returns when every unit is done: other per-tick work a caller spreads over the same
-  // threads (the server's socket writes). fn must not throw; units ≤ 16 × thread_count() gives
-  // each unit a chunk of its own.
-  using ChunkFunction = void (*)(void* context, std::size_t begin, std::size_t end);
+  // Runs fn(context, begin, end, thread) over the units [0, units) in chunks across the pool,
+  // the same way, and returns when every unit is done: other per-tick work a caller spreads over
+  // the same threads (the server's encoding and socket writes). thread (0: the caller, else
+  // 1 … thread_count() − 1) says which thread runs the chunk, for scratch of its own: no two
+  // chunks of one thread run at once. fn must not throw; units ≤ 16 × thread_count() gives each
+  // unit a chunk of its own.
+  using ChunkFunction = void (*)(void* context, std::size_t begin, std::size_t end,
+                                 std::size_t thread);
   void run(std::size_t units, ChunkFunction fn, void* context);
 
   // Internal: what one run shares with the workers.
