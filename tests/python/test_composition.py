@@ -104,7 +104,15 @@ class CompositionTest(unittest.TestCase):
                               "curve": "smoothstep"})
             self.assertEqual(fade.layers[0]["fade"]["from"], 1.0)
             self.assertEqual(fade.layers[1]["fade"]["to"], 0.0)
-            frames = [f for f in client.frames(count=40) if f.tick >= fade.tick]
+            # 30 frames from the change on (a slow reader, under a sanitizer, may still have a
+            # backlog of earlier ones to read first).
+            frames = []
+            for f in client.frames(count=400):
+                if f.tick >= fade.tick:
+                    frames.append(f)
+                if len(frames) == 30:
+                    break
+            self.assertEqual(len(frames), 30)
             self.assertGreater(frames[-1].clip_time, t0 + 0.2)
             self.assert_frames_equal_sample(frames, fade.layers)
 
