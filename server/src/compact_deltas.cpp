@@ -16,18 +16,10 @@ constexpr std::size_t kMinEntries = 16;
 // An entry's bookkeeping: the Entry and two slots of the key index.
 constexpr std::size_t kEntryOverheadBytes = 64;
 
-std::uint64_t mix(std::uint64_t h, std::uint64_t v) {
-  h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
-  h ^= h >> 30;
-  h *= 0xbf58476d1ce4e5b9ull;
-  h ^= h >> 27;
-  return h;
-}
-
 std::uint64_t hash_of(const QuantizedKey& key) {
-  return mix(mix(mix(std::uint64_t(std::uintptr_t(key.clip)), key.clip_time_bits),
-                 std::uint64_t(std::uintptr_t(key.scheme))),
-             key.joints_hash);
+  std::uint64_t h = hash_mix(std::uint64_t(std::uintptr_t(key.clip)), key.clip_time_bits);
+  h = hash_mix(h, std::uint64_t(std::uintptr_t(key.scheme)));
+  return hash_mix(h, key.joints_hash);
 }
 
 bool same_integers(std::span<const protocol::QuantizedJoint> a,
@@ -206,7 +198,7 @@ void CompactDeltas::encode_group(std::uint32_t group, const FrameFields& fields,
   assert(fields.compact != nullptr && quantized.size() == fields.compact->joint_count());
   std::uint64_t joints_hash = g.all_joints ? 1 : 2;
   if (!g.all_joints) {
-    for (const std::uint32_t j : *g.joints) joints_hash = mix(joints_hash, j);
+    for (const std::uint32_t j : *g.joints) joints_hash = hash_mix(joints_hash, j);
   }
   std::uint64_t time_bits;
   std::memcpy(&time_bits, &g.clip_time_s, sizeof time_bits);

@@ -47,15 +47,6 @@ bool SubscriptionTable::remove(SubscriptionRef ref) {
 
 namespace {
 
-std::uint64_t mix(std::uint64_t h, std::uint64_t v) {
-  // A 64-bit multiplicative mix (splitmix64's finaliser) over an FNV-style combination.
-  h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
-  h ^= h >> 30;
-  h *= 0xbf58476d1ce4e5b9ull;
-  h ^= h >> 27;
-  return h;
-}
-
 std::uint64_t bits_of(double d) {
   std::uint64_t u;
   std::memcpy(&u, &d, sizeof u);
@@ -131,18 +122,18 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
     // A composition's frames report its own time line; each layer maps it onto its clip.
     const double clip_time_s =
         sub->composition ? time_s : sampled_time(*sub->clip->prepared, time_s, sub->loop);
-    std::uint64_t h =
-        mix(mix(mix(std::uint64_t(std::uintptr_t(sub->clip.get())), bits_of(clip_time_s)),
-                std::uint64_t(sub->space)),
-            std::uint64_t(std::uintptr_t(sub->compact.get())) ^ sub->requested_joints.size());
+    const auto address = [](const void* p) { return std::uint64_t(std::uintptr_t(p)); };
+    std::uint64_t h = hash_mix(address(sub->clip.get()), bits_of(clip_time_s));
+    h = hash_mix(h, std::uint64_t(sub->space));
+    h = hash_mix(h, address(sub->compact.get()) ^ sub->requested_joints.size());
     // Every joint: the clip says which (and the joints, a heap array of their own per
     // subscription, stay out of the cache).
     if (!sub->requested_joints.empty()) {
-      for (const std::uint32_t j : sub->joints) h = mix(h, j);
+      for (const std::uint32_t j : sub->joints) h = hash_mix(h, j);
     }
-    if (sub->solo()) h = mix(h, std::uint64_t(std::uintptr_t(sub)));
+    if (sub->solo()) h = hash_mix(h, std::uint64_t(std::uintptr_t(sub)));
     if (!sub->clip->events.empty() && sub->chain.live) {
-      h = mix(mix(h, bits_of(sub->chain.time_s)), bits_of(time_s));
+      h = hash_mix(hash_mix(h, bits_of(sub->chain.time_s)), bits_of(time_s));
     }
     std::size_t i = std::size_t(h) & mask;
     std::uint32_t group = 0;

@@ -36,6 +36,16 @@
 
 namespace inbetween::server {
 
+// One step of the hashes the plan groups frames by and the delta cache keys integers by: a 64-bit
+// multiplicative mix (splitmix64's finaliser) over an FNV-style combination.
+inline std::uint64_t hash_mix(std::uint64_t h, std::uint64_t v) {
+  h ^= v + 0x9e3779b97f4a7c15ull + (h << 6) + (h >> 2);
+  h ^= h >> 30;
+  h *= 0xbf58476d1ce4e5b9ull;
+  h ^= h >> 27;
+  return h;
+}
+
 // What one subscription costs the server's budgets (ServerConfig::max_joints_per_tick, …).
 struct SubscriptionCost {
   double joints_per_tick = 0;
