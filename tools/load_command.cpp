@@ -110,8 +110,10 @@ void run(const LoadArgs& args_in) {
     start = comma + 1;
   }
   const bool terminal = isatty(STDERR_FILENO) != 0;
-  auto progress = [&](const load::Progress& p) {
-    if (!terminal) return;
+  // Only a terminal gets a progress line: without one the generator skips the work of a report
+  // (a percentile over the last second's frames) that would compete with what it measures.
+  std::function<void(const load::Progress&)> progress;
+  if (terminal) progress = [](const load::Progress& p) {
     std::fprintf(stderr, "\r%6.1f s  %9.0f frames/s  dropped %llu  p99 %.2f ms   ", p.elapsed_s,
                  p.frames_per_second, (unsigned long long)p.dropped, p.latency_p99_ms);
     std::fflush(stderr);

@@ -443,6 +443,27 @@ asio::awaitable<bool> open_connection(Connection& connection, const tcp::resolve
   co_return true;
 }
 
+// Room for every latency the window will bring, claimed and touched before it opens. A vector
+// that doubled mid-run would copy megabytes and fault in fresh pages on a receiving thread, and at
+// 10,000 subscriptions that stall (tens of milliseconds, both threads at once, as they fill at the
+// same rate) was the worst latency measured, and took the CPU the server's own threads wanted.
+void reserve_latencies(const LoadOptions& options,
+                       const std::vector<std::unique_ptr<Connection>>& connections,
+                       Measurement& m) {
+  for (Tally& tally : m.tallies) {
+    const std::lock_guard lock(tally.mutex);  // its thread writes its connections' counters
+    double frames = 0.0;
+    for (const auto& c : connections) {
+      if (&c->tally() != &tally) continue;
+      for (const SubscriptionCounters& s : c->subscriptions()) frames += s.send_hz * options.seconds;
+    }
+    const auto wanted = std::size_t(frames * 1.05) + 1024;
+    const std::size_t kept = tally.latencies_ms.size();
+    tally.latencies_ms.resize(kept + wanted);  // writes every page now, not one a frame later
+    tally.latencies_ms.resize(kept);
+  }
+}
+
 // The control coroutine, on the first receiving thread: connects (connection c on thread
 // c mod threads), subscribes, measures the window and collects the server's figures.
 asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
@@ -510,6 +531,7 @@ asio::awaitable<void> run(const LoadOptions& options, Measurement& m,
     co_return;
   }
 
+  reserve_latencies(options, connections, m);
   const std::int64_t start = now_ns() + std::int64_t(options.warmup_s * 1e9);
   const std::int64_t end = start + std::int64_t(options.seconds * 1e9);
   m.window_end_ns.store(end);
