@@ -95,6 +95,25 @@ void BM_EncodeFloat32Frame(benchmark::State& state) {
   state.counters["bytes"] = double(b.GetSize());
 }
 
+// The same frame when the sampler writes its transforms into the message (the server's Float32
+// path, begin_pose_frame): what is left of the encoder, the frame around the transforms. The
+// sampler's own stores are the same either way, so they are not counted here.
+void BM_EncodeFloat32FrameInPlace(benchmark::State& state) {
+  const std::size_t joints = walk().poses[0].size();
+  flatbuffers::FlatBufferBuilder b(4096);
+  std::uint64_t i = 0;
+  for (auto _ : state) {
+    b.Clear();
+    const protocol::PoseFrameInPlace frame = protocol::begin_pose_frame(b, joints);
+    benchmark::DoNotOptimize(frame.transforms.data());
+    protocol::end_pose_frame(b, {1, i, i, 0, 0.0}, frame, {});
+    benchmark::DoNotOptimize(b.GetBufferPointer());
+    ++i;
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["bytes"] = double(b.GetSize());
+}
+
 // Quantising and encoding a key frame (what the server does once per shared frame).
 void BM_EncodeCompactKeyFrame(benchmark::State& state) {
   const Walk& w = walk();
@@ -208,6 +227,7 @@ void BM_SixtyRotatingJoints(benchmark::State& state) {
 BENCHMARK(BM_CopyFloat32Frame);
 BENCHMARK(BM_CopyAndPatchHeader);
 BENCHMARK(BM_EncodeFloat32Frame);
+BENCHMARK(BM_EncodeFloat32FrameInPlace);
 BENCHMARK(BM_EncodeCompactKeyFrame);
 BENCHMARK(BM_EncodeCompactDelta);
 BENCHMARK(BM_DecodeFloat32Frame);

@@ -125,6 +125,22 @@ void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeade
   finish_envelope(builder, 0, finish_pose_frame(builder, header, local, {}, floats_offset, fields));
 }
 
+PoseFrameInPlace begin_pose_frame(flatbuffers::FlatBufferBuilder& builder,
+                                  std::size_t joint_count) {
+  Transform* out = nullptr;
+  const auto local = builder.CreateUninitializedVectorOfStructs(joint_count, &out);
+  // The builder's bytes become runtime transforms: an implicit-lifetime type of the wire layout.
+  return {local, {reinterpret_cast<inbetween::Transform*>(out), joint_count}};
+}
+
+void end_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeader& header,
+                    const PoseFrameInPlace& frame, std::span<const float> floats,
+                    HeaderFields fields) {
+  const auto floats_offset = float_vector(builder, floats);
+  finish_envelope(builder, 0,
+                  finish_pose_frame(builder, header, frame.local, {}, floats_offset, fields));
+}
+
 void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeader& header,
                        std::span<const glm::mat4> model, std::span<const std::uint32_t> joints,
                        std::span<const float> floats, HeaderFields fields) {

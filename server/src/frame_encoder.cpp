@@ -68,6 +68,26 @@ void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, Buf
   record_patch(out);
 }
 
+void begin_shared_frame(std::size_t joint_count, std::size_t float_count, BufferPool& pool,
+                        InPlaceFrame& in_place) {
+  // Room for the whole frame, as encode_shared_frame() gives it: the builder never grows, so the
+  // transforms stay where the sampler is told to write them.
+  in_place.builder = flatbuffers::FlatBufferBuilder(
+      joint_count * sizeof(protocol::Transform) + float_count * sizeof(float) + 512, &pool);
+  in_place.frame = protocol::begin_pose_frame(in_place.builder, joint_count);
+}
+
+void end_shared_frame(InPlaceFrame& in_place, const FrameFields& fields,
+                      std::span<const float> floats, SharedFrame& out) {
+  assert(fields.compact == nullptr && fields.space == protocol::Space::Local && fields.all_joints &&
+         fields.extras == nullptr);
+  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s};
+  protocol::end_pose_frame(in_place.builder, header, in_place.frame, floats);
+  out.bytes = in_place.builder.Release();
+  in_place.frame = {};
+  record_patch(out);
+}
+
 void encode_shared_delta(const FrameFields& fields, std::span<const protocol::QuantizedJoint> pose,
                          std::span<const protocol::QuantizedJoint> base,
                          std::span<const float> floats, BufferPool& pool, SharedFrame& out) {

@@ -329,6 +329,18 @@ void Server::Impl::run_tick(std::uint64_t tick, Clock::time_point due_time,
   update_snapshot();
 }
 
+namespace {
+
+// A group whose frame the sampler can write straight into its message: Float32 in space Local,
+// every joint (the wire's layout is the sampler's), and nothing done to the pose after sampling
+// (a composition's blend, root motion) or added beside it (events).
+bool samples_in_place(const TickPlan::Group& g, const Subscription& leader) {
+  return !g.composition && g.compact == nullptr && g.space == protocol::Space::Local &&
+         g.all_joints && leader.root_motion == nullptr && g.clip->events.empty();
+}
+
+}  // namespace
+
 void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64_t tick,
                                 std::int64_t time_ns) {
   // Nothing has been delivered yet, so no connection has closed since the plan: every leader is
@@ -344,6 +356,8 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
   });
   instances.clear();
   first_instance.resize(count);
+  in_place_of.assign(count, 0);
+  std::size_t in_place_count = 0;
   for (std::size_t k = 0; k < count; ++k) {
     const TickPlan::Group& g = plan.groups[order[k]];
     Subscription* leader = scheduler.table().find(g.leader);
@@ -356,8 +370,17 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
     // A root-motion frame's model matrices are computed after its root is put in place
     // (put_root_in_place): the pass's own would be thrown away.
     const bool model_space = g.space == protocol::Space::Model && leader->root_motion == nullptr;
-    instances.push_back({g.clip->prepared.get(), &g.clip->skeleton(), &leader->state, g.time_s,
-                         g.loop, model_space});
+    TickEvaluator::Instance& instance = instances.emplace_back(TickEvaluator::Instance{
+        g.clip->prepared.get(), &g.clip->skeleton(), &leader->state, g.time_s, g.loop,
+        model_space});
+    if (samples_in_place(g, *leader)) {
+      if (in_place_count == in_place_frames.size()) in_place_frames.emplace_back();
+      InPlaceFrame& in_place = in_place_frames[in_place_count];
+      begin_shared_frame(g.clip->skeleton().joint_count(), g.clip->clip().float_count(),
+                         frame_pool, in_place);
+      instance.local_out = in_place.frame.transforms;
+      in_place_of[k] = std::uint32_t(++in_place_count);
+    }
   }
   evaluator.evaluate(instances);
   for (std::size_t k = 0; k < count; ++k) {
@@ -392,6 +415,11 @@ void Server::Impl::build_frames(std::size_t first, std::size_t last, std::uint64
     const FrameFields fields{tick,      time_ns,      g.clip_time_s, g.space,
                              *g.joints, g.all_joints, g.compact,     has_extras ? &extras : nullptr};
     group_frames[order[k]] = &frame;
+    if (in_place_of[k] != 0) {
+      assert(!has_extras);
+      end_shared_frame(in_place_frames[in_place_of[k] - 1], fields, pose.floats, frame);
+      continue;
+    }
     if (!has_extras && !(g.compact != nullptr && compact_deltas.keeps(order[k]))) {
       // Encoded on the pool below: its pose and fields point at nothing this loop reuses.
       pending_encodes.push_back({pose, fields, &frame});

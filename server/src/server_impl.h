@@ -412,6 +412,10 @@ struct Server::Impl final : ConnectionHost {
   std::vector<TickEvaluator::Instance> instances;
   // Where each group's instances start (a composition has one per layer).
   std::vector<std::size_t> first_instance;
+  // The frames sampled straight into their messages (samples_in_place), and which is each
+  // group's (1 + its index; 0: none). Grow-only.
+  std::vector<InPlaceFrame> in_place_frames;
+  std::vector<std::uint32_t> in_place_of;
   // The connections with frames to write this tick (deliver_frames).
   std::vector<Connection*> writable;
   // The frame of each group of the plan, while the tick delivers them.

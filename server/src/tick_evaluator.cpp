@@ -79,6 +79,7 @@ struct TickEvaluator::Impl {
     std::size_t floats = 0, float_count = 0;
     std::size_t model = 0;
     bool model_space = false;
+    Transform* local_out = nullptr;  // the instance's local_out, if it had one
   };
   std::vector<Slot> slots;
   std::vector<Transform> local;
@@ -116,7 +117,9 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
     slot.floats = float_total;
     slot.model = model_total;
     slot.model_space = instance.model_space;
-    local_total += slot.joints;
+    assert(instance.local_out.empty() || instance.local_out.size() == slot.joints);
+    slot.local_out = instance.local_out.empty() ? nullptr : instance.local_out.data();
+    if (slot.local_out == nullptr) local_total += slot.joints;
     float_total += slot.float_count;
     if (instance.model_space) model_total += slot.joints;
   }
@@ -137,7 +140,9 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
     s.context = &instance.state->impl_->context;
     s.time_s = instance.time_s;
     s.loop = instance.loop;
-    s.local = std::span<Transform>(m.local).subspan(slot.local, slot.joints);
+    s.local = slot.local_out != nullptr
+                  ? std::span<Transform>(slot.local_out, slot.joints)
+                  : std::span<Transform>(m.local).subspan(slot.local, slot.joints);
     s.floats = std::span<float>(m.floats).subspan(slot.floats, slot.float_count);
     if (slot.model_space) {
       m.model_instances.push_back({instance.skeleton, s.local,
@@ -156,6 +161,7 @@ void TickEvaluator::evaluate(std::span<const Instance> instances) {
 
 std::span<const Transform> TickEvaluator::local(std::size_t i) const {
   const Impl::Slot& slot = impl_->slots[i];
+  if (slot.local_out != nullptr) return {slot.local_out, slot.joints};
   return std::span<const Transform>(impl_->local).subspan(slot.local, slot.joints);
 }
 

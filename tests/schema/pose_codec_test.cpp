@@ -88,6 +88,48 @@ TEST(EncodePoseFrame, SelectedJointsAndNoFloatsMatchThe1_2Server) {
   EXPECT_EQ(bytes_of(w), bytes_of(b));
 }
 
+TEST(EncodePoseFrame, TransformsWrittenInPlaceGiveTheOneStepEncodingsBytes) {
+  const FrameEventView event{"footstep", 0.5, 0};
+  const FrameExtras extras{nullptr, std::span(&event, 1)};
+  FrameHeader with_event = kHeader;
+  with_event.extras = &extras;
+  for (const std::size_t n : {std::size_t(1), std::size_t(58)}) {
+    const auto pose = random_pose(n, std::uint32_t(10 + n));
+    const std::vector<float> no_floats, two_floats{0.5f, 2.0f};
+    for (const std::vector<float>& floats : {no_floats, two_floats}) {
+      for (const FrameHeader& header : {kHeader, with_event}) {
+        flatbuffers::FlatBufferBuilder one_step;
+        encode_pose_frame(one_step, header, std::span<const inbetween::Transform>(pose), {},
+                          floats);
+        flatbuffers::FlatBufferBuilder in_place(n * sizeof(Transform) + 512);
+        const PoseFrameInPlace frame = begin_pose_frame(in_place, n);
+        ASSERT_EQ(frame.transforms.size(), n);
+        // As a sampler would: each joint's fields written where the message keeps them.
+        for (std::size_t k = 0; k < n; ++k) {
+          frame.transforms[k].translation = pose[k].translation;
+          frame.transforms[k].rotation = pose[k].rotation;
+          frame.transforms[k].scale = pose[k].scale;
+        }
+        end_pose_frame(in_place, header, frame, floats);
+        EXPECT_EQ(bytes_of(in_place), bytes_of(one_step)) << n << " joints";
+        if (header.extras == nullptr) {
+          EXPECT_EQ(bytes_of(in_place), frame_as_1_2_server_built_it(header, pose, {}, floats));
+        }
+        const Bytes message = bytes_of(in_place);
+        const auto envelope = verify_envelope(message);
+        ASSERT_TRUE(envelope.ok()) << envelope.error().message;
+        const PoseFrame* decoded = (*envelope)->message_as_PoseFrame();
+        ASSERT_NE(decoded, nullptr);
+        ASSERT_EQ(decoded->local()->size(), n);
+        const inbetween::Transform last = from_wire(*decoded->local()->Get(std::uint32_t(n - 1)));
+        EXPECT_EQ(last.translation, pose[n - 1].translation);
+        EXPECT_EQ(last.rotation, pose[n - 1].rotation);
+        EXPECT_EQ(last.scale, pose[n - 1].scale);
+      }
+    }
+  }
+}
+
 TEST(EncodePoseFrame, ModelSpaceMatchesThe1_2Server) {
   std::vector<glm::mat4> model;
   for (const auto& t : random_pose(12, 3)) model.push_back(to_matrix(t));

@@ -8,9 +8,12 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
+#include "inbetween/demo_rig.h"
 #include "inbetween/server/frame_encoder.h"
+#include "inbetween/server/tick_evaluator.h"
 
 namespace inbetween::server {
 namespace {
@@ -102,6 +105,57 @@ TEST(SharedFrame, ASelectionOfJointsIsEncodedInItsOrder) {
   for (std::size_t k = 0; k < 3; ++k) {
     EXPECT_EQ(local->Get(flatbuffers::uoffset_t(k))->translation().x(),
               pose[joints[k]].translation.x);
+  }
+}
+
+// The tick's fast path: the sampler writes a Float32 frame's transforms into the message itself
+// (begin_shared_frame, TickEvaluator::Instance::local_out). Each in-place instance is paired in
+// the same pass with one sampled into the evaluator's own buffer at the same time and encoded
+// the usual way; the frames must be the same bytes, so every field was written (the message's
+// transforms start as NaN) and nothing else moved.
+TEST(SharedFrame, AFrameSampledIntoItsMessageIsTheFrameEncodedFromTheSampledPose) {
+  const Asset demo = demo::make_demo_asset();
+  ASSERT_FALSE(demo.clips.empty());
+  const Clip& clip = demo.clips[0];
+  Result<std::shared_ptr<const PreparedClip>> prepared = prepare_clip(clip, demo.skeleton);
+  ASSERT_TRUE(prepared.ok()) << prepared.error().message;
+  const std::size_t joints = demo.skeleton.joint_count();
+  constexpr std::size_t kPairs = 24;  // enough that both threads take some of each kind
+  std::vector<InstanceState> states(2 * kPairs);
+  for (InstanceState& state : states) state.prepare(**prepared);
+  BufferPool pool, heads;
+  SharedFramePool frames;
+  std::vector<InPlaceFrame> in_place(kPairs);
+  std::vector<TickEvaluator::Instance> instances;
+  for (std::size_t p = 0; p < kPairs; ++p) {
+    const double t = clip.start_time() + clip.duration() * (double(p) * 0.097 + 0.013);
+    instances.push_back({prepared->get(), &demo.skeleton, &states[2 * p], t, LoopMode::kLoop});
+    begin_shared_frame(joints, clip.float_count(), pool, in_place[p]);
+    ASSERT_EQ(in_place[p].frame.transforms.size(), joints);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (Transform& x : in_place[p].frame.transforms) {
+      x = {{nan, nan, nan}, {nan, nan, nan, nan}, {nan, nan, nan}};
+    }
+    TickEvaluator::Instance into_message{prepared->get(), &demo.skeleton, &states[2 * p + 1], t,
+                                         LoopMode::kLoop};
+    into_message.local_out = in_place[p].frame.transforms;
+    instances.push_back(into_message);
+  }
+  TickEvaluator evaluator(2);
+  evaluator.evaluate(instances);
+  for (std::size_t p = 0; p < kPairs; ++p) {
+    const FrameFields fields{7, 8, instances[2 * p].time_s, protocol::Space::Local, {}, true};
+    SharedFrame& usual = frames.acquire();
+    encode_shared_frame({evaluator.local(2 * p), {}, evaluator.floats(2 * p)}, fields, pool, {},
+                        usual);
+    EXPECT_EQ(evaluator.local(2 * p + 1).data(), in_place[p].frame.transforms.data());
+    SharedFrame& sampled_in_place = frames.acquire();
+    end_shared_frame(in_place[p], fields, evaluator.floats(2 * p + 1), sampled_in_place);
+    EXPECT_EQ(concat(sampled_in_place.head_for(3, 1, heads), sampled_in_place.tail_view()),
+              concat(usual.head_for(3, 1, heads), usual.tail_view()))
+        << "pair " << p;
+    usual.release();
+    sampled_in_place.release();
   }
 }
 

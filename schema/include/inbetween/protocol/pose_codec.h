@@ -96,6 +96,22 @@ void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeade
                        std::span<const std::uint32_t> joints, std::span<const float> floats,
                        HeaderFields fields = HeaderFields::kPatchable);
 
+// The same frame in two steps, for a sampler that writes the transforms straight into the
+// message: begin_pose_frame() places the vector of joint_count transforms (the first thing a
+// float32 frame's encoding writes) and returns where it is, as runtime transforms (the layout is
+// the wire's: wire.h checks it); the caller fills every one, then end_pose_frame() writes the
+// rest. The bytes are encode_pose_frame()'s for the same pose, with every joint sent. The builder
+// must not grow in between (give it room for the whole frame): growing moves the transforms.
+struct PoseFrameInPlace {
+  flatbuffers::Offset<flatbuffers::Vector<const Transform*>> local;
+  std::span<inbetween::Transform> transforms;
+};
+PoseFrameInPlace begin_pose_frame(flatbuffers::FlatBufferBuilder& builder,
+                                  std::size_t joint_count);
+void end_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeader& header,
+                    const PoseFrameInPlace& frame, std::span<const float> floats,
+                    HeaderFields fields = HeaderFields::kPatchable);
+
 // Space Model: frame entry k is the affine part of model[joints[k]] (or model[k] when joints is
 // empty); each matrix's bottom row is dropped (it must be 0, 0, 0, 1).
 void encode_pose_frame(flatbuffers::FlatBufferBuilder& builder, const FrameHeader& header,

@@ -77,6 +77,17 @@ const char* space_name(Space space);
 
 // Wire ↔ runtime conversions. Quaternions keep their x, y, z, w components as they are. Inline:
 // the server converts every joint of every frame.
+// A runtime transform is a wire Transform byte for byte (translation, rotation x y z w, scale:
+// ten floats), so a sampler can write the wire's (begin_pose_frame() in pose_codec.h).
+static_assert(sizeof(inbetween::Transform) == sizeof(protocol::Transform) &&
+              alignof(inbetween::Transform) <= alignof(protocol::Transform));
+static_assert(offsetof(inbetween::Transform, translation) == 0 &&
+              offsetof(inbetween::Transform, rotation) == 3 * sizeof(float) &&
+              offsetof(inbetween::Transform, scale) == 7 * sizeof(float));
+static_assert(sizeof(glm::quat) == 4 * sizeof(float) && offsetof(glm::quat, x) == 0 &&
+              offsetof(glm::quat, y) == sizeof(float) &&
+              offsetof(glm::quat, w) == 3 * sizeof(float));
+
 inline protocol::Transform to_wire(const inbetween::Transform& t) {
   return protocol::Transform(Vec3(t.translation.x, t.translation.y, t.translation.z),
                              Quat(t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w),

@@ -90,12 +90,16 @@ class TickEvaluator {
     LoopMode loop = LoopMode::kClamp;
     // Also compute model-space matrices (local_to_model) for this instance.
     bool model_space = false;
+    // Where to write the local pose (one transform per joint), when not the evaluator's own
+    // buffer: a frame's wire transforms (protocol::begin_pose_frame). Not owned.
+    std::span<Transform> local_out = {};
   };
 
   // Samples every instance in one pass. The outputs below stay valid until the next evaluate().
   void evaluate(std::span<const Instance> instances);
 
-  // Outputs of instance i of the last pass: a local transform per skeleton joint, the clip's
+  // Outputs of instance i of the last pass: a local transform per skeleton joint (in its
+  // local_out when it had one), the clip's
   // floats (morph weights, properties), and model matrices (model_space instances only, else
   // empty).
   std::span<const Transform> local(std::size_t i) const;

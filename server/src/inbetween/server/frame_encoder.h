@@ -48,6 +48,20 @@ struct FrameFields {
 void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, BufferPool& pool,
                          std::span<protocol::QuantizedJoint> quantized, SharedFrame& out);
 
+// The same encoding in two steps, for a Float32 frame of every joint in space Local with no extras
+// (the common case, where the wire's layout is the sampler's): begin_shared_frame() lays out the
+// frame's transforms in a buffer of pool and says where (in_place.frame.transforms: the span to
+// sample into), end_shared_frame() writes the rest around what was sampled there and moves the
+// bytes into out. The pose is never copied: the sampler wrote the wire structs.
+struct InPlaceFrame {
+  flatbuffers::FlatBufferBuilder builder;
+  protocol::PoseFrameInPlace frame;
+};
+void begin_shared_frame(std::size_t joint_count, std::size_t float_count, BufferPool& pool,
+                        InPlaceFrame& in_place);
+void end_shared_frame(InPlaceFrame& in_place, const FrameFields& fields,
+                      std::span<const float> floats, SharedFrame& out);
+
 // (1.3) The Compact delta of the same frame (fields.compact set; pose: its integers, one per
 // frame joint) against base (the integers of an earlier frame, as many), with compact_base
 // present too (out.patch.compact_base_offset): every subscriber whose acknowledged base holds
