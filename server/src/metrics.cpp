@@ -128,6 +128,15 @@ std::string render_metrics(const ServerSnapshot& s) {
             s.frames_dropped);
   w.counter("inbetween_sent_bytes_total", "Bytes written to clients, every message included.",
             s.bytes_sent);
+  w.counter("inbetween_compact_delta_frames_total",
+            "Compact delta frames given to subscriptions that acknowledge frames.",
+            s.compact_delta_frames);
+  w.counter("inbetween_compact_delta_bodies_total",
+            "Compact delta bodies encoded for them (members with one base share one).",
+            s.compact_delta_bodies);
+  w.gauge("inbetween_compact_cached_frames",
+          "Compact frames whose integers are kept now as bases for deltas.",
+          double(s.compact_cached_frames));
   w.counter("inbetween_reloads_total", "Library files reloaded while serving.", s.reloads);
   w.counter("inbetween_reload_failures_total",
             "Library file reloads that failed (the previous version kept serving).",

@@ -36,6 +36,9 @@ ServerSnapshot distinct_snapshot() {
   s.refused_connections = 1015;
   s.refused_subscriptions = 1016;
   s.joints_per_tick = 1017.25;
+  s.compact_delta_frames = 1018;
+  s.compact_delta_bodies = 1019;
+  s.compact_cached_frames = 1020;
   s.errors_sent[std::size_t(protocol::ErrorCode::MalformedMessage)] = 3;
   s.errors_sent[std::size_t(protocol::ErrorCode::UnknownClip)] = 7;
   s.tick_duration.observe(0.002);
@@ -101,6 +104,9 @@ TEST(RenderMetrics, FiguresMatchTheSnapshot) {
       {"inbetween_refused_connections_total", 1015},
       {"inbetween_refused_subscriptions_total", 1016},
       {"inbetween_joints_per_tick", 1017.25},
+      {"inbetween_compact_delta_frames_total", 1018},
+      {"inbetween_compact_delta_bodies_total", 1019},
+      {"inbetween_compact_cached_frames", 1020},
   };
   for (const auto& [name, value] : expected) {
     const std::optional<double> got = text.value(name);
