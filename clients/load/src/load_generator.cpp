@@ -457,7 +457,10 @@ void reserve_latencies(const LoadOptions& options,
       if (&c->tally() != &tally) continue;
       for (const SubscriptionCounters& s : c->subscriptions()) frames += s.send_hz * options.seconds;
     }
-    const auto wanted = std::size_t(frames * 1.05) + 1024;
+    // At most 256 MiB a thread up front (3.7 minutes of 10,000 subscriptions on two threads): a
+    // longer run grows the record as it goes, as every run did before.
+    constexpr double kMostUpFront = double(std::size_t(64) << 20);
+    const auto wanted = std::size_t(std::min(frames * 1.05 + 1024.0, kMostUpFront));
     const std::size_t kept = tally.latencies_ms.size();
     tally.latencies_ms.resize(kept + wanted);  // writes every page now, not one a frame later
     tally.latencies_ms.resize(kept);
