@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <bit>
 #include <cassert>
-#include <cstring>
 
 #include "inbetween/server/frame_encoder.h"
 #include "inbetween/server/shared_frame.h"
@@ -20,11 +19,6 @@ std::uint64_t hash_of(const QuantizedKey& key) {
   std::uint64_t h = hash_mix(std::uint64_t(std::uintptr_t(key.clip)), key.clip_time_bits);
   h = hash_mix(h, std::uint64_t(std::uintptr_t(key.scheme)));
   return hash_mix(h, key.joints_hash);
-}
-
-bool same_integers(std::span<const protocol::QuantizedJoint> a,
-                   std::span<const protocol::QuantizedJoint> b) {
-  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin());
 }
 
 }  // namespace
@@ -104,7 +98,7 @@ std::uint64_t QuantizedFrameCache::insert(const QuantizedKey& key,
   // An old entry is stored again rather than found: entries then leave in the order they came,
   // and expire() can drop them from the front.
   if (indexed >= first_ && indexed < next_ && entry(indexed).key == key &&
-      entry(indexed).tick + kMaxAgeTicks / 2 > tick && same_integers(find(indexed), joints)) {
+      entry(indexed).tick + kMaxAgeTicks / 2 > tick && std::ranges::equal(find(indexed), joints)) {
     return indexed;
   }
   const std::size_t offset = place(joints.size());
@@ -200,8 +194,7 @@ void CompactDeltas::encode_group(std::uint32_t group, const FrameFields& fields,
   if (!g.all_joints) {
     for (const std::uint32_t j : *g.joints) joints_hash = hash_mix(joints_hash, j);
   }
-  std::uint64_t time_bits;
-  std::memcpy(&time_bits, &g.clip_time_s, sizeof time_bits);
+  const auto time_bits = std::bit_cast<std::uint64_t>(g.clip_time_s);
   state.entry = cache_.insert({g.clip, time_bits, fields.compact, joints_hash}, quantized, tick_);
   for (std::uint32_t v = state.first_variant; v != kKeyFrame; v = variants_[v].next) {
     // Keeping this tick's integers may have evicted the base: those members get the key frame.

@@ -985,15 +985,19 @@ Status Server::Impl::renew(const std::string& peer_address, Subscription& sub) {
   if (!status) return status;
   sub.clip = std::move(next);
   sub.joints = std::move(joints);
-  if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
-  sub.acks.reset();  // the client drops its bases at the new Subscribed
   // The new version may cost more; it keeps serving (a reload refuses no one) but is charged.
-  charge(peer_address, sub.cost, -1);
-  sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(config.tick_hz));
-  charge(peer_address, sub.cost, +1);
+  rebind(peer_address, sub);
   if (!sub.composition) sub.state.prepare(*sub.clip->prepared);
   sub.start_tick = next_tick;
   return status;
+}
+
+void Server::Impl::rebind(const std::string& peer_address, Subscription& sub) {
+  if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
+  sub.acks.reset();  // its bases were frames of the old layout
+  charge(peer_address, sub.cost, -1);
+  sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(config.tick_hz));
+  charge(peer_address, sub.cost, +1);
 }
 
 std::optional<Refusal> Server::Impl::resolve_root_motion_of(Subscription& sub,
@@ -1171,11 +1175,7 @@ std::optional<Refusal> Server::Impl::change(const std::string& peer_address, Sub
         resolve_root_motion_of(sub, sub.clip.get());
     assert(!refusal);
   }
-  if (sub.compact) sub.compact = compact_scheme_for(sub, sub.clip);
-  sub.acks.reset();  // bases of the old layers' layout are not the new one's
-  charge(peer_address, sub.cost, -1);
-  sub.cost = cost_for(sub, *sub.clip, sub.schedule.send_hz(config.tick_hz));
-  charge(peer_address, sub.cost, +1);
+  rebind(peer_address, sub);
   return std::nullopt;
 }
 

@@ -11,12 +11,25 @@ namespace inbetween::server {
 
 namespace {
 
-// Room for a frame's root motion and events.
-std::size_t extras_bytes(const FrameFields& fields) {
-  if (fields.extras == nullptr) return 0;
-  std::size_t bytes = sizeof(protocol::RootMotion) + 8;
-  for (const protocol::FrameEventView& e : fields.extras->events) bytes += e.name.size() + 40;
-  return bytes;
+// A builder with room for a frame whose pose takes pose_bytes, its floats and its extras (root
+// motion and events; null: none), and the builder's scratch: it never grows, so its buffer moves
+// into the SharedFrame as it is (and a pose written into it stays where it was written).
+flatbuffers::FlatBufferBuilder frame_builder(std::size_t pose_bytes, std::size_t float_count,
+                                             const protocol::FrameExtras* extras,
+                                             BufferPool& pool) {
+  std::size_t extras_bytes = 0;
+  if (extras != nullptr) {
+    extras_bytes = sizeof(protocol::RootMotion) + 8;
+    for (const protocol::FrameEventView& e : extras->events) extras_bytes += e.name.size() + 40;
+  }
+  return flatbuffers::FlatBufferBuilder(
+      pose_bytes + float_count * sizeof(float) + extras_bytes + 512, &pool);
+}
+
+// The frame's scalars, with id and sequence 0 but stored (HeaderFields::kPatchable): every
+// subscriber's frame has this one layout, and head_for() patches them in a copy of the head.
+protocol::FrameHeader patchable_header(const FrameFields& fields) {
+  return {0, 0, fields.tick, fields.time_ns, fields.clip_time_s, fields.extras};
 }
 
 // Where head_for() patches out's bytes.
@@ -44,14 +57,9 @@ void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, Buf
   const std::size_t joint_bytes = fields.space == protocol::Space::Local
                                       ? sizeof(protocol::Transform)
                                       : sizeof(protocol::Affine);
-  // Big enough for the frame and the builder's scratch: it never grows, and the buffer moves
-  // into the SharedFrame as it is.
-  flatbuffers::FlatBufferBuilder b(
-      n * joint_bytes + pose.floats.size() * sizeof(float) + extras_bytes(fields) + 512, &pool);
-  // Id and sequence 0 but stored (HeaderFields::kPatchable): every subscriber's frame has this
-  // one layout, and head_for() patches the two fields in a copy of the head.
-  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s,
-                                     fields.extras};
+  flatbuffers::FlatBufferBuilder b =
+      frame_builder(n * joint_bytes, pose.floats.size(), fields.extras, pool);
+  const protocol::FrameHeader header = patchable_header(fields);
   const std::span<const std::uint32_t> joints =
       fields.all_joints ? std::span<const std::uint32_t>() : fields.joints;
   if (fields.compact != nullptr) {
@@ -70,10 +78,9 @@ void encode_shared_frame(const SampledPose& pose, const FrameFields& fields, Buf
 
 void begin_shared_frame(std::size_t joint_count, std::size_t float_count, BufferPool& pool,
                         InPlaceFrame& in_place) {
-  // Room for the whole frame, as encode_shared_frame() gives it: the builder never grows, so the
-  // transforms stay where the sampler is told to write them.
-  in_place.builder = flatbuffers::FlatBufferBuilder(
-      joint_count * sizeof(protocol::Transform) + float_count * sizeof(float) + 512, &pool);
+  // A frame sampled in place has no extras (end_shared_frame checks).
+  in_place.builder =
+      frame_builder(joint_count * sizeof(protocol::Transform), float_count, nullptr, pool);
   in_place.frame = protocol::begin_pose_frame(in_place.builder, joint_count);
 }
 
@@ -81,8 +88,7 @@ void end_shared_frame(InPlaceFrame& in_place, const FrameFields& fields,
                       std::span<const float> floats, SharedFrame& out) {
   assert(fields.compact == nullptr && fields.space == protocol::Space::Local && fields.all_joints &&
          fields.extras == nullptr);
-  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s};
-  protocol::end_pose_frame(in_place.builder, header, in_place.frame, floats);
+  protocol::end_pose_frame(in_place.builder, patchable_header(fields), in_place.frame, floats);
   out.bytes = in_place.builder.Release();
   in_place.frame = {};
   record_patch(out);
@@ -93,14 +99,12 @@ void encode_shared_delta(const FrameFields& fields, std::span<const protocol::Qu
                          std::span<const float> floats, BufferPool& pool, SharedFrame& out) {
   assert(fields.compact != nullptr && pose.size() == fields.compact->joint_count() &&
          base.size() == pose.size());
-  const std::size_t size_hint =
-      protocol::compact_stream_bytes(*fields.compact, pose, base) + floats.size() * sizeof(float) +
-      extras_bytes(fields) + 512;
-  flatbuffers::FlatBufferBuilder b(size_hint, &pool);
-  const protocol::FrameHeader header{0, 0, fields.tick, fields.time_ns, fields.clip_time_s,
-                                     fields.extras};
+  flatbuffers::FlatBufferBuilder b = frame_builder(
+      protocol::compact_stream_bytes(*fields.compact, pose, base), floats.size(), fields.extras,
+      pool);
   // Base sequence 0, stored (every delta stores compact_base): head_for() patches it.
-  protocol::encode_compact_pose_frame(b, header, *fields.compact, pose, floats, {0, base});
+  protocol::encode_compact_pose_frame(b, patchable_header(fields), *fields.compact, pose, floats,
+                                      {0, base});
   out.bytes = b.Release();
   record_patch(out);
   assert(out.patch.compact_base_offset != 0);

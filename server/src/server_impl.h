@@ -296,6 +296,9 @@ struct Server::Impl final : ConnectionHost {
   // What a subscription costs the budgets (a composition: the joints every layer samples).
   SubscriptionCost cost_for(const Subscription& sub, const LibraryClip& clip,
                             double send_hz) const;
+  // After sub's clip or layers changed (a reload, a ChangeComposition): its Compact scheme and
+  // its cost follow the new layout, and its acknowledged bases (frames of the old one) go.
+  void rebind(const std::string& peer_address, Subscription& sub);
   // The Pong stats: the last complete window, or the current one before any has completed.
   flatbuffers::Offset<protocol::ServerStats> build_stats(flatbuffers::FlatBufferBuilder& builder);
   // The answer to ListClips, for a connection and the NATS node alike: every clip, by name.

@@ -131,7 +131,7 @@ void TickScheduler::plan(std::uint64_t tick, double tick_hz, TickPlan& plan) {
     if (!sub->requested_joints.empty()) {
       for (const std::uint32_t j : sub->joints) h = hash_mix(h, j);
     }
-    if (sub->solo()) h = hash_mix(h, std::uint64_t(std::uintptr_t(sub)));
+    if (sub->solo()) h = hash_mix(h, address(sub));
     if (!sub->clip->events.empty() && sub->chain.live) {
       h = hash_mix(hash_mix(h, bits_of(sub->chain.time_s)), bits_of(time_s));
     }

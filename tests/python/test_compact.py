@@ -201,9 +201,8 @@ class CompactCrossCheck(unittest.TestCase):
 INBETWEEN = os.environ.get("INBETWEEN_BIN")
 
 
-@unittest.skipUnless(INBETWEEN, "INBETWEEN_BIN (the inbetween executable) is not set")
-class CompactAgainstTheServer(unittest.TestCase):
-    """`watch --encoding compact` of both clients against the real server (demo rig)."""
+class DemoServerTestCase(unittest.TestCase):
+    """A test against the real server, serving its demo rig on a free loopback port (address)."""
 
     def setUp(self):
         self.server = subprocess.Popen([INBETWEEN, "serve", "--listen", "127.0.0.1:0",
@@ -218,6 +217,11 @@ class CompactAgainstTheServer(unittest.TestCase):
     def tearDown(self):
         self.server.terminate()
         self.server.communicate(timeout=30)
+
+
+@unittest.skipUnless(INBETWEEN, "INBETWEEN_BIN (the inbetween executable) is not set")
+class CompactAgainstTheServer(DemoServerTestCase):
+    """`watch --encoding compact` of both clients against the real server (demo rig)."""
 
     def watch(self, client, encoding, count=30):
         out = subprocess.run([*client, "watch", "DemoRig/walk", "--server", self.address,
@@ -305,24 +309,10 @@ class RecordingProxy:
 
 
 @unittest.skipUnless(INBETWEEN, "INBETWEEN_BIN (the inbetween executable) is not set")
-class CompactDeltasFromTheServer(unittest.TestCase):
+class CompactDeltasFromTheServer(DemoServerTestCase):
     """One stream of the real server's deltas, decoded by both clients: the C++ client watches
     through a proxy (acknowledging every frame, so the server sends deltas) and the Python client
     decodes the bytes the proxy saw."""
-
-    def setUp(self):
-        self.server = subprocess.Popen([INBETWEEN, "serve", "--listen", "127.0.0.1:0",
-                                        "--log-level", "warn"],
-                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        line = self.server.stdout.readline()
-        if "listening on" not in line:
-            self.server.kill()
-            self.fail(f"server did not start: {line!r}")
-        self.address = line.split("listening on ")[1].split()[0]
-
-    def tearDown(self):
-        self.server.terminate()
-        self.server.communicate(timeout=30)
 
     def test_python_decodes_the_servers_deltas_to_the_cpp_clients_floats(self):
         proxy = RecordingProxy(self.address)

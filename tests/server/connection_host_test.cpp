@@ -261,6 +261,18 @@ class ConnectionHostTest : public ::testing::Test {
     return e->message_as_Subscribed();
   }
 
+  // After the connection ended: it left each of joins exactly once, held nothing, and its
+  // address was disconnected.
+  void expect_every_join_left_once(const std::vector<FakeHost::Join>& joins) {
+    const std::vector<SubscriptionRef> leaves = host_.leaves();
+    ASSERT_EQ(leaves.size(), joins.size());
+    for (const FakeHost::Join& join : joins) {
+      EXPECT_EQ(std::count(leaves.begin(), leaves.end(), join.ref), 1) << join.clip;
+    }
+    EXPECT_EQ(host_.held(), 0u);
+    EXPECT_EQ(host_.disconnected_peers(), std::vector<std::string>{"127.0.0.1"});
+  }
+
   FakeHost host_;
   asio::io_context io_{1};
   std::shared_ptr<server::Connection> connection_;
@@ -424,13 +436,7 @@ TEST_F(ConnectionHostTest, AClientThatHangsUpLeavesEveryJoinedSubscription) {
 
   client_.reset();  // the client closes its end
   ASSERT_TRUE(host_.wait_for([](const FakeHost& h) { return !h.disconnected_peers().empty(); }));
-  const std::vector<SubscriptionRef> leaves = host_.leaves();
-  ASSERT_EQ(leaves.size(), 3u);
-  for (const FakeHost::Join& join : joins) {
-    EXPECT_EQ(std::count(leaves.begin(), leaves.end(), join.ref), 1) << join.clip;
-  }
-  EXPECT_EQ(host_.held(), 0u);
-  EXPECT_EQ(host_.disconnected_peers(), std::vector<std::string>{"127.0.0.1"});
+  expect_every_join_left_once(joins);
 }
 
 TEST_F(ConnectionHostTest, CloseLeavesEveryJoinedSubscriptionOnceAndClosesTheSocket) {
@@ -445,14 +451,8 @@ TEST_F(ConnectionHostTest, CloseLeavesEveryJoinedSubscriptionOnceAndClosesTheSoc
   EXPECT_TRUE(connection_->closed());
   EXPECT_TRUE(client_->closed_by_peer());
   const std::vector<FakeHost::Join> joins = host_.joins();
-  const std::vector<SubscriptionRef> leaves = host_.leaves();
   ASSERT_EQ(joins.size(), 2u);
-  ASSERT_EQ(leaves.size(), 2u);
-  for (const FakeHost::Join& join : joins) {
-    EXPECT_EQ(std::count(leaves.begin(), leaves.end(), join.ref), 1) << join.clip;
-  }
-  EXPECT_EQ(host_.held(), 0u);
-  EXPECT_EQ(host_.disconnected_peers(), std::vector<std::string>{"127.0.0.1"});
+  expect_every_join_left_once(joins);
 }
 
 }  // namespace
