@@ -1,4 +1,4 @@
-// The batch sampler's own time mapping (runtime/src/batch/sample_job.cpp) must be map_time
+// The batch sampler's own time mapping (runtime/src/batch/sampling_steps.h) must be map_time
 // (clip.h) bit for bit: it skips fmod where it can prove the same result.
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 #include <random>
 
 #include "inbetween/clip.h"
-#include "layout.h"
+#include "sampling_steps.h"
 
 namespace inbetween::batch {
 namespace {

@@ -137,6 +137,43 @@ bool quantizable(LaneKind kind, Interpolation interpolation) {
   return kind == LaneKind::kQuat || interpolation != Interpolation::kNlerp;
 }
 
+// Float rotation blocks on a grid that SLERP may blend store each segment's θ² (Block::angles).
+bool stores_slerp_angles(const Block& b) {
+  return b.time_source == TimeSource::kGrid && !b.quantized && b.kind == LaneKind::kQuat &&
+         b.interpolation == Interpolation::kLinear;
+}
+
+// θ² of the segment from key k to key k + 1 of a rotation track, θ being half the rotation
+// between them, as the reference evaluator computes it: the keys' double-precision
+// normalisations, the second negated when their dot product is negative, and θ from atan2 of the
+// chord and the sum.
+float slerp_angle_squared(const Track& track, std::size_t k) {
+  double a[4], b[4];
+  for (auto [q, key] : {std::pair{a, k}, std::pair{b, k + 1}}) {
+    const std::span<const float> v = track.value(key);
+    for (int i = 0; i < 4; ++i) q[i] = v[std::size_t(i)];
+    const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int i = 0; i < 4; ++i) q[i] /= norm;
+  }
+  double dot = 0.0;
+  for (int i = 0; i < 4; ++i) dot += a[i] * b[i];
+  const double sign = dot < 0.0 ? -1.0 : 1.0;
+  double diff2 = 0.0, sum2 = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    diff2 += (sign * b[i] - a[i]) * (sign * b[i] - a[i]);
+    sum2 += (sign * b[i] + a[i]) * (sign * b[i] + a[i]);
+  }
+  const double theta = 2.0 * std::atan2(std::sqrt(diff2), std::sqrt(sum2));
+  return static_cast<float>(theta * theta);
+}
+
+// Values from one lane of a grid block's key row to the same lane of the next row: 1 or 2 for the
+// smallest blocks, else the lane count rounded up to a multiple of 4 (a 128-bit group), so that
+// an 11-track block pads one lane, not five. Kernel groups load whole vectors whatever the stride.
+std::size_t grid_lane_stride(std::size_t lanes) {
+  return lanes <= 2 ? std::bit_ceil(lanes) : (lanes + 3) / 4 * 4;
+}
+
 bool is_uniform(const std::vector<float>& times, double& step) {
   const std::size_t n = times.size();
   if (n < 2) return false;
@@ -200,6 +237,7 @@ class LayoutBuilder {
     layout_->float_count = clip_.float_count();
     layout_->start_s = clip_.start_time();
     layout_->duration_s = clip_.duration();
+    layout_->time_line = TimeLine::of(layout_->start_s, layout_->duration_s);
     layout_->id = next_clip_id.fetch_add(1, std::memory_order_relaxed);
     const std::span<const Transform> rest = skeleton_.rest_pose();
     rest_floats_.resize(joints_ * kTransformFloats);
@@ -327,10 +365,6 @@ class LayoutBuilder {
     grid.uniform = is_uniform(grid.times, step);
     grid.start_s = grid.times.front();
     grid.inv_step = grid.uniform ? 1.0 / step : 0.0;
-    grid.inv_dt.resize(times.size() > 1 ? times.size() - 1 : 0);
-    for (std::size_t k = 0; k + 1 < times.size(); ++k) {
-      grid.inv_dt[k] = 1.0 / (double(times[k + 1]) - double(times[k]));
-    }
     return grid;
   }
 
@@ -383,7 +417,7 @@ class LayoutBuilder {
       b.key_count = static_cast<std::int32_t>(max_keys);
       b.search_step = max_keys > 1 ? static_cast<std::int32_t>(std::bit_floor(max_keys - 1)) : 0;
       if (source == TimeSource::kGrid) {
-        b.lane_stride = static_cast<std::int32_t>(std::bit_ceil(count));
+        b.lane_stride = static_cast<std::int32_t>(grid_lane_stride(count));
         b.quantized = options_.quantize && quantizable(b.kind, b.interpolation);
       }
       for (int l = 0; l < kLanes; ++l) {
@@ -446,6 +480,7 @@ class LayoutBuilder {
       const std::size_t values =
           std::size_t(b.key_count) * std::size_t(b.rows) * std::size_t(b.lane_stride);
       floats = b.quantized ? param_floats(b) + (values + 1) / 2 : values;
+      if (stores_slerp_angles(b)) floats += std::size_t(b.key_count - 1) * std::size_t(b.lane_stride);
     }
     return floats;
   }
@@ -483,6 +518,10 @@ class LayoutBuilder {
       if (p.block.quantized) {
         fill_quantized_block(p, cursor);
       } else if (p.block.time_source == TimeSource::kGrid) {
+        if (stores_slerp_angles(p.block)) {
+          p.block.angles = cursor + std::size_t(p.block.key_count) *
+                                        std::size_t(p.block.rows) * std::size_t(p.block.lane_stride);
+        }
         fill_grid_block(p, cursor);
       } else {
         fill_free_block(p, cursor);
@@ -493,7 +532,7 @@ class LayoutBuilder {
   }
 
   // Row by row, lane by lane; padding lanes hold zeros (the identity rotation for quaternions, so
-  // no lane ever normalises a zero vector).
+  // no lane ever normalises a zero vector, and an angle of 0).
   void fill_grid_block(const PendingBlock& p, float* keys_out) const {
     const Block& b = p.block;
     const std::size_t keys = std::size_t(b.key_count);
@@ -515,6 +554,11 @@ class LayoutBuilder {
         for (int r = 0; r < b.rows; ++r) {
           keys_out[k * stride + std::size_t(r) * lanes + l] = rows[r];
         }
+      }
+      if (b.angles == nullptr) continue;
+      float* const angles = keys_out + keys * stride;
+      for (std::size_t k = 0; k + 1 < keys; ++k) {
+        angles[k * lanes + l] = slerp_angle_squared(*lane.track, k);
       }
     }
   }

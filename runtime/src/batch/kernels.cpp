@@ -32,6 +32,7 @@
 #include <cstring>
 
 #include "layout.h"
+#include "sampling_steps.h"
 
 HWY_BEFORE_NAMESPACE();
 namespace inbetween::batch::detail::HWY_NAMESPACE {
@@ -86,6 +87,16 @@ HWY_INLINE V Reciprocal(D d, V x) {
 #endif
 }
 
+// S(w) = sin(√w) / √w for w ∈ [0, (π/2)²], to 4.3e-9 (mpmath.chebyfit, near-minimax), by
+// Estrin's scheme.
+HWY_INLINE V Sinc(D d, V w) {
+  const V w2 = hn::Mul(w, w);
+  const V p01 = hn::MulAdd(hn::Set(d, -1.666665794e-01f), w, hn::Set(d, 9.999999957e-01f));
+  const V p23 = hn::MulAdd(hn::Set(d, -1.980901107e-04f), w, hn::Set(d, 8.333050087e-03f));
+  const V p24 = hn::MulAdd(hn::Set(d, 2.605092958e-06f), w2, p23);
+  return hn::MulAdd(p24, w2, p01);
+}
+
 // SLERP weights without trigonometric calls or a division.
 //
 // For unit quaternions a, b with d = a·b ∈ [0, 1] (the build put consecutive keys on one
@@ -114,15 +125,8 @@ HWY_INLINE void SlerpWeights(D d, V dot, V s, V one_minus_s, V& wa, V& wb) {
   // θ² = y · A(y)²; u = s² θ², v = (1 − s)² θ².
   const V u = hn::Mul(hn::Mul(hn::Mul(s, s), y), a2);
   const V v = hn::Mul(hn::Mul(hn::Mul(one_minus_s, one_minus_s), y), a2);
-  auto sinc = [d](V w) {
-    const V w2 = hn::Mul(w, w);
-    const V p01 = hn::MulAdd(hn::Set(d, -1.666665794e-01f), w, hn::Set(d, 9.999999957e-01f));
-    const V p23 = hn::MulAdd(hn::Set(d, -1.980901107e-04f), w, hn::Set(d, 8.333050087e-03f));
-    const V p24 = hn::MulAdd(hn::Set(d, 2.605092958e-06f), w2, p23);
-    return hn::MulAdd(p24, w2, p01);
-  };
-  wa = hn::Mul(one_minus_s, sinc(v));
-  wb = hn::Mul(s, sinc(u));
+  wa = hn::Mul(one_minus_s, Sinc(d, v));
+  wb = hn::Mul(s, Sinc(d, u));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -133,12 +137,16 @@ HWY_INLINE void SlerpWeights(D d, V dot, V s, V one_minus_s, V& wa, V& wb) {
 // bytes apart. SignBits: the hemisphere flag of each lane's key k0 as a sign bit (layout.h).
 // kStride: the row stride when known at compile time (full blocks and cached segments: kLanes,
 // whose rows are then constant offsets), 0 to read it from `stride`.
-template <std::size_t kStride = 0>
+template <std::size_t kStride = 0, bool kAngles = false>
 struct GridRows {
+  // θ² of the segment, stored with the keys (Block::angles).
+  static constexpr bool kAngleRow = kAngles;
   const float* a;      // key k0, row 0, first lane of the group
   const float* b;      // key k1
   std::size_t stride;  // floats from one row to the next
+  const float* angle = nullptr;  // kAngles: the segment's θ², first lane of the group
   HWY_INLINE std::size_t Stride() const { return kStride != 0 ? kStride : stride; }
+  HWY_INLINE V Theta2(D d) const { return hn::LoadU(d, angle); }
   HWY_INLINE V A(D d, int row) const { return hn::LoadU(d, a + std::size_t(row) * Stride()); }
   HWY_INLINE V B(D d, int row) const { return hn::LoadU(d, b + std::size_t(row) * Stride()); }
   HWY_INLINE VU SignBits(D d) const { return hn::ShiftLeft<31>(hn::BitCast(DU(), A(d, 3))); }
@@ -167,6 +175,7 @@ struct QuantizedVec3Rows {
 // Quantized rotation rows: int16 codes of components, c = code / 32767; the lowest bit of w's code
 // is the hemisphere flag.
 struct QuantizedQuatRows {
+  static constexpr bool kAngleRow = false;
   const std::uint16_t* a;
   const std::uint16_t* b;
   std::size_t stride;
@@ -196,9 +205,12 @@ struct Param {
         h00(hn::Zero(d)),
         h10(hn::Zero(d)),
         h01(hn::Zero(d)),
-        h11(hn::Zero(d)) {}
+        h11(hn::Zero(d)),
+        s2(hn::Zero(d)),
+        one_minus_s2(hn::Zero(d)) {}
   V s, one_minus_s;
   V h00, h10, h01, h11;
+  V s2, one_minus_s2;  // s², (1 − s)²: SLERP on grid keys that store their segment's angle
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -375,6 +387,21 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
       V a[4], b[4];
       for (int r = 0; r < 4; ++r) a[r] = rows.RawA(d, r), b[r] = rows.RawB(d, r);
       sign_bits = rows.SignBits(d);
+      if constexpr (kSlerp && Rows::kAngleRow) {
+        // θ² came with the keys, so the weights sin((1 − s)θ) / sin θ = (1 − s)·S((1 − s)²θ²) /
+        // S(θ²) and sin(sθ) / sin θ = s·S(s²θ²) / S(θ²) are three polynomials side by side, and
+        // SLERP of unit keys is unit: no normalisation follows (the result is unit to float
+        // rounding, as the keys are). Half the dependency chain of the path below, which a pose
+        // of a few joints waits on.
+        const V theta2 = rows.Theta2(d);
+        const V scale = hn::Xor(Reciprocal(d, Sinc(d, theta2)), hn::BitCast(d, sign_bits));
+        const V wa = hn::Mul(p.one_minus_s, Sinc(d, hn::Mul(p.one_minus_s2, theta2)));
+        const V wb = hn::Mul(p.s, Sinc(d, hn::Mul(p.s2, theta2)));
+        for (int r = 0; r < 4; ++r) {
+          out[r] = hn::Mul(hn::MulAdd(a[r], wa, hn::Mul(b[r], wb)), scale);
+        }
+        return;
+      }
       V wa = p.one_minus_s, wb = p.s;
       if constexpr (kSlerp) {
         // Summed as a tree: two short chains rather than one long one.
@@ -430,6 +457,10 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
   Param p(d);
   p.s = hn::Set(d, g.s);
   p.one_minus_s = hn::Set(d, 1.0f - g.s);
+  if constexpr (T::kSlerpWeights) {
+    p.s2 = hn::Set(d, g.s * g.s);
+    p.one_minus_s2 = hn::Set(d, (1.0f - g.s) * (1.0f - g.s));
+  }
   if constexpr (T::kInterpolation == Interpolation::kCubic) {
     p.h00 = hn::Set(d, g.h00);
     p.h10 = hn::Set(d, g.h10);
@@ -446,11 +477,16 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
     for (std::size_t h = 0; h < lanes; h += n) {
       const std::size_t valid = std::min(n, lanes - h);
       if constexpr (!T::kQuantized) {
+        // Float SLERP blocks store each segment's angle (Block::angles).
+        constexpr bool kAngles = T::kKind == LaneKind::kQuat &&
+                                 T::kInterpolation == Interpolation::kLinear && T::kSlerpWeights;
+        const float* const angle =
+            kAngles ? b.angles + std::size_t(g.segment) * stride + h : nullptr;
         if (stride == kLanes) {
-          const GridRows<kLanes> rows{b.keys + a_at + h, b.keys + b_at + h, stride};
+          const GridRows<kLanes, kAngles> rows{b.keys + a_at + h, b.keys + b_at + h, stride, angle};
           EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
         } else {
-          const GridRows<> rows{b.keys + a_at + h, b.keys + b_at + h, stride};
+          const GridRows<0, kAngles> rows{b.keys + a_at + h, b.keys + b_at + h, stride, angle};
           EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
         }
       } else if constexpr (T::kKind == LaneKind::kQuat) {
@@ -673,18 +709,18 @@ struct FreeKernel {
   }
 };
 
-void SampleBlocks(const ClipLayout& layout, std::size_t first, std::size_t last,
-                  const InstanceRun& run) {
-  std::int32_t cached_grid = -1;
-  GridSample sample;
+// Blocks [first, last) of an instance; `sample` is grid `sampled_grid`'s segment when that is
+// not −1.
+HWY_INLINE void SampleRuns(const ClipLayout& layout, std::size_t first, std::size_t last,
+                           const InstanceRun& run, std::int32_t sampled_grid, GridSample sample) {
   for (std::size_t i = first; i < last;) {
     const Block& b = layout.blocks[i];
     const std::size_t count = std::min(std::size_t(b.run_length), last - i);
     if (b.time_source == TimeSource::kGrid) {
-      if (b.grid != cached_grid) {
+      if (b.grid != sampled_grid) {
         sample =
             sample_grid(layout.grids[std::size_t(b.grid)], run.grid_cursors[b.grid], run.time_s);
-        cached_grid = b.grid;
+        sampled_grid = b.grid;
       }
       Dispatch<GridKernel>(b, run, &b, count, sample);
     } else {
@@ -692,6 +728,46 @@ void SampleBlocks(const ClipLayout& layout, std::size_t first, std::size_t last,
     }
     i += count;
   }
+}
+
+void SampleBlocks(const ClipLayout& layout, std::size_t first, std::size_t last,
+                  const InstanceRun& run) {
+  SampleRuns(layout, first, last, run, -1, GridSample{});
+}
+
+// The rest spans (layout.h: RestSpan), a vector at a time; the last vector of a span overlaps the
+// one before rather than going past the span.
+HWY_INLINE void CopyRest(const ClipLayout& layout, float* local) {
+  const D d;
+  const std::size_t n = hn::Lanes(d);
+  const float* const image = layout.rest_image.data();
+  for (const RestSpan& span : layout.rest_spans) {
+    const float* const from = image + span.offset;
+    float* const to = local + span.offset;
+    const std::size_t count = std::size_t(span.count);
+    if (count < n) {
+      std::memcpy(to, from, count * sizeof(float));
+      continue;
+    }
+    for (std::size_t i = 0; i + n <= count; i += n) hn::StoreU(hn::LoadU(d, from + i), d, to + i);
+    hn::StoreU(hn::LoadU(d, from + count - n), d, to + count - n);
+  }
+}
+
+void SampleWhole(const SampleInstance& instance, RotationBlend blend) {
+  const ClipLayout& layout = instance.clip->layout();
+  bind_context(*instance.context, layout);
+  const InstanceRun run = begin_instance(layout, instance, blend);
+  // The first grid's segment before the rest copy, which does not depend on it: the division in
+  // it then runs beside the copy.
+  GridSample sample;
+  std::int32_t sampled_grid = -1;
+  if (!layout.grids.empty()) {
+    sample = sample_grid(layout.grids.front(), run.grid_cursors[0], run.time_s);
+    sampled_grid = 0;
+  }
+  CopyRest(layout, run.local);
+  SampleRuns(layout, 0, layout.blocks.size(), run, sampled_grid, sample);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -757,7 +833,7 @@ void LocalToModel(const Skeleton& skeleton, const Transform* local, glm::mat4* m
 }  // namespace
 
 extern const KernelTable kKernels;
-const KernelTable kKernels = {&SampleBlocks, &LocalToModel};
+const KernelTable kKernels = {&SampleWhole, &SampleBlocks, &LocalToModel};
 
 }  // namespace inbetween::batch::detail::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();

@@ -8,7 +8,9 @@
 // row after row, lane after lane:
 //   keys[(key · rows + row) · lane_stride + lane]
 // so one load gives a row of up to 16 lanes at one key; lane_stride is the block's lane count
-// rounded up to a power of two, so a block of three tracks is not padded to 16. Cubic blocks
+// rounded up to a multiple of 4 (1 or 2 for the smallest), so a block of three tracks is not
+// padded to 16. Linear rotation blocks stored as floats also store each segment's θ² after their
+// keys (Block::angles). Cubic blocks
 // have 3 × components rows per key: the value, then M0 = Δt_after · out-tangent (start tangent
 // of the segment the key begins), then M1 = Δt_before · in-tangent (end tangent of the segment
 // the key ends).
@@ -73,6 +75,7 @@ inline constexpr int kTranslationOffset = 0;
 inline constexpr int kRotationOffset = 3;
 inline constexpr int kScaleOffset = 7;
 
+
 enum class LaneKind : std::uint8_t { kVec3, kQuat, kScalar };
 enum class TimeSource : std::uint8_t { kGrid, kFree };
 
@@ -87,9 +90,6 @@ struct Grid {
   double start_s = 0.0;
   double inv_step = 0.0;  // uniform grids: 1 / step, in keys per second
   bool cubic = false;     // some block on this grid is cubic (needs the Hermite basis)
-  // 1 / (times[k + 1] − times[k]) in double, per segment k: a segment parameter is then a
-  // product, not a division, in the scalar path every call takes.
-  std::vector<double> inv_dt;
 };
 
 struct alignas(kAlignment) Block {
@@ -119,8 +119,8 @@ struct alignas(kAlignment) Block {
   std::int32_t segment_offset = 0;  // kFree: its cached segments in the context (floats)
   std::int32_t search_step = 0;  // kFree: the largest power of two ≤ key_count − 1 (0: one key)
   // kGrid: floats (or 16-bit values) from one lane of a key row to the same lane of the next row:
-  // keys[(key · rows + row) · lane_stride + lane]. 1, 2, 4, 8 or 16, the fewest that hold
-  // lane_count lanes, so a block of a few tracks is not padded to 16 lanes. A kernel group loads
+  // keys[(key · rows + row) · lane_stride + lane]. 1, 2, or the lane count rounded up to a
+  // multiple of 4, so a block of a few tracks is not padded to 16 lanes. A kernel group loads
   // Lanes(d) values from a row even when lane_stride is smaller; the lanes past lane_count read
   // the next rows (or the arena's slack), compute garbage and are never stored.
   std::int32_t lane_stride = kLanes;
@@ -131,6 +131,10 @@ struct alignas(kAlignment) Block {
   // each; none for rotations) and `qkeys` the 16-bit keys.
   const float* keys = nullptr;
   const std::uint16_t* qkeys = nullptr;
+  // Float kGrid blocks of kLinear rotations: θ² per segment, angles[k · lane_stride + lane] for
+  // the segment from key k to k + 1 (θ = acos of the keys' dot product on one hemisphere), so that
+  // SLERP's weights need no arc cosine (kernels.cpp). After the keys in the arena; else null.
+  const float* angles = nullptr;
 };
 
 // Fields of one joint that no channel animates, copied from the rest pose each run.
@@ -140,12 +144,31 @@ struct RestRun {
   float values[kTransformFloats] = {};
 };
 
-// A stretch of the Transform array (seen as floats) that copy_rest fills from the rest image. Spans
+// A stretch of the Transform array (seen as floats) that a run fills from the rest image. Spans
 // cover every float no channel writes, and may cover animated floats between them too, which the
 // kernels then overwrite: one copy of a few hundred bytes is cheaper than a dozen of 12.
 struct RestSpan {
   std::int32_t offset = 0;
   std::int32_t count = 0;
+};
+
+// A clip's time line, with the reciprocals that let fast_map_time (sampling_steps.h) multiply
+// where map_time divides.
+struct TimeLine {
+  double start_s = 0.0;
+  double duration_s = 0.0;
+  double inv_duration = 0.0;         // 1 / duration (0 for an empty clip)
+  double inv_double_duration = 0.0;  // 1 / (2 · duration): ping-pong's period
+  static TimeLine of(float start_s, float duration_s) {
+    TimeLine line;
+    line.start_s = start_s;
+    line.duration_s = duration_s;
+    if (duration_s > 0.0f) {
+      line.inv_duration = 1.0 / line.duration_s;
+      line.inv_double_duration = 1.0 / (2.0 * line.duration_s);
+    }
+    return line;
+  }
 };
 
 struct AlignedFree {
@@ -158,6 +181,7 @@ struct ClipLayout {
   std::size_t float_count = 0;
   float start_s = 0.0f;
   float duration_s = 0.0f;
+  TimeLine time_line;  // the same, for the kernels
   std::uint64_t id = 0;
   KeyStorage storage;
 
@@ -180,6 +204,7 @@ struct ClipLayout {
 struct GridSample {
   std::int32_t k0 = 0;  // key at or before the time
   std::int32_t k1 = 0;  // the next key (k0 itself when the time is at or past the last key)
+  std::int32_t segment = 0;  // the segment whose angles SLERP reads: k0, or the last at the end
   float s = 0.0f;       // segment parameter in [0, 1)
   float h00 = 1.0f, h10 = 0.0f, h01 = 0.0f, h11 = 0.0f;  // Hermite basis at s
 };
@@ -197,16 +222,12 @@ struct InstanceRun {
   RotationBlend rotation_blend = RotationBlend::kSlerp;
 };
 
-// map_time (clip.h) bit for bit, mostly without its slow fmod (sample_job.cpp says why it is
-// exact).
-double fast_map_time(double time_s, float start_s, float duration_s, LoopMode mode);
-
-// Computes a grid's segment at run.time_s (scalar, double precision, as the reference does).
-GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, double time_s);
-
 // One SIMD target's kernels.
 struct KernelTable {
-  // Samples blocks [first, last) of layout for one instance.
+  // Samples one whole instance on the calling thread: binds its context, writes the rest pose,
+  // samples every block.
+  void (*sample_instance)(const SampleInstance& instance, RotationBlend blend);
+  // Samples blocks [first, last) of layout for one instance (a pool's share of it).
   void (*sample_blocks)(const ClipLayout& layout, std::size_t first, std::size_t last,
                         const InstanceRun& run);
   // model[j] = model[parent] · to_matrix(local[j]) in evaluation order.
@@ -224,13 +245,9 @@ const KernelTable* kernels_for(SimdTarget target);
 // thread samples the instance (an instance split across threads shares its context).
 void bind_context(SamplingContext& context, const ClipLayout& layout);
 
-// Prepares the per-instance values for a run.
-InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance& instance,
-                           RotationBlend blend);
-// Writes the rest-pose fields of local (a Transform array as floats). copy_rest may write animated
-// fields too: call it only when the same thread then samples every block of the instance.
-// copy_rest_exact writes only fields no channel animates, for instances split across threads.
-void copy_rest(const ClipLayout& layout, float* local);
+// Writes only the rest-pose fields of local (a Transform array as floats) that no channel
+// animates, for instances split across threads. (A whole instance's run copies the rest spans,
+// animated fields between them included, which its blocks then overwrite.)
 void copy_rest_exact(const ClipLayout& layout, float* local);
 
 }  // namespace inbetween::batch::detail

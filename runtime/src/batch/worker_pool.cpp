@@ -5,6 +5,7 @@
 #include <chrono>
 
 #include "layout.h"
+#include "sampling_steps.h"
 
 namespace inbetween::batch {
 
@@ -93,19 +94,20 @@ void process(WorkerPool::Work& work, std::size_t home) {
       const std::size_t units = 1 + layout.blocks.size();
       std::size_t lo = unit - instance_first;
       const std::size_t hi = std::min(end - instance_first, units);
-      const detail::InstanceRun run =
-          detail::begin_instance(layout, si, work.sample->rotation_blend);
-      if (lo == 0) {
-        // The whole instance on this thread: the rest copy may cover animated fields, which its
-        // blocks then overwrite. Split across threads: only the fields no other thread writes.
-        if (hi == units) {
-          detail::copy_rest(layout, run.local);
-        } else {
+      if (lo == 0 && hi == units) {
+        // The whole instance on this thread (its context is bound already: binding again reads
+        // the clip id and returns).
+        kernels.sample_instance(si, work.sample->rotation_blend);
+      } else {
+        const detail::InstanceRun run =
+            detail::begin_instance(layout, si, work.sample->rotation_blend);
+        if (lo == 0) {
+          // Split across threads: only the rest-pose fields no other thread writes.
           detail::copy_rest_exact(layout, run.local);
+          lo = 1;
         }
-        lo = 1;
+        if (lo < hi) kernels.sample_blocks(layout, lo - 1, hi - 1, run);
       }
-      if (lo < hi) kernels.sample_blocks(layout, lo - 1, hi - 1, run);
       unit = instance_first + hi;
       if (hi == units) {
         instance_first += units;
