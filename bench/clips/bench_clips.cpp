@@ -6,7 +6,9 @@
 // Names: BM_Clip/<file stem>/<animation>/<evaluator>/<access>
 // - evaluator: `reference`, or a SIMD target (`avx512`, `avx2`, `sse4`, …) forced for that
 //   benchmark alone; `…-q16` is the same target on the clip compiled with quantised keys
-//   (CompileOptions::quantize).
+//   (CompileOptions::quantize); `…-kept` the same target with SampleJob::outputs =
+//   Outputs::kKept (persistent pose buffers: the fields no channel animates are written once, not
+//   every run).
 // - access: `playback` (one instance looping at 60 Hz with one persistent context: each frame
 //   moves the key cursors on, two keys a frame on 120 Hz mocap), `random` (uniform random times
 //   over the clip) or `instances` (1,000 instances of the clip in one job, each looping at 60 Hz
@@ -118,7 +120,7 @@ double time_of(Access access, const std::vector<double>& randoms, std::size_t fr
 std::int64_t instances_of(Access access) { return access == Access::kInstances ? kCrowd : 1; }
 
 void run_batch(benchmark::State& state, const RealClip& real, SimdTarget target,
-               const CompileOptions& options, Access access) {
+               const CompileOptions& options, Outputs outputs, Access access) {
   if (Status forced = force_simd_target(target); !forced) {
     state.SkipWithError(forced.error().message.c_str());
     return;
@@ -142,7 +144,7 @@ void run_batch(benchmark::State& state, const RealClip& real, SimdTarget target,
     instances.push_back({&clip, &contexts[i], 0.0, LoopMode::kLoop, locals[i], floats[i]});
   }
   const std::vector<double> randoms = random_times(*real.clip);
-  const SampleJob job{instances};
+  const SampleJob job{instances, RotationBlend::kSlerp, outputs};
   std::size_t frame = 0;
   for (auto _ : state) {
     for (std::size_t i = 0; i < count; ++i)
@@ -206,15 +208,18 @@ void register_all() {
           [&real, access](benchmark::State& state) { run_reference(state, real, access); })
           ->ComputeStatistics("min", min_of);
       for (SimdTarget target : targets) {
-        for (const bool quantize : {false, true}) {
+        // Float keys, quantized keys, float keys into kept outputs.
+        for (const std::string variant : {"", "-q16", "-kept"}) {
           CompileOptions options;
-          options.quantize = quantize;
-          const std::string name =
-              "BM_Clip/" + real.name + "/" + batch::to_string(target) + (quantize ? "-q16" : "");
-          benchmark::RegisterBenchmark((name + suffix).c_str(), [&real, target, options,
-                                                                 access](benchmark::State& state) {
-            run_batch(state, real, target, options, access);
-          })->ComputeStatistics("min", min_of);
+          options.quantize = variant == "-q16";
+          const Outputs outputs = variant == "-kept" ? Outputs::kKept : Outputs::kRewritten;
+          const std::string name = "BM_Clip/" + real.name + "/" + batch::to_string(target) + variant;
+          benchmark::RegisterBenchmark(
+              (name + suffix).c_str(),
+              [&real, target, options, outputs, access](benchmark::State& state) {
+                run_batch(state, real, target, options, outputs, access);
+              })
+              ->ComputeStatistics("min", min_of);
         }
       }
     }

@@ -41,7 +41,7 @@ def load(paths):
 
 def compact(old, new):
     """One row per clip: the issue's figures and the carried ones, playback / random / instances."""
-    targets = ("avx512", "avx2", "sse4", "avx512-q16", "avx2-q16")
+    targets = ("avx512", "avx2", "sse4", "avx512-q16", "avx2-q16", "avx512-kept", "avx2-kept")
     print("| clip | issue: Inbetween (old) | ozz opt | " +
           " | ".join(f"new {t}" for t in targets) + " |")
     print("|---|---|---|" + "---|" * len(targets))

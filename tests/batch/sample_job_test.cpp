@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -336,6 +338,62 @@ TEST_P(SampleJobTest, AContextMovesBetweenClipsWithoutPrepare) {
     reference::sample_clip(asset.clip, asset.skeleton, t, LoopMode::kLoop, pose);
     ASSERT_EQ(compare_pose(pose, local, floats, "run " + std::to_string(i)), 0);
   }
+}
+
+TEST_P(SampleJobTest, KeptOutputsGetTheRestPoseOnceAnOutput) {
+  // Outputs::kKept: the fields no channel animates are written by the first run of a clip into
+  // an output, and then left alone, until the output, the clip or the context's preparation
+  // changes. A field poisoned between runs shows which runs wrote it.
+  Rng rng(77);
+  testing::RandomClipOptions options;
+  options.min_joints = options.max_joints = 8;
+  options.channel_chance = 0.5;
+  testing::RandomAsset asset = testing::random_asset(rng, options);
+  std::vector<bool> translated(8, false);
+  for (const Channel& channel : asset.clip.channels()) {
+    if (channel.target.path == TargetPath::kTranslation) {
+      translated[std::size_t(channel.target.joint)] = true;
+    }
+  }
+  const auto still = std::find(translated.begin(), translated.end(), false);
+  ASSERT_NE(still, translated.end()) << "every joint translated: the seed needs changing";
+  const std::size_t j = std::size_t(still - translated.begin());
+  auto clip = *CompiledClip::compile(asset.clip, asset.skeleton);
+  SamplingContext context(*clip);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const Transform poison{glm::vec3(nan), glm::quat(nan, nan, nan, nan), glm::vec3(nan)};
+  std::vector<Transform> local(8, poison), other(8, poison);
+  std::vector<float> floats(clip->float_count());
+  Pose pose;
+  auto run = [&](std::vector<Transform>& out, double t, Outputs outputs) {
+    const SampleInstance instance{clip.get(), &context, t, LoopMode::kLoop, out, floats};
+    SampleJob{std::span<const SampleInstance>(&instance, 1), RotationBlend::kSlerp, outputs}.run();
+    reference::sample_clip(asset.clip, asset.skeleton, t, LoopMode::kLoop, pose);
+  };
+  const glm::vec3 moved(1e6f, -2e6f, 3e6f);
+  // The first run into an output writes every field.
+  run(local, 0.1, Outputs::kKept);
+  ASSERT_EQ(compare_pose(pose, local, floats, "first run"), 0);
+  // Later runs into it sample the animated fields and leave the others as they are.
+  local[j].translation = moved;
+  run(local, 0.7, Outputs::kKept);
+  EXPECT_EQ(local[j].translation, moved);
+  local[j].translation = pose.local[j].translation;
+  EXPECT_EQ(compare_pose(pose, local, floats, "second run"), 0);
+  // Another output gets every field; so does the first one again after it.
+  run(other, 0.8, Outputs::kKept);
+  EXPECT_EQ(compare_pose(pose, other, floats, "another output"), 0);
+  local[j].translation = moved;
+  run(local, 0.9, Outputs::kKept);
+  EXPECT_EQ(compare_pose(pose, local, floats, "back to the first output"), 0);
+  // prepare() forgets which output was written; Outputs::kRewritten writes every field always.
+  local[j].translation = moved;
+  context.prepare(*clip);
+  run(local, 1.0, Outputs::kKept);
+  EXPECT_EQ(compare_pose(pose, local, floats, "after prepare"), 0);
+  local[j].translation = moved;
+  run(local, 1.1, Outputs::kRewritten);
+  EXPECT_EQ(compare_pose(pose, local, floats, "rewritten"), 0);
 }
 
 TEST(SampleJobValidate, NamesTheInstanceAndTheProblem) {

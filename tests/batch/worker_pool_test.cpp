@@ -81,8 +81,11 @@ TEST_P(WorkerPoolTest, RunsEqualOneThreadForSmallAndBigInstances) {
           serial.list[i].time_s += 0.05;
           parallel.list[i].time_s += 0.05;
         }
+        // The pool's job promises its outputs are kept (Outputs::kKept): rest fields are then
+        // written by the first run only, by whichever thread samples an instance's first unit,
+        // and every later run must still equal the serial job, which rewrites them every run.
         const SampleJob serial_job{serial.list};
-        const SampleJob parallel_job{parallel.list};
+        const SampleJob parallel_job{parallel.list, RotationBlend::kSlerp, Outputs::kKept};
         ASSERT_TRUE(parallel_job.validate().ok());
         serial_job.run();
         pool.run(parallel_job);

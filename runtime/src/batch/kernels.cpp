@@ -754,7 +754,7 @@ HWY_INLINE void CopyRest(const ClipLayout& layout, float* local) {
   }
 }
 
-void SampleWhole(const SampleInstance& instance, RotationBlend blend) {
+void SampleWhole(const SampleInstance& instance, RotationBlend blend, Outputs outputs) {
   const ClipLayout& layout = instance.clip->layout();
   bind_context(*instance.context, layout);
   const InstanceRun run = begin_instance(layout, instance, blend);
@@ -766,7 +766,11 @@ void SampleWhole(const SampleInstance& instance, RotationBlend blend) {
     sample = sample_grid(layout.grids.front(), run.grid_cursors[0], run.time_s);
     sampled_grid = 0;
   }
-  CopyRest(layout, run.local);
+  const void** const rest_written = instance.context->cursors().rest_written;
+  if (outputs == Outputs::kRewritten || *rest_written != run.local) {
+    CopyRest(layout, run.local);
+    *rest_written = run.local;
+  }
   SampleRuns(layout, 0, layout.blocks.size(), run, sampled_grid, sample);
 }
 

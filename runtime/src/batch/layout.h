@@ -226,7 +226,7 @@ struct InstanceRun {
 struct KernelTable {
   // Samples one whole instance on the calling thread: binds its context, writes the rest pose,
   // samples every block.
-  void (*sample_instance)(const SampleInstance& instance, RotationBlend blend);
+  void (*sample_instance)(const SampleInstance& instance, RotationBlend blend, Outputs outputs);
   // Samples blocks [first, last) of layout for one instance (a pool's share of it).
   void (*sample_blocks)(const ClipLayout& layout, std::size_t first, std::size_t last,
                         const InstanceRun& run);

@@ -44,7 +44,9 @@ Status SampleJob::validate() const {
 void SampleJob::run() const {
   assert(validate().ok());
   const detail::KernelTable& kernels = detail::active_kernels();
-  for (const SampleInstance& instance : instances) kernels.sample_instance(instance, rotation_blend);
+  for (const SampleInstance& instance : instances) {
+    kernels.sample_instance(instance, rotation_blend, outputs);
+  }
 }
 
 double sampled_time(const CompiledClip& clip, double time_s, LoopMode loop) {

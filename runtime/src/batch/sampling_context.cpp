@@ -47,6 +47,7 @@ void bind_context(SamplingContext& context, const ClipLayout& layout) {
   if (*cursors.clip_id == layout.id) return;
   // Cursors and cached segments of another clip mean nothing here: −1 marks a lane's cache empty.
   std::fill_n(cursors.lanes, layout.lane_cursor_count, -1);
+  *cursors.rest_written = nullptr;
   *cursors.clip_id = layout.id;
 }
 

@@ -97,13 +97,18 @@ void process(WorkerPool::Work& work, std::size_t home) {
       if (lo == 0 && hi == units) {
         // The whole instance on this thread (its context is bound already: binding again reads
         // the clip id and returns).
-        kernels.sample_instance(si, work.sample->rotation_blend);
+        kernels.sample_instance(si, work.sample->rotation_blend, work.sample->outputs);
       } else {
         const detail::InstanceRun run =
             detail::begin_instance(layout, si, work.sample->rotation_blend);
         if (lo == 0) {
-          // Split across threads: only the rest-pose fields no other thread writes.
-          detail::copy_rest_exact(layout, run.local);
+          // Split across threads: only the rest-pose fields no other thread writes (this
+          // thread alone reads and writes which output they were last written to).
+          const void** const rest_written = si.context->cursors().rest_written;
+          if (work.sample->outputs == Outputs::kRewritten || *rest_written != run.local) {
+            detail::copy_rest_exact(layout, run.local);
+            *rest_written = run.local;
+          }
           lo = 1;
         }
         if (lo < hi) kernels.sample_blocks(layout, lo - 1, hi - 1, run);

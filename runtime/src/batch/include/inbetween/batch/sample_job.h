@@ -27,6 +27,19 @@ namespace inbetween::batch {
 //   tests/batch checks these bounds; bench/RESULTS.md has the speed difference.
 enum class RotationBlend : std::uint8_t { kSlerp, kNlerp };
 
+// What a run may assume of the outputs it writes.
+enum class Outputs : std::uint8_t {
+  // Nothing: every run writes every field of `local`, those no channel animates from the
+  // skeleton's rest pose (with constant tracks' values).
+  kRewritten,
+  // Between runs nothing but the sampler writes an instance's outputs (an engine's persistent
+  // pose buffer): the fields no channel animates are written by the first run of a clip into an
+  // output (the context remembers which output), and left as they are by the runs after it.
+  // Nothing checks the promise: a field no channel animates that the caller changed between runs
+  // keeps the change. SamplingContext::prepare() forgets which output was written.
+  kKept,
+};
+
 // One instance to sample.
 struct SampleInstance {
   // The clip, not owned; it must outlive the run.
@@ -49,6 +62,7 @@ struct SampleJob {
   // The instances, not owned; they may play different clips.
   std::span<const SampleInstance> instances;
   RotationBlend rotation_blend = RotationBlend::kSlerp;
+  Outputs outputs = Outputs::kRewritten;
 
   // Checks every instance (clip and context set, context fits, outputs large enough, time
   // finite); the error names the instance and what is wrong. Allocates only to build an error.

@@ -37,8 +37,13 @@ class SamplingContext {
     std::int32_t* lanes;               // one per lane of the clip's per-track-cursor blocks
     std::atomic<std::int32_t>* grids;  // one per time grid: shared by threads of one instance
     float* segments;                   // per-track-cursor lanes: their current keys (64-aligned)
+    // The output (Transform array) whose unanimated fields the last run of this clip wrote
+    // (Outputs::kKept); null when none.
+    const void** rest_written;
   };
-  Cursors cursors() { return {&clip_id_, lanes_.data(), grids_.get(), segments_.get()}; }
+  Cursors cursors() {
+    return {&clip_id_, lanes_.data(), grids_.get(), segments_.get(), &rest_written_};
+  }
 
  private:
   struct AlignedFree {
@@ -46,6 +51,7 @@ class SamplingContext {
   };
 
   std::uint64_t clip_id_ = 0;
+  const void* rest_written_ = nullptr;
   std::vector<std::int32_t> lanes_;
   // Per-track-cursor lanes keep the two keys of their current segment here, so forward playback
   // reads only the keys it crosses from the clip.
