@@ -655,8 +655,10 @@ class LayoutBuilder {
       if (i + 1 < blocks.size()) {
         const Block& a = blocks[i];
         const Block& b = blocks[i + 1];
+        // Grid kernels choose strided output block by block; per-track-cursor kernels per run.
         if (a.kind == b.kind && a.interpolation == b.interpolation &&
-            a.time_source == b.time_source && a.grid == b.grid && a.strided == b.strided) {
+            a.time_source == b.time_source && a.grid == b.grid &&
+            (a.strided == b.strided || a.time_source == TimeSource::kGrid)) {
           blocks[i].run_length = b.run_length + 1;
         }
       }

@@ -397,6 +397,7 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
         const V scale = hn::Xor(Reciprocal(d, Sinc(d, theta2)), hn::BitCast(d, sign_bits));
         const V wa = hn::Mul(p.one_minus_s, Sinc(d, hn::Mul(p.one_minus_s2, theta2)));
         const V wb = hn::Mul(p.s, Sinc(d, hn::Mul(p.s2, theta2)));
+        // The scale last: its reciprocal is the longest chain here.
         for (int r = 0; r < 4; ++r) {
           out[r] = hn::Mul(hn::MulAdd(a[r], wa, hn::Mul(b[r], wb)), scale);
         }
@@ -449,10 +450,47 @@ HWY_INLINE float* OutputOf(const InstanceRun& run) {
 // that its constants are set up once for all of them.
 
 template <class T>
+HWY_INLINE void GridBlock(D d, const Block& b, const GridSample& g, const Param& p, float* base) {
+  const std::size_t n = hn::Lanes(d);
+  const std::size_t stride = std::size_t(b.lane_stride);
+  const std::size_t key_values = std::size_t(b.rows) * stride;
+  const std::size_t a_at = std::size_t(g.k0) * key_values;
+  const std::size_t b_at = std::size_t(g.k1) * key_values;
+  const std::size_t lanes = b.lane_count;
+  for (std::size_t h = 0; h < lanes; h += n) {
+    const std::size_t valid = std::min(n, lanes - h);
+    if constexpr (!T::kQuantized) {
+      // Float SLERP blocks store each segment's angle (Block::angles).
+      constexpr bool kAngles = T::kKind == LaneKind::kQuat &&
+                               T::kInterpolation == Interpolation::kLinear && T::kSlerpWeights;
+      const float* const angle = kAngles ? b.angles + std::size_t(g.segment) * stride + h : nullptr;
+      if (stride == kLanes) {
+        const GridRows<kLanes, kAngles> rows{b.keys + a_at + h, b.keys + b_at + h, stride, angle};
+        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+      } else {
+        const GridRows<0, kAngles> rows{b.keys + a_at + h, b.keys + b_at + h, stride, angle};
+        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+      }
+    } else if constexpr (T::kKind == LaneKind::kQuat) {
+      const QuantizedQuatRows rows{b.qkeys + a_at + h, b.qkeys + b_at + h, stride};
+      EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+    } else {
+      const float* const offset = b.keys + h;
+      const float* const scale = offset + std::size_t(b.rows) * stride;
+      const QuantizedVec3Rows rows{b.qkeys + a_at + h, b.qkeys + b_at + h, offset, scale, stride};
+      EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
+    }
+  }
+}
+
+template <class T, bool kStrided>
+using WithStridedOut =
+    Traits<T::kKind, T::kInterpolation, T::kSlerpWeights, kStrided, T::kQuantized>;
+
+template <class T>
 void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
                 const InstanceRun& run) {
   const D d;
-  const std::size_t n = hn::Lanes(d);
   float* const base = OutputOf<T>(run);
   Param p(d);
   p.s = hn::Set(d, g.s);
@@ -468,36 +506,14 @@ void GridBlocks(const Block* blocks, std::size_t count, const GridSample& g,
     p.h11 = hn::Set(d, g.h11);
   }
   for (std::size_t i = 0; i < count; ++i) {
-    const Block& b = blocks[i];
-    const std::size_t stride = std::size_t(b.lane_stride);
-    const std::size_t key_values = std::size_t(b.rows) * stride;
-    const std::size_t a_at = std::size_t(g.k0) * key_values;
-    const std::size_t b_at = std::size_t(g.k1) * key_values;
-    const std::size_t lanes = b.lane_count;
-    for (std::size_t h = 0; h < lanes; h += n) {
-      const std::size_t valid = std::min(n, lanes - h);
-      if constexpr (!T::kQuantized) {
-        // Float SLERP blocks store each segment's angle (Block::angles).
-        constexpr bool kAngles = T::kKind == LaneKind::kQuat &&
-                                 T::kInterpolation == Interpolation::kLinear && T::kSlerpWeights;
-        const float* const angle =
-            kAngles ? b.angles + std::size_t(g.segment) * stride + h : nullptr;
-        if (stride == kLanes) {
-          const GridRows<kLanes, kAngles> rows{b.keys + a_at + h, b.keys + b_at + h, stride, angle};
-          EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
-        } else {
-          const GridRows<0, kAngles> rows{b.keys + a_at + h, b.keys + b_at + h, stride, angle};
-          EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
-        }
-      } else if constexpr (T::kKind == LaneKind::kQuat) {
-        const QuantizedQuatRows rows{b.qkeys + a_at + h, b.qkeys + b_at + h, stride};
-        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
-      } else {
-        const float* const offset = b.keys + h;
-        const float* const scale = offset + std::size_t(b.rows) * stride;
-        const QuantizedVec3Rows rows{b.qkeys + a_at + h, b.qkeys + b_at + h, offset, scale, stride};
-        EvaluateGroup<T>(d, b.out_index + h, valid, rows, p, base);
-      }
+    // Strided output is a block's own property, not its run's: a clip's translations of
+    // consecutive joints and of scattered ones share one kernel call.
+    if constexpr (T::kKind == LaneKind::kScalar) {
+      GridBlock<T>(d, blocks[i], g, p, base);
+    } else if (blocks[i].strided) {
+      GridBlock<WithStridedOut<T, true>>(d, blocks[i], g, p, base);
+    } else {
+      GridBlock<WithStridedOut<T, false>>(d, blocks[i], g, p, base);
     }
   }
 }
@@ -654,9 +670,12 @@ HWY_INLINE void DispatchQuantized(const Block& b, const Args&... args) {
 
 template <class F, LaneKind K, Interpolation I, bool S, class... Args>
 HWY_INLINE void DispatchStride(const Block& b, const Args&... args) {
-  // Float blocks (morph weights, properties) are rare: one general kernel serves them.
+  // Float blocks (morph weights, properties) are rare: one general kernel serves them. Grid
+  // kernels choose the output's stride block by block.
   if constexpr (K == LaneKind::kScalar) {
     F::template Run<Traits<K, I, S, false>>(args...);
+  } else if constexpr (F::kStridePerBlock) {
+    DispatchQuantized<F, K, I, S, false>(b, args...);
   } else if (b.strided) {
     DispatchQuantized<F, K, I, S, true>(b, args...);
   } else {
@@ -696,6 +715,7 @@ HWY_INLINE void Dispatch(const Block& b, const InstanceRun& run, const Args&... 
 
 struct GridKernel {
   static constexpr bool kQuantizable = true;
+  static constexpr bool kStridePerBlock = true;
   template <class T>
   static void Run(const Block* b, std::size_t count, const GridSample& g, const InstanceRun& run) {
     GridBlocks<T>(b, count, g, run);
@@ -703,6 +723,7 @@ struct GridKernel {
 };
 struct FreeKernel {
   static constexpr bool kQuantizable = false;
+  static constexpr bool kStridePerBlock = false;
   template <class T>
   static void Run(const Block* b, std::size_t count, const InstanceRun& run) {
     FreeBlocks<T>(b, count, run);

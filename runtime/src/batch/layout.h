@@ -110,7 +110,7 @@ struct alignas(kAlignment) Block {
   // 1 for floats: consecutive floats), so the kernel needs no per-lane index.
   bool strided = false;
   // Blocks from this one on (itself included) that have the same kind, interpolation, time
-  // source, grid and `strided`: one kernel call samples them all.
+  // source and grid (and, for kFree blocks, `strided`): one kernel call samples them all.
   std::int32_t run_length = 1;
   std::int32_t rows = 0;            // floats per lane per key
   std::int32_t key_count = 0;       // keys stored per lane (kFree: the largest lane key count)
