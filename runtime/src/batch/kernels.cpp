@@ -376,6 +376,22 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
     for (int r = 0; r < 4; ++r) out[r] = rows.A(d, r);
     return;
   } else {
+    if constexpr (kSlerp && Rows::kAngleRow) {
+      // θ² came with the keys, so the weights sin((1 − s)θ) / sin θ = (1 − s)·S((1 − s)²θ²) /
+      // S(θ²) and sin(sθ) / sin θ = s·S(s²θ²) / S(θ²) are three polynomials side by side, and
+      // SLERP of unit keys is unit: no normalisation follows (the result is unit to float
+      // rounding, as the keys are). Half the dependency chain of the path below, which a pose
+      // of a few joints waits on. The keys are read after the weights (AVX2 has 16 registers).
+      const V theta2 = rows.Theta2(d);
+      const V wa = hn::Mul(p.one_minus_s, Sinc(d, hn::Mul(p.one_minus_s2, theta2)));
+      const V wb = hn::Mul(p.s, Sinc(d, hn::Mul(p.s2, theta2)));
+      const V scale = hn::Xor(Reciprocal(d, Sinc(d, theta2)), hn::BitCast(d, rows.SignBits(d)));
+      // The scale last: its reciprocal is the longest chain here.
+      for (int r = 0; r < 4; ++r) {
+        out[r] = hn::Mul(hn::MulAdd(rows.A(d, r), wa, hn::Mul(rows.B(d, r), wb)), scale);
+      }
+      return;
+    }
     const DU du;
     V q[4];
     VU sign_bits = hn::Zero(du);
@@ -387,22 +403,6 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
       V a[4], b[4];
       for (int r = 0; r < 4; ++r) a[r] = rows.RawA(d, r), b[r] = rows.RawB(d, r);
       sign_bits = rows.SignBits(d);
-      if constexpr (kSlerp && Rows::kAngleRow) {
-        // θ² came with the keys, so the weights sin((1 − s)θ) / sin θ = (1 − s)·S((1 − s)²θ²) /
-        // S(θ²) and sin(sθ) / sin θ = s·S(s²θ²) / S(θ²) are three polynomials side by side, and
-        // SLERP of unit keys is unit: no normalisation follows (the result is unit to float
-        // rounding, as the keys are). Half the dependency chain of the path below, which a pose
-        // of a few joints waits on.
-        const V theta2 = rows.Theta2(d);
-        const V scale = hn::Xor(Reciprocal(d, Sinc(d, theta2)), hn::BitCast(d, sign_bits));
-        const V wa = hn::Mul(p.one_minus_s, Sinc(d, hn::Mul(p.one_minus_s2, theta2)));
-        const V wb = hn::Mul(p.s, Sinc(d, hn::Mul(p.s2, theta2)));
-        // The scale last: its reciprocal is the longest chain here.
-        for (int r = 0; r < 4; ++r) {
-          out[r] = hn::Mul(hn::MulAdd(a[r], wa, hn::Mul(b[r], wb)), scale);
-        }
-        return;
-      }
       V wa = p.one_minus_s, wb = p.s;
       if constexpr (kSlerp) {
         // Summed as a tree: two short chains rather than one long one.
