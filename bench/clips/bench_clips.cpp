@@ -213,13 +213,12 @@ void register_all() {
           CompileOptions options;
           options.quantize = variant == "-q16";
           const Outputs outputs = variant == "-kept" ? Outputs::kKept : Outputs::kRewritten;
-          const std::string name = "BM_Clip/" + real.name + "/" + batch::to_string(target) + variant;
-          benchmark::RegisterBenchmark(
-              (name + suffix).c_str(),
-              [&real, target, options, outputs, access](benchmark::State& state) {
-                run_batch(state, real, target, options, outputs, access);
-              })
-              ->ComputeStatistics("min", min_of);
+          const std::string name =
+              "BM_Clip/" + real.name + "/" + batch::to_string(target) + variant;
+          benchmark::RegisterBenchmark((name + suffix).c_str(), [&real, target, options, outputs,
+                                                                 access](benchmark::State& state) {
+            run_batch(state, real, target, options, outputs, access);
+          })->ComputeStatistics("min", min_of);
         }
       }
     }

@@ -173,8 +173,8 @@ TEST(WorkerPool, AChunkFunctionVisitsEveryUnitOnce) {
           &context);
       EXPECT_EQ(context.bad_thread.load(), 0) << units << " units, " << threads << " threads";
       for (std::size_t u = 0; u < units; ++u) {
-        ASSERT_EQ(visits[u].load(), 1) << "unit " << u << " of " << units << ", " << threads
-                                       << " threads";
+        ASSERT_EQ(visits[u].load(), 1)
+            << "unit " << u << " of " << units << ", " << threads << " threads";
       }
       // At most 16 chunks a thread (the pool's claim flags), and one per unit when that fits.
       EXPECT_LE(std::size_t(context.calls.load()), std::min(units, 16 * threads));

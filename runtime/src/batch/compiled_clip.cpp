@@ -480,7 +480,8 @@ class LayoutBuilder {
       const std::size_t values =
           std::size_t(b.key_count) * std::size_t(b.rows) * std::size_t(b.lane_stride);
       floats = b.quantized ? param_floats(b) + (values + 1) / 2 : values;
-      if (stores_slerp_angles(b)) floats += std::size_t(b.key_count - 1) * std::size_t(b.lane_stride);
+      if (stores_slerp_angles(b))
+        floats += std::size_t(b.key_count - 1) * std::size_t(b.lane_stride);
     }
     return floats;
   }
@@ -519,8 +520,8 @@ class LayoutBuilder {
         fill_quantized_block(p, cursor);
       } else if (p.block.time_source == TimeSource::kGrid) {
         if (stores_slerp_angles(p.block)) {
-          p.block.angles = cursor + std::size_t(p.block.key_count) *
-                                        std::size_t(p.block.rows) * std::size_t(p.block.lane_stride);
+          p.block.angles = cursor + std::size_t(p.block.key_count) * std::size_t(p.block.rows) *
+                                        std::size_t(p.block.lane_stride);
         }
         fill_grid_block(p, cursor);
       } else {

@@ -141,9 +141,9 @@ template <std::size_t kStride = 0, bool kAngles = false>
 struct GridRows {
   // θ² of the segment, stored with the keys (Block::angles).
   static constexpr bool kAngleRow = kAngles;
-  const float* a;      // key k0, row 0, first lane of the group
-  const float* b;      // key k1
-  std::size_t stride;  // floats from one row to the next
+  const float* a;                // key k0, row 0, first lane of the group
+  const float* b;                // key k1
+  std::size_t stride;            // floats from one row to the next
   const float* angle = nullptr;  // kAngles: the segment's θ², first lane of the group
   HWY_INLINE std::size_t Stride() const { return kStride != 0 ? kStride : stride; }
   HWY_INLINE V Theta2(D d) const { return hn::LoadU(d, angle); }

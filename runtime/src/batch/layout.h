@@ -75,7 +75,6 @@ inline constexpr int kTranslationOffset = 0;
 inline constexpr int kRotationOffset = 3;
 inline constexpr int kScaleOffset = 7;
 
-
 enum class LaneKind : std::uint8_t { kVec3, kQuat, kScalar };
 enum class TimeSource : std::uint8_t { kGrid, kFree };
 
@@ -202,10 +201,10 @@ struct ClipLayout {
 
 // The segment of a grid at one time, shared by all its blocks.
 struct GridSample {
-  std::int32_t k0 = 0;  // key at or before the time
-  std::int32_t k1 = 0;  // the next key (k0 itself when the time is at or past the last key)
+  std::int32_t k0 = 0;       // key at or before the time
+  std::int32_t k1 = 0;       // the next key (k0 itself when the time is at or past the last key)
   std::int32_t segment = 0;  // the segment whose angles SLERP reads: k0, or the last at the end
-  float s = 0.0f;       // segment parameter in [0, 1)
+  float s = 0.0f;            // segment parameter in [0, 1)
   float h00 = 1.0f, h10 = 0.0f, h01 = 0.0f, h11 = 0.0f;  // Hermite basis at s
 };
 

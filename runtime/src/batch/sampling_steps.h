@@ -42,8 +42,7 @@ inline double fast_map_time(double time_s, const TimeLine& line, LoopMode mode) 
       }
       if (phase >= 0.0 && phase < period) {
         if (loop) return line.start_s + phase;
-        return line.start_s +
-               (phase <= line.duration_s ? phase : 2.0 * line.duration_s - phase);
+        return line.start_s + (phase <= line.duration_s ? phase : 2.0 * line.duration_s - phase);
       }
     }
   }

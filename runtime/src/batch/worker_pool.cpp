@@ -11,7 +11,8 @@ namespace inbetween::batch {
 
 // One run's work, cut into chunks of "units". For a SampleJob an instance is 1 + blocks units
 // (unit 0 copies its rest-pose fields, unit 1 + b samples block b), so a big instance spreads over
-// every thread; for a LocalToModelJob an instance is one unit; a ChunkFunction says what its units are.
+// every thread; for a LocalToModelJob an instance is one unit; a ChunkFunction says what its units
+// are.
 //
 // Each thread starts on a home range of chunks (thread t of T: the t-th T-th), front to back, then
 // takes what is left of the others' from their back ends; a chunk goes to whoever claims its flag
