@@ -13,10 +13,12 @@
 // so consecutive keys have a non-negative dot product, decided in double precision as the reference
 // decides it), and whether each key was negated is kept (in the lowest bit of its w, so at no
 // cost in bytes) so results equal the reference evaluator's component for component, not just as
-// rotations. Tracks with key times of their own are stored as per-track [time, value] records and
-// keep a cursor and their current segment in the SamplingContext. Float arrays (morph weights)
-// are split into one lane per component. Cubic tracks store each key's value with its two
-// tangents already scaled by the key intervals.
+// rotations. Linear rotations on a grid also store each segment's angle (θ², one float per
+// segment), so that SLERP at run time is three short polynomials, with no arc cosine and no
+// normalisation. Tracks with key times of their own are stored as per-track [time, value]
+// records and keep a cursor and their current segment in the SamplingContext. Float arrays
+// (morph weights) are split into one lane per component. Cubic tracks store each key's value with
+// its two tangents already scaled by the key intervals.
 #pragma once
 
 #include <cstddef>
@@ -53,9 +55,9 @@ struct KeyStorage {
 // Options for compile(); defaults are right for almost every clip.
 struct CompileOptions {
   // Tracks whose key times are shared by fewer than this many tracks of the same kind and
-  // interpolation are sampled with per-track cursors instead of a shared grid (a grid block is
-  // padded to 16 lanes, which is wasteful for a handful of tracks), unless those key times are a
-  // grid for other tracks already. Each weight of a morph-weight array counts as a track. Range
+  // interpolation are sampled with per-track cursors instead of a shared grid (each grid costs a
+  // key search per instance and run), unless those key times are a grid for other tracks
+  // already. Each weight of a morph-weight array counts as a track. Range
   // 1..16 (values outside are clamped).
   int min_grid_tracks = 4;
   // Stores the keys of translation, scale and rotation tracks on shared key times (step and
