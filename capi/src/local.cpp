@@ -32,7 +32,8 @@ struct inbetween_instance {
   std::uint32_t clip = 0;
   inbetween::LoopMode loop = inbetween::LoopMode::kClamp;
   inbetween::batch::SamplingContext context;
-  // The evaluator writes here, then one memcpy per instance copies to the caller's array.
+  // The evaluator writes here, then one memcpy per instance copies to the caller's array. Nothing
+  // else writes it (SampleJob's Outputs::kKept relies on that).
   std::vector<inbetween::Transform> local;
   std::vector<float> floats;
 };
@@ -339,7 +340,10 @@ inbetween_status inbetween_sample(inbetween_instance* const* instances, const do
                                          instance.local,
                                          instance.floats};
       }
-      return batch::SampleJob{std::span<const batch::SampleInstance>(chunk.data(), n)};
+      // Outputs::kKept: an instance's `local` is its own and only the sampler writes it (the
+      // caller gets a copy), so the fields no channel animates are written on its first call only.
+      return batch::SampleJob{std::span<const batch::SampleInstance>(chunk.data(), n),
+                              batch::RotationBlend::kSlerp, batch::Outputs::kKept};
     };
     // The evaluator's own check (contexts fit their clips) on every chunk before any runs, so
     // that a refused call has written nothing.
