@@ -380,8 +380,9 @@ HWY_INLINE void InterpolateQuat(D d, const Rows& rows, const Param& p, V* out) {
       // θ² came with the keys, so the weights sin((1 − s)θ) / sin θ = (1 − s)·S((1 − s)²θ²) /
       // S(θ²) and sin(sθ) / sin θ = s·S(s²θ²) / S(θ²) are three polynomials side by side, and
       // SLERP of unit keys is unit: no normalisation follows (the result is unit to float
-      // rounding, as the keys are). Half the dependency chain of the path below, which a pose
-      // of a few joints waits on. The keys are read after the weights (AVX2 has 16 registers).
+      // rounding, as the keys are: Track normalises every rotation key when it is built). Half
+      // the dependency chain of the path below, which a pose of a few joints waits on. The keys
+      // are read after the weights (AVX2 has 16 registers).
       const V theta2 = rows.Theta2(d);
       const V wa = hn::Mul(p.one_minus_s, Sinc(d, hn::Mul(p.one_minus_s2, theta2)));
       const V wb = hn::Mul(p.s, Sinc(d, hn::Mul(p.s2, theta2)));
