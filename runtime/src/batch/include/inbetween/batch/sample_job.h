@@ -32,9 +32,10 @@ enum class Outputs : std::uint8_t {
   // Nothing: every run writes every field of `local`, those no channel animates from the
   // skeleton's rest pose (with constant tracks' values).
   kRewritten,
-  // Between runs nothing but the sampler writes an instance's outputs (an engine's persistent
-  // pose buffer): the fields no channel animates are written by the first run of a clip into an
-  // output (the context remembers which output), and left as they are by the runs after it.
+  // Between runs nothing but this instance's own runs writes its outputs (an engine's persistent
+  // pose buffer; not the caller, not another instance): the fields no channel animates are
+  // written by the first run of a clip into an output (the context remembers which output), and
+  // left as they are by the runs after it.
   // Nothing checks the promise: a field no channel animates that the caller changed between runs
   // keeps the change. SamplingContext::prepare() forgets which output was written.
   kKept,
