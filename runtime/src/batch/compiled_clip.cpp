@@ -39,6 +39,14 @@ bool flips_keys(LaneKind kind, Interpolation interpolation) {
          (interpolation == Interpolation::kLinear || interpolation == Interpolation::kNlerp);
 }
 
+// Rotation key k of track as the reference evaluator reads it: its double-precision normalisation.
+void normalised_key(const Track& track, std::size_t k, double* q) {
+  const std::span<const float> v = track.value(k);
+  for (int i = 0; i < 4; ++i) q[i] = v[std::size_t(i)];
+  const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  for (int i = 0; i < 4; ++i) q[i] /= norm;
+}
+
 // Per key of a rotation track: whether the stored key is negated so that consecutive stored keys
 // have a non-negative dot product. The sign test must be the reference evaluator's to the bit
 // (reference_evaluator.cpp): it reads each key as its double-precision normalisation and negates
@@ -47,18 +55,12 @@ bool flips_keys(LaneKind kind, Interpolation interpolation) {
 // the same operations in the same order.
 std::vector<bool> hemisphere_flips(const Track& track) {
   const std::size_t n = track.key_count();
-  auto load = [&track](std::size_t k, double* q) {
-    const std::span<const float> v = track.value(k);
-    for (int i = 0; i < 4; ++i) q[i] = v[std::size_t(i)];
-    const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    for (int i = 0; i < 4; ++i) q[i] /= norm;
-  };
   std::vector<bool> flipped(n, false);
   double a[4], b[4];
-  if (n > 0) load(0, b);
+  if (n > 0) normalised_key(track, 0, b);
   for (std::size_t k = 0; k + 1 < n; ++k) {
     std::copy(b, b + 4, a);
-    load(k + 1, b);
+    normalised_key(track, k + 1, b);
     double dot = 0.0;
     for (int i = 0; i < 4; ++i) dot += a[i] * b[i];
     flipped[k + 1] = flipped[k] != (dot < 0.0);
@@ -149,12 +151,8 @@ bool stores_slerp_angles(const Block& b) {
 // chord and the sum.
 float slerp_angle_squared(const Track& track, std::size_t k) {
   double a[4], b[4];
-  for (auto [q, key] : {std::pair{a, k}, std::pair{b, k + 1}}) {
-    const std::span<const float> v = track.value(key);
-    for (int i = 0; i < 4; ++i) q[i] = v[std::size_t(i)];
-    const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    for (int i = 0; i < 4; ++i) q[i] /= norm;
-  }
+  normalised_key(track, k, a);
+  normalised_key(track, k + 1, b);
   double dot = 0.0;
   for (int i = 0; i < 4; ++i) dot += a[i] * b[i];
   const double sign = dot < 0.0 ? -1.0 : 1.0;
