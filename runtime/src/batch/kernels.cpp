@@ -778,8 +778,7 @@ HWY_INLINE void CopyRest(const ClipLayout& layout, float* local) {
 
 void SampleWhole(const SampleInstance& instance, RotationBlend blend, Outputs outputs) {
   const ClipLayout& layout = instance.clip->layout();
-  const SamplingContext::Cursors cursors = instance.context->cursors();
-  if (*cursors.clip_id != layout.id) bind_context(*instance.context, layout);  // rare: no call
+  bind_context(*instance.context, layout);
   const InstanceRun run = begin_instance(layout, instance, blend);
   // The first grid's segment before the rest copy, which does not depend on it: the division in
   // it then runs beside the copy.
@@ -789,9 +788,8 @@ void SampleWhole(const SampleInstance& instance, RotationBlend blend, Outputs ou
     sample = sample_grid(layout.grids.front(), run.grid_cursors[0], run.time_s);
     sampled_grid = 0;
   }
-  if (outputs == Outputs::kRewritten || *cursors.rest_written != run.local) {
+  if (claim_rest(outputs, instance.context->cursors().rest_written, run.local)) {
     CopyRest(layout, run.local);
-    *cursors.rest_written = run.local;
   }
   SampleRuns(layout, 0, layout.blocks.size(), run, sampled_grid, sample);
 }

@@ -45,6 +45,7 @@
 //   that does gathers only the new keys.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -241,8 +242,16 @@ const KernelTable* kernels_for(SimdTarget target);
 
 // Makes context's cursors belong to layout: when they belonged to another clip, every
 // per-track-cursor lane is marked empty. Called on the thread that starts a run, before any
-// thread samples the instance (an instance split across threads shares its context).
-void bind_context(SamplingContext& context, const ClipLayout& layout);
+// thread samples the instance (an instance split across threads shares its context). Inline: every
+// run starts with it, and it is one comparison when the clip is the same.
+inline void bind_context(SamplingContext& context, const ClipLayout& layout) {
+  const SamplingContext::Cursors cursors = context.cursors();
+  if (*cursors.clip_id == layout.id) return;
+  // Cursors and cached segments of another clip mean nothing here: −1 marks a lane's cache empty.
+  std::fill_n(cursors.lanes, layout.lane_cursor_count, -1);
+  *cursors.rest_written = nullptr;
+  *cursors.clip_id = layout.id;
+}
 
 // Writes only the rest-pose fields of local (a Transform array as floats) that no channel
 // animates, for instances split across threads. (A whole instance's run copies the rest spans,

@@ -40,17 +40,4 @@ bool SamplingContext::fits(const CompiledClip& clip) const {
          segment_capacity_ >= layout.segment_floats;
 }
 
-namespace detail {
-
-void bind_context(SamplingContext& context, const ClipLayout& layout) {
-  const SamplingContext::Cursors cursors = context.cursors();
-  if (*cursors.clip_id == layout.id) return;
-  // Cursors and cached segments of another clip mean nothing here: −1 marks a lane's cache empty.
-  std::fill_n(cursors.lanes, layout.lane_cursor_count, -1);
-  *cursors.rest_written = nullptr;
-  *cursors.clip_id = layout.id;
-}
-
-}  // namespace detail
-
 }  // namespace inbetween::batch

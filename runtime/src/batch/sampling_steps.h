@@ -71,6 +71,15 @@ inline InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance
   return run;
 }
 
+// Whether a run must write the rest-pose fields of `local` (always for Outputs::kRewritten; for
+// kKept only when the context last wrote them to another output, or for another clip), and
+// records that it does. Only the thread that starts an instance's run calls it.
+inline bool claim_rest(Outputs outputs, const void** rest_written, const float* local) {
+  if (outputs == Outputs::kKept && *rest_written == local) return false;
+  *rest_written = local;
+  return true;
+}
+
 // A grid's segment at clip time t (scalar, double precision, exactly as the reference evaluator
 // finds the key and the segment parameter).
 inline GridSample sample_grid(const Grid& grid, std::atomic<std::int32_t>& cursor, double t) {

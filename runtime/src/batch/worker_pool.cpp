@@ -103,12 +103,10 @@ void process(WorkerPool::Work& work, std::size_t home) {
         const detail::InstanceRun run =
             detail::begin_instance(layout, si, work.sample->rotation_blend);
         if (lo == 0) {
-          // Split across threads: only the rest-pose fields no other thread writes (this
-          // thread alone reads and writes which output they were last written to).
-          const void** const rest_written = si.context->cursors().rest_written;
-          if (work.sample->outputs == Outputs::kRewritten || *rest_written != run.local) {
+          // Split across threads: only the rest-pose fields no other thread writes.
+          if (detail::claim_rest(work.sample->outputs, si.context->cursors().rest_written,
+                                 run.local)) {
             detail::copy_rest_exact(layout, run.local);
-            *rest_written = run.local;
           }
           lo = 1;
         }
