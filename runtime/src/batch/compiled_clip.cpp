@@ -233,9 +233,7 @@ class LayoutBuilder {
     layout_->name = clip_.name();
     layout_->joint_count = joints_;
     layout_->float_count = clip_.float_count();
-    layout_->start_s = clip_.start_time();
-    layout_->duration_s = clip_.duration();
-    layout_->time_line = TimeLine::of(layout_->start_s, layout_->duration_s);
+    layout_->time_line = TimeLine::of(clip_.start_time(), clip_.duration());
     layout_->id = next_clip_id.fetch_add(1, std::memory_order_relaxed);
     const std::span<const Transform> rest = skeleton_.rest_pose();
     rest_floats_.resize(joints_ * kTransformFloats);
@@ -747,8 +745,9 @@ Result<std::shared_ptr<const CompiledClip>> CompiledClip::compile(const Clip& cl
 const std::string& CompiledClip::name() const { return layout_->name; }
 std::size_t CompiledClip::joint_count() const { return layout_->joint_count; }
 std::size_t CompiledClip::float_count() const { return layout_->float_count; }
-float CompiledClip::start_time() const { return layout_->start_s; }
-float CompiledClip::duration() const { return layout_->duration_s; }
+// The time line holds the clip's floats as doubles, exactly.
+float CompiledClip::start_time() const { return static_cast<float>(layout_->time_line.start_s); }
+float CompiledClip::duration() const { return static_cast<float>(layout_->time_line.duration_s); }
 KeyStorage CompiledClip::storage() const { return layout_->storage; }
 std::uint64_t CompiledClip::id() const { return layout_->id; }
 

@@ -179,9 +179,7 @@ struct ClipLayout {
   std::string name;
   std::size_t joint_count = 0;
   std::size_t float_count = 0;
-  float start_s = 0.0f;
-  float duration_s = 0.0f;
-  TimeLine time_line;  // the same, for the kernels
+  TimeLine time_line;  // the clip's start and duration (Clip's floats, as doubles)
   std::uint64_t id = 0;
   KeyStorage storage;
 
