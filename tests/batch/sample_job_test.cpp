@@ -266,6 +266,86 @@ TEST_P(SampleJobTest, UnanimatedFieldsKeepTheRestPose) {
   EXPECT_NEAR(local[0].rotation.w, std::sqrt(0.5f), 1e-6f);
 }
 
+// Float `steps` representable floats away from v (negative: below).
+float ulps_away(float v, int steps) {
+  for (int i = 0; i < std::abs(steps); ++i) {
+    v = std::nextafter(v, steps > 0 ? std::numeric_limits<float>::infinity()
+                                    : -std::numeric_limits<float>::infinity());
+  }
+  return v;
+}
+
+TEST_P(SampleJobTest, TranslationsAndScalesWithOnlyRoundingNoiseAreHeldAtTheirMidpoint) {
+  // Joint 0: a translation whose keys differ by a few float steps (as exporters bake channels
+  // that do not move) and a scale whose spread is just inside the default tolerance (1e-6,
+  // relative above 1). Joint 1: a translation whose spread is just outside it.
+  const Skeleton skeleton = *Skeleton::make({"a", "b"}, {kNoParent, 0}, {Transform{}, Transform{}});
+  const std::vector<float> times{0.0f, 0.25f, 0.5f, 1.0f};
+  auto vec3_channel = [&](std::int32_t joint, TargetPath path, std::vector<float> values) {
+    Channel c;
+    c.target = {joint, path, ""};
+    c.track = *Track::make(ValueType::kVec3, Interpolation::kLinear, times, std::move(values));
+    return c;
+  };
+  std::vector<Channel> channels;
+  channels.push_back(vec3_channel(0, TargetPath::kTranslation,
+                                  {0.25f, -3.5f, 0.0f,                                 //
+                                   ulps_away(0.25f, 3), ulps_away(-3.5f, -2), 1e-8f,   //
+                                   ulps_away(0.25f, -1), ulps_away(-3.5f, 1), -2e-8f,  //
+                                   0.25f, -3.5f, 0.0f}));
+  // Scale about 2: midpoint 2 + 0.5e-6, reach 1.9e-6 ≤ 1e-6 · 2.0000005.
+  channels.push_back(vec3_channel(0, TargetPath::kScale,
+                                  {2.0f - 1.4e-6f, 2.0f, 2.0f,  //
+                                   2.0f, 2.0f, 2.0f,            //
+                                   2.0f + 2.4e-6f, 2.0f, 2.0f,  //
+                                   2.0f, 2.0f, 2.0f}));
+  // About 0.1: a reach of 1.5e-6 is over the tolerance, so this one is sampled.
+  channels.push_back(vec3_channel(1, TargetPath::kTranslation,
+                                  {0.1f, 0.0f, 0.0f,          //
+                                   0.1f + 3e-6f, 0.0f, 0.0f,  //
+                                   0.1f, 0.0f, 0.0f,          //
+                                   0.1f, 0.0f, 0.0f}));
+  const Clip clip = *Clip::make("noise", std::move(channels), 2);
+  auto held = CompiledClip::compile(clip, skeleton);
+  CompileOptions exact_options;
+  exact_options.static_tolerance = 0.0f;
+  auto exact = CompiledClip::compile(clip, skeleton, exact_options);
+  ASSERT_TRUE(held.ok() && exact.ok());
+
+  const glm::vec3 mid_t{(double(ulps_away(0.25f, 3)) + ulps_away(0.25f, -1)) / 2,
+                        (double(ulps_away(-3.5f, 1)) + ulps_away(-3.5f, -2)) / 2,
+                        (double(1e-8f) + double(-2e-8f)) / 2};
+  const glm::vec3 mid_s{float((double(2.0f - 1.4e-6f) + double(2.0f + 2.4e-6f)) / 2), 2.0f, 2.0f};
+  SamplingContext held_context(**held), exact_context(**exact);
+  std::vector<Transform> local(2), exact_local(2);
+  Pose reference;
+  bool joint1_moved = false;
+  for (const double t : {0.0, 0.1, 0.25, 0.3, 0.5, 0.75, 1.0}) {
+    const std::string where = "t " + std::to_string(t);
+    sample(**held, held_context, t, LoopMode::kClamp, local, {});
+    sample(**exact, exact_context, t, LoopMode::kClamp, exact_local, {});
+    reference::sample_clip(clip, skeleton, t, LoopMode::kClamp, reference);
+    // Held: the midpoint at every time, so within the tolerance of the reference.
+    EXPECT_EQ(local[0].translation, mid_t) << where;
+    EXPECT_EQ(local[0].scale, mid_s) << where;
+    for (int c = 0; c < 3; ++c) {
+      const float r_t = reference.local[0].translation[c], r_s = reference.local[0].scale[c];
+      EXPECT_LE(std::abs(local[0].translation[c] - r_t), 1e-6f * std::max(1.0f, std::abs(r_t)))
+          << where;
+      EXPECT_LE(std::abs(local[0].scale[c] - r_s), 1e-6f * std::max(1.0f, std::abs(r_s))) << where;
+      // Tolerance 0: sampled, to float rounding of the reference.
+      EXPECT_NEAR(exact_local[0].translation[c], r_t, 5e-7f * std::max(1.0f, std::abs(r_t)))
+          << where;
+      EXPECT_NEAR(exact_local[0].scale[c], r_s, 5e-7f) << where;
+      EXPECT_NEAR(local[1].translation[c], reference.local[1].translation[c], 2e-8f) << where;
+    }
+    joint1_moved |= local[1].translation.x != 0.1f;
+  }
+  EXPECT_TRUE(joint1_moved) << "the translation outside the tolerance must be sampled";
+  // The held tracks cost 3 floats each instead of their keys.
+  EXPECT_LT((*held)->storage().bytes, (*exact)->storage().bytes);
+}
+
 TEST_P(SampleJobTest, OneJobSamplesInstancesOfDifferentClips) {
   Rng rng(5);
   std::vector<testing::RandomAsset> assets;

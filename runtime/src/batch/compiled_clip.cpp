@@ -132,6 +132,32 @@ void constant_value(const Track& track, float* out) {
   for (int i = 0; i < 4; ++i) out[i] = static_cast<float>(v[std::size_t(i)] / norm);
 }
 
+// CompileOptions::static_tolerance: whether a step or linear vec3 track's keys all lie within
+// `tolerance` (relative above magnitude 1) of the midpoint of each component's range, and if so
+// that midpoint in `mid`. Step and linear samples never leave the keys' range, so holding the
+// midpoint is within the tolerance at every time.
+bool is_nearly_constant(const Track& track, float tolerance, float* mid) {
+  if (!(tolerance > 0.0f) || track.type() != ValueType::kVec3 ||
+      track.interpolation() == Interpolation::kCubic) {
+    return false;
+  }
+  const std::span<const float> values = track.values();
+  float m3[3];
+  for (std::size_t c = 0; c < 3; ++c) {
+    double lo = values[c], hi = values[c];
+    for (std::size_t i = 3 + c; i < values.size(); i += 3) {
+      lo = std::min(lo, double(values[i]));
+      hi = std::max(hi, double(values[i]));
+    }
+    const float m = static_cast<float>(0.5 * (lo + hi));
+    const double reach = std::max(double(m) - lo, hi - double(m));
+    if (!(reach <= double(tolerance) * std::max(1.0, std::abs(double(m))))) return false;
+    m3[c] = m;
+  }
+  std::copy_n(m3, 3, mid);
+  return true;
+}
+
 // What CompileOptions::quantize applies to (layout.h): step and linear vec3 tracks; step, linear
 // and nlerp rotations, whose components lie in [−1, 1].
 bool quantizable(LaneKind kind, Interpolation interpolation) {
@@ -249,8 +275,9 @@ class LayoutBuilder {
 
   // Phase 2: a lane per vec3 or quaternion track and per component of a float array, identical
   // key-time arrays numbered, and the Transform floats that some lane writes. A vec3 or rotation
-  // track that never changes (glTF exporters write many) gets no lane: its value goes into the
-  // rest floats, written with the rest pose.
+  // track that never changes (glTF exporters write many), or a translation or scale whose keys
+  // differ only by rounding noise (CompileOptions::static_tolerance), gets no lane: its value goes
+  // into the rest floats, written with the rest pose.
   Status collect_lanes() {
     animated_.assign(joints_ * kTransformFloats, false);
     constexpr std::size_t kMaxKeys = std::size_t(1) << 24;
@@ -306,8 +333,9 @@ class LayoutBuilder {
           lane.out_index = channel.float_offset + c;
           lanes_.push_back(lane);
         }
-      } else if (is_constant(track)) {
-        constant_value(track, rest_floats_.data() + joint * kTransformFloats + field);
+      } else if (float* rest = rest_floats_.data() + joint * kTransformFloats + field;
+                 is_constant(track) || is_nearly_constant(track, options_.static_tolerance, rest)) {
+        if (is_constant(track)) constant_value(track, rest);
         constant_floats_ += std::size_t(components_of(lane.kind));
       } else {
         lane.out_index = joint * kTransformFloats + field;

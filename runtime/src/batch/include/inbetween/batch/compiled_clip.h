@@ -5,12 +5,13 @@
 // scalar float), interpolation and key times into blocks of up to 16 lanes, the widest SIMD
 // width (a smaller block is stored only as wide as its lanes); a block's keys are stored key
 // after key, component row after component row, so 4, 8 or 16 tracks are interpolated by one
-// instruction. Tracks whose keys never change are not sampled: their value is written with the
-// rest pose. Keys may be stored as 16-bit integers (CompileOptions::quantize). Tracks that share
-// one array of key times (the usual case: exporters bake every channel at a fixed rate) share one
-// time grid; when a grid is uniformly spaced the key index is computed, not searched. Rotation keys
-// of linear and nlerp tracks are put on one hemisphere at build time (each key negated where needed
-// so consecutive keys have a non-negative dot product, decided in double precision as the reference
+// instruction. Tracks whose keys never change (translations and scales: up to rounding noise,
+// CompileOptions::static_tolerance) are not sampled: their value is written with the rest pose.
+// Keys may be stored as 16-bit integers (CompileOptions::quantize). Tracks that share one array of
+// key times (the usual case: exporters bake every channel at a fixed rate) share one time grid;
+// when a grid is uniformly spaced the key index is computed, not searched. Rotation keys of linear
+// and nlerp tracks are put on one hemisphere at build time (each key negated where needed so
+// consecutive keys have a non-negative dot product, decided in double precision as the reference
 // decides it), and whether each key was negated is kept (in the lowest bit of its w, so at no
 // cost in bytes) so results equal the reference evaluator's component for component, not just as
 // rotations. Linear rotations on a grid also store each segment's angle (θ², one float per
@@ -68,6 +69,15 @@ struct CompileOptions {
   // sampled value is within 1e-4 of that range (7.6e-6 by construction) plus float rounding.
   // Cubic tracks, float arrays and tracks with key times of their own stay float.
   bool quantize = false;
+  // A step or linear translation or scale track whose keys all lie, component by component,
+  // within this of the midpoint of their range (relative to its magnitude above 1) is held at that
+  // midpoint and not sampled. Exporters that bake every channel leave a few float steps of
+  // rounding noise in channels that do not move (CesiumMan: 37 of its 38 translations and
+  // scales, spread up to 1.4e-6), and sampling them costs as much as real motion. The error this
+  // adds is at most the tolerance, a tenth of the evaluator's 1e-5 (tests/batch checks both).
+  // 0 holds only tracks whose keys are equal bit for bit. Rotations and float arrays are held
+  // only when bit for bit constant.
+  float static_tolerance = 1e-6f;
 };
 
 class CompiledClip {
