@@ -105,6 +105,55 @@ TEST_P(SampleJobTest, ManyTracksInOneClip) {
   }
 }
 
+TEST_P(SampleJobTest, TracksWithKeyTimesOfTheirOwnStoredKeyAfterKeyMatchTheReference) {
+  // 64 joints whose translation, rotation and scale each have their own 24 to 30 key times: full
+  // per-track-cursor blocks of lanes with about as many keys, which are stored key after key
+  // (the lanes side by side, the shorter lanes padded). Linear, cubic and step blocks; forward
+  // playback over two loops, backward, seeks, forward again.
+  Rng rng(1024);
+  const int joints = 64;
+  std::vector<std::string> names;
+  std::vector<std::int32_t> parents;
+  for (int j = 0; j < joints; ++j) {
+    names.push_back("j" + std::to_string(j));
+    parents.push_back(j == 0 ? kNoParent : j - 1);
+  }
+  const Skeleton skeleton =
+      *Skeleton::make(names, parents, std::vector<Transform>(std::size_t(joints)));
+  std::vector<Channel> channels;
+  for (int j = 0; j < joints; ++j) {
+    const Interpolation interpolation = j < 32   ? Interpolation::kLinear
+                                        : j < 48 ? Interpolation::kCubic
+                                                 : Interpolation::kStep;
+    for (TargetPath path : {TargetPath::kTranslation, TargetPath::kRotation, TargetPath::kScale}) {
+      const bool quat = path == TargetPath::kRotation;
+      Channel c;
+      c.target = {j, path, ""};
+      c.track = testing::random_track(
+          rng, quat ? ValueType::kQuat : ValueType::kVec3, quat ? 4 : 3, interpolation,
+          testing::random_times(rng, testing::uniform_int(rng, 24, 30)));
+      channels.push_back(std::move(c));
+    }
+  }
+  const testing::RandomAsset asset{skeleton, *Clip::make("own times", std::move(channels), joints)};
+  auto compiled = CompiledClip::compile(asset.clip, asset.skeleton);
+  ASSERT_TRUE(compiled.ok());
+  // The padding is at most a quarter of the records.
+  const KeyStorage storage = (*compiled)->storage();
+  EXPECT_LE(4 * storage.bytes, 5 * storage.raw_float_bytes);
+  const double start = asset.clip.start_time();
+  const double duration = double(asset.clip.duration());
+  std::vector<double> times;
+  for (int f = 0; f < 240; ++f) times.push_back(start + f / 120.0 * duration);
+  for (int f = 0; f < 40; ++f) times.push_back(start + duration * (1.0 - f / 39.0));
+  for (int f = 0; f < 40; ++f)
+    times.push_back(start + duration * testing::uniform(rng, -0.2f, 1.2f));
+  for (int f = 0; f < 40; ++f) times.push_back(start + duration * (0.3 + f / 120.0));
+  for (const LoopMode mode : kModes) {
+    ASSERT_EQ(check_sequence(asset, **compiled, times, mode, "own times"), 0);
+  }
+}
+
 // A rotation track between two keys at a given angle apart, and the SLERP of the pair.
 struct KeyPair {
   Skeleton skeleton;

@@ -443,6 +443,14 @@ class LayoutBuilder {
       if (source == TimeSource::kGrid) {
         b.lane_stride = static_cast<std::int32_t>(grid_lane_stride(count));
         b.quantized = options_.quantize && quantizable(b.kind, b.interpolation);
+      } else {
+        // Key after key when that pads the records by no more than a quarter (layout.h).
+        std::size_t keys = 0;
+        for (std::size_t m : p.members) keys += lanes_[m].track->key_count();
+        const std::size_t side_by_side = std::bit_ceil(count);
+        if (side_by_side > 1 && 4 * max_keys * side_by_side <= 5 * keys) {
+          b.key_shift = std::countr_zero(side_by_side);
+        }
       }
       for (int l = 0; l < kLanes; ++l) {
         const bool valid = std::size_t(l) < count;
@@ -479,12 +487,15 @@ class LayoutBuilder {
                      });
   }
 
-  // Floats of a free block's key records: each lane's own keys as [time, rows…], no padding.
+  // Floats of a free block's key records, [time, rows…] each: each lane's own keys, or key_count
+  // rows of 2^key_shift lanes (layout.h).
   std::size_t free_floats(const PendingBlock& p) const {
-    std::size_t floats = 0;
-    for (std::size_t m : p.members) {
-      floats += lanes_[m].track->key_count() * std::size_t(1 + p.block.rows);
+    const std::size_t record = std::size_t(1 + p.block.rows);
+    if (p.block.key_shift > 0) {
+      return std::size_t(p.block.key_count) * (std::size_t(1) << p.block.key_shift) * record;
     }
+    std::size_t floats = 0;
+    for (std::size_t m : p.members) floats += lanes_[m].track->key_count() * record;
     return floats;
   }
 
@@ -644,26 +655,31 @@ class LayoutBuilder {
     }
   }
 
-  // Each lane's keys as records [time, rows…], lane after lane; padding lanes read lane 0's first
-  // key. The block gets its lane cursors and cached segments in the context.
+  // Each lane's keys as records [time, rows…], lane after lane or key after key (layout.h);
+  // padding lanes read lane 0's first key. The block gets its lane cursors and cached segments in
+  // the context.
   void fill_free_block(PendingBlock& p, float* keys_out) {
     Block& b = p.block;
     const bool flip = flips_keys(b.kind, b.interpolation);
     const std::size_t record = std::size_t(1 + b.rows);
-    std::size_t offset = 0;
+    std::size_t offset = 0;  // lane after lane: where the next lane's records start
     float rows[12];
     for (std::size_t l = 0; l < kLanes; ++l) {
-      b.lane_base[l] = static_cast<std::int32_t>(l < p.members.size() ? offset : 0);
-      if (l >= p.members.size()) continue;
+      const bool valid = l < p.members.size();
+      b.lane_base[l] = static_cast<std::int32_t>(!valid            ? 0
+                                                 : b.key_shift > 0 ? l * record
+                                                                   : offset);
+      if (!valid) continue;
       const LaneSource& lane = lanes_[p.members[l]];
       const std::vector<bool> negated = flip ? hemisphere_flips(*lane.track) : std::vector<bool>{};
       const std::span<const float> lane_times = lane.track->times();
       for (std::size_t k = 0; k < lane_times.size(); ++k) {
         lane_key_rows(lane, k, flip, flip && negated[k], rows);
-        keys_out[offset] = lane_times[k];
-        std::copy_n(rows, b.rows, keys_out + offset + 1);
-        offset += record;
+        float* const out = keys_out + ((k << b.key_shift) * record + std::size_t(b.lane_base[l]));
+        out[0] = lane_times[k];
+        std::copy_n(rows, b.rows, out + 1);
       }
+      offset += lane_times.size() * record;
     }
     b.cursor_offset = static_cast<std::int32_t>(lane_cursors_);
     lane_cursors_ += kLanes;

@@ -557,8 +557,12 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
   float* const cached_b = cached_a + kRows * kLanes;
   const VI lane_base = hn::LoadU(di, b.lane_base + h);
   const VI last = hn::Sub(hn::LoadU(di, b.lane_keys + h), one);
-  // key · (1 + kRows) by shifts and adds: a 32-bit vector multiply is two slow uops on x86.
-  auto record_of = [&](VI key) { return hn::Add(MulConst<1 + kRows>(key), lane_base); };
+  // (key << key_shift) · (1 + kRows) by shifts and adds: a 32-bit vector multiply is two slow
+  // uops on x86.
+  const int key_shift = b.key_shift;
+  auto record_of = [&](VI key) {
+    return hn::Add(MulConst<1 + kRows>(hn::ShiftLeftSame(key, key_shift)), lane_base);
+  };
   auto time_at = [&](VI key) { return hn::GatherIndex(d, b.keys, record_of(key)); };
 
   const VI k0 = hn::LoadU(di, cursors);

@@ -37,12 +37,15 @@
 // - kGrid: every lane shares one array of key times (a Grid). The key index and the segment
 //   parameter are computed once per instance and grid, in double precision exactly like the
 //   reference evaluator, then broadcast.
-// - kFree: each lane has its own key times. Its keys are stored as records [time, rows…], lane
-//   after lane (Block::lane_base), so the keys a lane reads next share a cache line and no lane
-//   is padded; gathers fetch one row of 16 lanes. Each lane has a cursor in the SamplingContext,
-//   which also caches the lane's current segment (both key times and both keys, laid out like a
-//   grid block's key rows), so a frame that crosses no key reads nothing from the clip and one
-//   that does gathers only the new keys.
+// - kFree: each lane has its own key times. Its keys are stored as records [time, rows…]
+//   (Block::lane_base). When the lanes have about as many keys each (no more than a quarter of
+//   padding), key after key, the block's lanes side by side: lanes then read records close to
+//   each other's, and playback walks through the block's keys as one forward stream, which the
+//   hardware prefetches, instead of one stream per lane. Otherwise lane after lane, so that no
+//   lane is padded to the longest. Gathers fetch one row of 16 lanes. Each lane has a cursor in the
+//   SamplingContext, which also caches the lane's current segment (both key times and both keys,
+//   laid out like a grid block's key rows), so a frame that crosses no key reads nothing from the
+//   clip and one that does gathers only the new keys.
 #pragma once
 
 #include <algorithm>
@@ -99,7 +102,9 @@ struct alignas(kAlignment) Block {
   // kFree: each lane's key count (padding lanes: 1).
   std::int32_t lane_keys[kLanes];
   // kFree: where each lane's key records start in `keys` (floats). A record is the key's time
-  // then its rows: 1 + rows floats.
+  // then its rows: 1 + rows floats. Key k of lane l is record (k << key_shift) · (1 + rows) +
+  // lane_base[l]: lane after lane (key_shift 0), or key after key with 2^key_shift lanes side by
+  // side (the block's lane count rounded up to a power of two).
   std::int32_t lane_base[kLanes];
 
   LaneKind kind = LaneKind::kVec3;
@@ -118,6 +123,7 @@ struct alignas(kAlignment) Block {
   std::int32_t cursor_offset = 0;   // kFree: this block's first lane cursor in the context
   std::int32_t segment_offset = 0;  // kFree: its cached segments in the context (floats)
   std::int32_t search_step = 0;  // kFree: the largest power of two ≤ key_count − 1 (0: one key)
+  std::int32_t key_shift = 0;    // kFree: see lane_base
   // kGrid: floats (or 16-bit values) from one lane of a key row to the same lane of the next row:
   // keys[(key · rows + row) · lane_stride + lane]. 1, 2, or the lane count rounded up to a
   // multiple of 4, so a block of a few tracks is not padded to 16 lanes. A kernel group loads
