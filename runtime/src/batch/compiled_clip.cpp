@@ -684,7 +684,7 @@ class LayoutBuilder {
     b.cursor_offset = static_cast<std::int32_t>(lane_cursors_);
     lane_cursors_ += kLanes;
     b.segment_offset = static_cast<std::int32_t>(segment_floats_);
-    segment_floats_ += std::size_t(kLanes) * (2 + 2 * std::size_t(b.rows));
+    segment_floats_ += std::size_t(kLanes) * (3 + 2 * std::size_t(b.rows));
   }
 
   // Phase 8: the blocks in their final order, each knowing how many blocks from it on one kernel

@@ -532,11 +532,11 @@ HWY_INLINE VI MulConst(VI key) {
 }
 
 // Per-track-cursor blocks. For lanes [h, h + N) the context holds each lane's key k (−1: nothing
-// cached yet), the times of k and of the next key kn (k itself at the last key), and both keys'
-// rows, laid out [t0][t1][rows of k][rows of kn], each row kLanes floats. A frame whose time is
-// still in every lane's cached segment reads nothing from the clip; otherwise lanes step forward
-// over the keys they crossed (a gather of key times per step) or, on a seek, search, and only the
-// new keys are gathered.
+// cached yet), the times of k, of the next key kn and of the key after it (each clamped to the
+// last key), and both keys' rows, laid out [t0][t1][t2][rows of k][rows of kn], each row kLanes
+// floats. A frame whose time is still in every lane's cached segment reads nothing from the clip;
+// otherwise lanes step forward over the one or two keys they crossed or, on a seek, search, and
+// only the new keys and key times are gathered.
 template <class T>
 HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size_t h, float* base) {
   const DI di;
@@ -553,7 +553,8 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
   float* const segment = run.segments + b.segment_offset + h;
   float* const cached_t0 = segment;
   float* const cached_t1 = segment + kLanes;
-  float* const cached_a = segment + 2 * kLanes;
+  float* const cached_t2 = segment + 2 * kLanes;
+  float* const cached_a = segment + 3 * kLanes;
   float* const cached_b = cached_a + kRows * kLanes;
   const VI lane_base = hn::LoadU(di, b.lane_base + h);
   const VI last = hn::Sub(hn::LoadU(di, b.lane_keys + h), one);
@@ -568,6 +569,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
   const VI k0 = hn::LoadU(di, cursors);
   V t0 = hn::Load(d, cached_t0);
   V t1 = hn::Load(d, cached_t1);
+  V t2 = hn::Load(d, cached_t2);
   const MI cached = hn::Gt(k0, hn::Set(di, -1));
   VI k = hn::Max(k0, zero);
   auto in_segment = [&](VI key, V tk, V tn) {
@@ -577,21 +579,22 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
   };
   const M valid = hn::And(hn::RebindMask(d, cached), in_segment(k, t0, t1));
   if (!hn::AllTrue(d, valid)) {
-    // Forward playback: at 60 Hz a lane crosses zero, one or (rarely) two keys: take up to two
-    // steps without a loop, gathering the key time after the next (and the one after that only
-    // when some lane takes two steps).
-    const VI k2 = hn::Min(hn::Add(k, hn::Set(di, 2)), last);
-    const V t2 = time_at(k2);
+    // Forward playback: at 60 Hz a lane crosses zero, one or (rarely) two keys. The context keeps
+    // the time of the key after next (t2), so how far each lane steps is known without waiting
+    // for a gather; the two key times that refill the cache are gathered beside the new keys
+    // (unconditionally: a branch on whether any lane took two steps mispredicts half the time).
     const MI step1 = hn::And(hn::Lt(k, last), hn::RebindMask(di, at_or_after(t1)));
     const MI step2 =
         hn::And(step1, hn::And(hn::Lt(hn::Add(k, one), last), hn::RebindMask(di, at_or_after(t2))));
     const M step1f = hn::RebindMask(d, step1);
     const M step2f = hn::RebindMask(d, step2);
-    V t3 = t2;
-    if (!hn::AllFalse(d, step2f)) t3 = time_at(hn::Min(hn::Add(k, hn::Set(di, 3)), last));
+    const V t3 = time_at(hn::Min(hn::Add(k, hn::Set(di, 3)), last));
+    const V t4 = time_at(hn::Min(hn::Add(k, hn::Set(di, 4)), last));
     k = hn::Add(k, hn::Add(hn::IfThenElseZero(step1, one), hn::IfThenElseZero(step2, one)));
-    t0 = hn::IfThenElse(step2f, t2, hn::IfThenElse(step1f, t1, t0));
-    t1 = hn::IfThenElse(step2f, t3, hn::IfThenElse(step1f, t2, t1));
+    const V n0 = hn::IfThenElse(step2f, t2, hn::IfThenElse(step1f, t1, t0));
+    const V n1 = hn::IfThenElse(step2f, t3, hn::IfThenElse(step1f, t2, t1));
+    const V n2 = hn::IfThenElse(step2f, t4, hn::IfThenElse(step1f, t3, t2));
+    t0 = n0, t1 = n1, t2 = n2;
     VI kn = hn::Min(hn::Add(k, one), last);
     if (!hn::AllTrue(d, hn::And(hn::RebindMask(d, cached), in_segment(k, t0, t1)))) {
       // A seek (or nothing cached yet, or more than two keys crossed): per lane, the last key at
@@ -606,6 +609,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
       kn = hn::Min(hn::Add(k, one), last);
       t0 = time_at(k);
       t1 = time_at(kn);
+      t2 = time_at(hn::Min(hn::Add(k, hn::Set(di, 2)), last));
     }
     // New keys for the lanes that moved: the next key from the clip, the current one from the
     // cache when a lane moved by exactly one key.
@@ -629,6 +633,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     }
     hn::Store(t0, d, cached_t0);
     hn::Store(t1, d, cached_t1);
+    hn::Store(t2, d, cached_t2);
     hn::StoreU(k, di, cursors);
   }
 

@@ -43,9 +43,9 @@
 //   each other's, and playback walks through the block's keys as one forward stream, which the
 //   hardware prefetches, instead of one stream per lane. Otherwise lane after lane, so that no
 //   lane is padded to the longest. Gathers fetch one row of 16 lanes. Each lane has a cursor in the
-//   SamplingContext, which also caches the lane's current segment (both key times and both keys,
-//   laid out like a grid block's key rows), so a frame that crosses no key reads nothing from the
-//   clip and one that does gathers only the new keys.
+//   SamplingContext, which also caches the lane's current segment (both key times, the time of
+//   the key after, and both keys, laid out like a grid block's key rows), so a frame that crosses
+//   no key reads nothing from the clip and one that does gathers only the new keys.
 #pragma once
 
 #include <algorithm>
@@ -198,7 +198,7 @@ struct ClipLayout {
   std::vector<float> rest_image;
   std::vector<RestSpan> rest_spans;
   std::size_t lane_cursor_count = 0;  // kFree lanes (16 per free block)
-  // Floats of cached segments per context: per free block, kLanes × (2 times + 2 keys of rows).
+  // Floats of cached segments per context: per free block, kLanes × (3 times + 2 keys of rows).
   std::size_t segment_floats = 0;
   std::unique_ptr<float[], AlignedFree> arena;
   std::size_t arena_floats = 0;
