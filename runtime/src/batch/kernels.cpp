@@ -581,20 +581,21 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
   if (!hn::AllTrue(d, valid)) {
     // Forward playback: at 60 Hz a lane crosses zero, one or (rarely) two keys. The context keeps
     // the time of the key after next (t2), so how far each lane steps is known without waiting
-    // for a gather; the two key times that refill the cache are gathered beside the new keys
-    // (unconditionally: a branch on whether any lane took two steps mispredicts half the time).
+    // for a gather. The key time that refills the cache is gathered beside the new keys,
+    // unconditionally: a branch on whether any lane of 16 took two steps mispredicts often. Lanes
+    // that did take two (they reload both keys below) gather one more time there.
     const MI step1 = hn::And(hn::Lt(k, last), hn::RebindMask(di, at_or_after(t1)));
     const MI step2 =
         hn::And(step1, hn::And(hn::Lt(hn::Add(k, one), last), hn::RebindMask(di, at_or_after(t2))));
     const M step1f = hn::RebindMask(d, step1);
     const M step2f = hn::RebindMask(d, step2);
     const V t3 = time_at(hn::Min(hn::Add(k, hn::Set(di, 3)), last));
-    const V t4 = time_at(hn::Min(hn::Add(k, hn::Set(di, 4)), last));
     k = hn::Add(k, hn::Add(hn::IfThenElseZero(step1, one), hn::IfThenElseZero(step2, one)));
     const V n0 = hn::IfThenElse(step2f, t2, hn::IfThenElse(step1f, t1, t0));
     const V n1 = hn::IfThenElse(step2f, t3, hn::IfThenElse(step1f, t2, t1));
-    const V n2 = hn::IfThenElse(step2f, t4, hn::IfThenElse(step1f, t3, t2));
+    const V n2 = hn::IfThenElse(step1f, t3, t2);  // two steps: below
     t0 = n0, t1 = n1, t2 = n2;
+    M two_steps = step2f;
     VI kn = hn::Min(hn::Add(k, one), last);
     if (!hn::AllTrue(d, hn::And(hn::RebindMask(d, cached), in_segment(k, t0, t1)))) {
       // A seek (or nothing cached yet, or more than two keys crossed): per lane, the last key at
@@ -610,6 +611,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
       t0 = time_at(k);
       t1 = time_at(kn);
       t2 = time_at(hn::Min(hn::Add(k, hn::Set(di, 2)), last));
+      two_steps = hn::FirstN(d, 0);
     }
     // New keys for the lanes that moved: the next key from the clip, the current one from the
     // cache when a lane moved by exactly one key.
@@ -620,6 +622,9 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     const bool any_reload_a = !hn::AllFalse(d, reload_a);
     const VI ia = record_of(k);
     const VI ib = record_of(kn);
+    if (any_reload_a) {
+      t2 = hn::IfThenElse(two_steps, time_at(hn::Min(hn::Add(k, hn::Set(di, 2)), last)), t2);
+    }
     for (int r = 0; r < kRows; ++r) {
       const V old_a = hn::Load(d, cached_a + r * kLanes);
       const V old_b = hn::Load(d, cached_b + r * kLanes);
