@@ -745,6 +745,40 @@ struct FreeKernel {
   }
 };
 
+// A grid block of one step or linear float vec3 lane (nearly every clip's root translation), when
+// it is a run of its own: its three components are adjacent in each key (lane_stride 1), so one
+// 4-float vector interpolates them all, with the operations the block kernel applies per row,
+// and no kernel call, transposes or lane loop. (A pose of a few joints is bound by such fixed
+// costs: this lane cost CesiumMan 8 % of its pose through the kernel.) The fourth float is the
+// next key's, or the arena's slack, and is not stored.
+HWY_INLINE bool SampledAsSingleVec3(const Block& b, const GridSample& g, const InstanceRun& run) {
+#if HWY_TARGET == HWY_SCALAR
+  (void)b, (void)g, (void)run;
+  return false;
+#else
+  if (b.lane_count != 1 || b.kind != LaneKind::kVec3 || b.quantized ||
+      b.interpolation == Interpolation::kCubic) {
+    return false;
+  }
+  const hn::FixedTag<float, 4> d4;
+  hn::Vec<decltype(d4)> v = hn::LoadU(d4, b.keys + std::size_t(g.k0) * 3);
+  if (b.interpolation == Interpolation::kLinear) {
+    const hn::Vec<decltype(d4)> next = hn::LoadU(d4, b.keys + std::size_t(g.k1) * 3);
+    v = hn::MulAdd(v, hn::Set(d4, 1.0f - g.s), hn::Mul(next, hn::Set(d4, g.s)));
+  }
+  float* const out = run.local + b.out_index[0];
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL || HWY_TARGET == HWY_AVX2 || \
+    HWY_TARGET == HWY_SSE4
+  StoreQuad<3>(out, v.raw);
+#else
+  alignas(16) float tmp[4];
+  hn::Store(v, d4, tmp);
+  std::memcpy(out, tmp, 3 * sizeof(float));
+#endif
+  return true;
+#endif
+}
+
 // Blocks [first, last) of an instance; `sample` is grid `sampled_grid`'s segment when that is
 // not −1.
 HWY_INLINE void SampleRuns(const ClipLayout& layout, std::size_t first, std::size_t last,
@@ -758,7 +792,9 @@ HWY_INLINE void SampleRuns(const ClipLayout& layout, std::size_t first, std::siz
             sample_grid(layout.grids[std::size_t(b.grid)], run.grid_cursors[b.grid], run.time_s);
         sampled_grid = b.grid;
       }
-      Dispatch<GridKernel>(b, run, &b, count, sample);
+      if (count != 1 || !SampledAsSingleVec3(b, sample, run)) {
+        Dispatch<GridKernel>(b, run, &b, count, sample);
+      }
     } else {
       Dispatch<FreeKernel>(b, run, &b, count);
     }
