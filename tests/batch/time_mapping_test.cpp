@@ -74,5 +74,48 @@ TEST(FastMapTime, IsMapTimeBitForBit) {
   EXPECT_EQ(detail::fast_map_time(5.0, 1.0f, 0.0f, LoopMode::kLoop), 1.0);
 }
 
+TEST(FastMapTime, WithThePreviousTimesLoopCountIsStillMapTimeBitForBit) {
+  // A whole-instance run passes the loop count of the instance's previous time (kept in its
+  // context), which fast_map_time tries first. Whatever that count is, the result must be
+  // map_time's: forward playback over many loops (exact period boundaries included), backward,
+  // seeks near and far, and stale counts from another clip.
+  std::mt19937 rng(15);
+  std::uniform_real_distribution<float> start(-2.0f, 2.0f);
+  std::uniform_real_distribution<float> duration(0.001f, 10.0f);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  long reused = 0, calls = 0;
+  for (int c = 0; c < 400; ++c) {
+    const float s = c % 5 == 0 ? 0.0f : start(rng);
+    const float d = c % 7 == 0 ? 1.0f / 30.0f : duration(rng);
+    const detail::TimeLine line = detail::TimeLine::of(s, d);
+    for (LoopMode mode : {LoopMode::kLoop, LoopMode::kPingPong}) {
+      const double period = mode == LoopMode::kLoop ? double(d) : 2.0 * double(d);
+      double loops = c % 3 == 0 ? unit(rng) * 1e6 : 0.0;  // sometimes a stale count
+      auto check = [&](double t) {
+        const double before = loops;
+        const double want = map_time(t, s, d, mode);
+        const double got = detail::fast_map_time(t, line, mode, &loops);
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(got), std::bit_cast<std::uint64_t>(want))
+            << "time " << t << " start " << s << " duration " << d << " mode " << to_string(mode)
+            << " loops " << before << ": " << got << " vs " << want;
+        const double local = t - double(s);
+        if (local >= double(d) && loops == before && local - before * period >= 0.0 &&
+            local - before * period < period) {
+          ++reused;
+        }
+        ++calls;
+      };
+      const double step = period / (5.0 + 60.0 * unit(rng));
+      for (int f = 0; f < 400; ++f) check(double(s) + f * step);                 // forward
+      for (int k = 0; k < 40; ++k) check(double(s) + double(d) * k);             // on boundaries
+      for (int f = 400; f > 0; --f) check(double(s) + f * step);                 // backward
+      for (int f = 0; f < 40; ++f) check(double(s) + unit(rng) * 1e4 * period);  // seeks
+      for (int f = 0; f < 40; ++f) check(double(s) + unit(rng) * 3.0 * period);
+    }
+  }
+  // Most playback frames take the remembered count.
+  EXPECT_GT(reused, calls / 2);
+}
+
 }  // namespace
 }  // namespace inbetween::batch

@@ -829,7 +829,7 @@ HWY_INLINE void CopyRest(const ClipLayout& layout, float* local) {
 void SampleWhole(const SampleInstance& instance, RotationBlend blend, Outputs outputs) {
   const ClipLayout& layout = instance.clip->layout();
   bind_context(*instance.context, layout);
-  const InstanceRun run = begin_instance(layout, instance, blend);
+  const InstanceRun run = begin_instance(layout, instance, blend, true);
   // The first grid's segment before the rest copy, which does not depend on it: the division in
   // it then runs beside the copy.
   GridSample sample;

@@ -17,18 +17,30 @@ namespace inbetween::batch::detail {
 // map_time returns start + phase with phase = fmod(local, period) (period: the duration, twice it
 // for ping-pong, then mirrored), local = time − start. For local ≥ 0 take n = ⌊local / period⌋,
 // here a truncated product by 1 / period below 2^29, which can miss an integer quotient by one
-// either way. n · period is exact, because period has a float's 24-bit mantissa and n at most 30
+// either way. n · period is exact, because period has a float's 24-bit mantissa and n at most 29
 // bits. If n is the true quotient, local − n · period is fmod's exact result, which is
-// representable, so the subtraction is exact too; if n is one off, the difference falls outside
-// [0, period) (a nonzero difference never rounds to zero, and rounding keeps it on its side of
-// the representable period), and the neighbouring n is tried once. Anything else falls back to
-// map_time itself.
-inline double fast_map_time(double time_s, const TimeLine& line, LoopMode mode) {
+// representable, so the subtraction is exact too; if n is off (by one or more), the difference
+// falls outside [0, period) (a nonzero difference never rounds to zero, and rounding keeps it on
+// its side of the representable period), and the neighbouring n is tried once. Anything else
+// falls back to map_time itself. So any n below 2^29 whose phase lands in [0, period) is the
+// quotient: `loops`, when given, is the quotient of the instance's previous time, tried first
+// (playback stays in one loop for many frames, and the product and the two conversions it saves
+// are the longest steps before a pose can start), and updated.
+inline double fast_map_time(double time_s, const TimeLine& line, LoopMode mode,
+                            double* loops = nullptr) {
   const double local = time_s - line.start_s;
   if (local >= 0.0 && local < line.duration_s) return line.start_s + local;  // fmod(x, y) = x
   if (mode != LoopMode::kClamp && local >= 0.0 && line.duration_s > 0.0) {
     const bool loop = mode == LoopMode::kLoop;
     const double period = loop ? line.duration_s : 2.0 * line.duration_s;
+    auto from_phase = [&](double phase) {
+      if (loop) return line.start_s + phase;
+      return line.start_s + (phase <= line.duration_s ? phase : 2.0 * line.duration_s - phase);
+    };
+    if (loops != nullptr) {
+      const double phase = local - *loops * period;
+      if (phase >= 0.0 && phase < period) return from_phase(phase);
+    }
     const double quotient = local * (loop ? line.inv_duration : line.inv_double_duration);
     if (quotient < 536870912.0) {  // 2^29
       double n = double(static_cast<std::int64_t>(quotient));
@@ -41,8 +53,8 @@ inline double fast_map_time(double time_s, const TimeLine& line, LoopMode mode) 
         phase = local - n * period;
       }
       if (phase >= 0.0 && phase < period) {
-        if (loop) return line.start_s + phase;
-        return line.start_s + (phase <= line.duration_s ? phase : 2.0 * line.duration_s - phase);
+        if (loops != nullptr) *loops = n;
+        return from_phase(phase);
       }
     }
   }
@@ -54,16 +66,18 @@ inline double fast_map_time(double time_s, float start_s, float duration_s, Loop
   return fast_map_time(time_s, TimeLine::of(start_s, duration_s), mode);
 }
 
-// The per-instance values of a run.
+// The per-instance values of a run. whole: one thread samples the whole instance, so it may keep
+// the time's loop count in the context (threads that share an instance do not).
 inline InstanceRun begin_instance(const ClipLayout& layout, const SampleInstance& instance,
-                                  RotationBlend blend) {
+                                  RotationBlend blend, bool whole) {
   InstanceRun run;
-  run.time_s = fast_map_time(instance.time_s, layout.time_line, instance.loop);
+  const SamplingContext::Cursors cursors = instance.context->cursors();
+  run.time_s = fast_map_time(instance.time_s, layout.time_line, instance.loop,
+                             whole ? cursors.loops : nullptr);
   run.time_hi = static_cast<float>(run.time_s);
   run.time_lo = static_cast<float>(run.time_s - double(run.time_hi));
   run.local = reinterpret_cast<float*>(instance.local.data());
   run.floats = instance.floats.data();
-  const SamplingContext::Cursors cursors = instance.context->cursors();
   run.lane_cursors = cursors.lanes;
   run.segments = cursors.segments;
   run.grid_cursors = cursors.grids;

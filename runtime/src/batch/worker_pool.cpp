@@ -101,7 +101,7 @@ void process(WorkerPool::Work& work, std::size_t home) {
         kernels.sample_instance(si, work.sample->rotation_blend, work.sample->outputs);
       } else {
         const detail::InstanceRun run =
-            detail::begin_instance(layout, si, work.sample->rotation_blend);
+            detail::begin_instance(layout, si, work.sample->rotation_blend, false);
         if (lo == 0) {
           // Split across threads: only the rest-pose fields no other thread writes.
           if (detail::claim_rest(work.sample->outputs, si.context->cursors().rest_written,

@@ -40,9 +40,12 @@ class SamplingContext {
     // The output (Transform array) whose unanimated fields the last run of this clip wrote
     // (Outputs::kKept); null when none.
     const void** rest_written;
+    // How many times the clip had looped at the last whole-instance run's time: a guess that the
+    // time mapping checks before it uses it.
+    double* loops;
   };
   Cursors cursors() {
-    return {&clip_id_, lanes_.data(), grids_.get(), segments_.get(), &rest_written_};
+    return {&clip_id_, lanes_.data(), grids_.get(), segments_.get(), &rest_written_, &loops_};
   }
 
  private:
@@ -52,6 +55,7 @@ class SamplingContext {
 
   std::uint64_t clip_id_ = 0;
   const void* rest_written_ = nullptr;
+  double loops_ = 0.0;
   std::vector<std::int32_t> lanes_;
   // Per-track-cursor lanes keep the two keys of their current segment here, so forward playback
   // reads only the keys it crosses from the clip.
