@@ -26,15 +26,24 @@ ISSUE = {
 ACCESS = ("playback", "random", "instances")
 
 
+# Poses per iteration of the "instances" access (bench_clips.cpp: kCrowd).
+CROWD = 1000
+TO_NS = {"ns": 1.0, "us": 1e3, "ms": 1e6, "s": 1e9}
+
+
 def load(paths):
+    """ns per joint sample: the fastest repetition of each run (the "min" aggregate's CPU time per
+    iteration over the joints sampled per iteration), then the fastest run. (The "min" aggregate's
+    items_per_second is the minimum rate, the slowest repetition: not what "minimum" means here.)"""
     best = {}
     for path in paths:
         with open(path) as f:
             for b in json.load(f)["benchmarks"]:
-                if b.get("aggregate_name") != "min" or "items_per_second" not in b:
+                if b.get("aggregate_name") != "min" or "joints" not in b:
                     continue
                 name = b["run_name"]
-                ns = 1e9 / b["items_per_second"]
+                poses = CROWD if name.endswith("/instances") else 1
+                ns = b["cpu_time"] * TO_NS[b["time_unit"]] / (b["joints"] * poses)
                 best[name] = min(best.get(name, ns), ns)
     return best
 
