@@ -158,6 +158,16 @@ bool is_nearly_constant(const Track& track, float tolerance, float* mid) {
   return true;
 }
 
+// Whether a vec3 or rotation track is held rather than sampled (bit for bit constant, or nearly
+// constant within CompileOptions::static_tolerance), and if so the value it is held at in out.
+bool held_value(const Track& track, float static_tolerance, float* out) {
+  if (is_constant(track)) {
+    constant_value(track, out);
+    return true;
+  }
+  return is_nearly_constant(track, static_tolerance, out);
+}
+
 // What CompileOptions::quantize applies to (layout.h): step and linear vec3 tracks; step, linear
 // and nlerp rotations, whose components lie in [−1, 1].
 bool quantizable(LaneKind kind, Interpolation interpolation) {
@@ -333,9 +343,8 @@ class LayoutBuilder {
           lane.out_index = channel.float_offset + c;
           lanes_.push_back(lane);
         }
-      } else if (float* rest = rest_floats_.data() + joint * kTransformFloats + field;
-                 is_constant(track) || is_nearly_constant(track, options_.static_tolerance, rest)) {
-        if (is_constant(track)) constant_value(track, rest);
+      } else if (held_value(track, options_.static_tolerance,
+                            rest_floats_.data() + joint * kTransformFloats + field)) {
         constant_floats_ += std::size_t(components_of(lane.kind));
       } else {
         lane.out_index = joint * kTransformFloats + field;

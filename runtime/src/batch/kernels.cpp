@@ -565,6 +565,10 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     return hn::Add(MulConst<1 + kRows>(hn::ShiftLeftSame(key, key_shift)), lane_base);
   };
   auto time_at = [&](VI key) { return hn::GatherIndex(d, b.keys, record_of(key)); };
+  // The time of the key after next (clamped to the last key): the context's t2.
+  auto time_after_next = [&](VI key) {
+    return time_at(hn::Min(hn::Add(key, hn::Set(di, 2)), last));
+  };
 
   const VI k0 = hn::LoadU(di, cursors);
   V t0 = hn::Load(d, cached_t0);
@@ -610,7 +614,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
       kn = hn::Min(hn::Add(k, one), last);
       t0 = time_at(k);
       t1 = time_at(kn);
-      t2 = time_at(hn::Min(hn::Add(k, hn::Set(di, 2)), last));
+      t2 = time_after_next(k);
       two_steps = hn::FirstN(d, 0);
     }
     // New keys for the lanes that moved: the next key from the clip, the current one from the
@@ -623,7 +627,7 @@ HWY_INLINE void FreeGroup(D d, const Block& b, const InstanceRun& run, std::size
     const VI ia = record_of(k);
     const VI ib = record_of(kn);
     if (any_reload_a) {
-      t2 = hn::IfThenElse(two_steps, time_at(hn::Min(hn::Add(k, hn::Set(di, 2)), last)), t2);
+      t2 = hn::IfThenElse(two_steps, time_after_next(k), t2);
     }
     for (int r = 0; r < kRows; ++r) {
       const V old_a = hn::Load(d, cached_a + r * kLanes);
