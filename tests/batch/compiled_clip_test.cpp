@@ -16,14 +16,7 @@ using testing::Rng;
 // n joints, each with translation, rotation and scale tracks: on one shared key grid of `keys`
 // uniform times (shared_times), or each track on its own non-uniform times.
 testing::RandomAsset trs_clip(Rng& rng, int joints, int keys, bool shared_times) {
-  std::vector<std::string> names;
-  std::vector<std::int32_t> parents;
-  for (int j = 0; j < joints; ++j) {
-    names.push_back("j" + std::to_string(j));
-    parents.push_back(j == 0 ? kNoParent : (j - 1) / 2);
-  }
-  const Skeleton skeleton =
-      *Skeleton::make(names, parents, std::vector<Transform>(std::size_t(joints)));
+  const Skeleton skeleton = testing::tree_skeleton(joints);
   std::vector<float> grid(static_cast<std::size_t>(keys));
   for (int k = 0; k < keys; ++k) grid[std::size_t(k)] = float(k) / float(keys - 1);
   std::vector<Channel> channels;

@@ -164,6 +164,17 @@ inline Interpolation random_interpolation(Rng& rng, bool quat) {
   return Interpolation::kNlerp;
 }
 
+// n joints "j0", "j1", …, a binary tree (joint j's parent is (j − 1) / 2), identity rest pose.
+inline Skeleton tree_skeleton(int joints) {
+  std::vector<std::string> names;
+  std::vector<std::int32_t> parents;
+  for (int j = 0; j < joints; ++j) {
+    names.push_back("j" + std::to_string(j));
+    parents.push_back(j == 0 ? kNoParent : (j - 1) / 2);
+  }
+  return *Skeleton::make(names, parents, std::vector<Transform>(std::size_t(joints)));
+}
+
 inline RandomAsset random_asset(Rng& rng, const RandomClipOptions& options = {}) {
   const int joints = uniform_int(rng, options.min_joints, options.max_joints);
   std::vector<std::string> names;

@@ -46,6 +46,20 @@ int check_sequence(const testing::RandomAsset& asset, const CompiledClip& compil
   return failures;
 }
 
+// Times of a clip as playback and scrubbing reach them: forward, 60 frames a loop, over two
+// loops, backward over one, random seeks around it, then forward again from 30 %.
+std::vector<double> playback_and_seeks(Rng& rng, const Clip& clip) {
+  const double start = clip.start_time();
+  const double duration = std::max(1e-3, double(clip.duration()));
+  std::vector<double> times;
+  for (int f = 0; f < 120; ++f) times.push_back(start + f / 60.0 * duration);
+  for (int f = 0; f < 30; ++f) times.push_back(start + duration * (1.0 - f / 29.0));
+  for (int f = 0; f < 30; ++f)
+    times.push_back(start + duration * testing::uniform(rng, -0.2f, 1.2f));
+  for (int f = 0; f < 30; ++f) times.push_back(start + duration * (0.3 + f / 90.0));
+  return times;
+}
+
 TEST_P(SampleJobTest, RandomClipsMatchTheReference) {
   Rng rng(20240601);
   const int clips = 2000 / kScale;
@@ -72,15 +86,7 @@ TEST_P(SampleJobTest, ForwardPlaybackBackwardPlaybackAndSeeksShareOneContext) {
     const testing::RandomAsset asset = testing::random_asset(rng, options);
     auto compiled = CompiledClip::compile(asset.clip, asset.skeleton);
     ASSERT_TRUE(compiled.ok());
-    const double start = asset.clip.start_time();
-    const double duration = std::max(1e-3, double(asset.clip.duration()));
-    std::vector<double> times;
-    // Forward at 60 Hz over two loops, backward, then random seeks, then forward again.
-    for (int f = 0; f < 120; ++f) times.push_back(start + f / 60.0 * duration);
-    for (int f = 0; f < 30; ++f) times.push_back(start + duration * (1.0 - f / 29.0));
-    for (int f = 0; f < 30; ++f)
-      times.push_back(start + duration * testing::uniform(rng, -0.2f, 1.2f));
-    for (int f = 0; f < 30; ++f) times.push_back(start + duration * (0.3 + f / 90.0));
+    const std::vector<double> times = playback_and_seeks(rng, asset.clip);
     ASSERT_EQ(check_sequence(asset, **compiled, times, kModes[c % 3], "clip " + std::to_string(c)),
               0);
   }
@@ -108,18 +114,11 @@ TEST_P(SampleJobTest, ManyTracksInOneClip) {
 TEST_P(SampleJobTest, TracksWithKeyTimesOfTheirOwnStoredKeyAfterKeyMatchTheReference) {
   // 64 joints whose translation, rotation and scale each have their own 24 to 30 key times: full
   // per-track-cursor blocks of lanes with about as many keys, which are stored key after key
-  // (the lanes side by side, the shorter lanes padded). Linear, cubic and step blocks; forward
-  // playback over two loops, backward, seeks, forward again.
+  // (the lanes side by side, the shorter lanes padded). Linear, cubic and step blocks; playback
+  // and seeks.
   Rng rng(1024);
   const int joints = 64;
-  std::vector<std::string> names;
-  std::vector<std::int32_t> parents;
-  for (int j = 0; j < joints; ++j) {
-    names.push_back("j" + std::to_string(j));
-    parents.push_back(j == 0 ? kNoParent : j - 1);
-  }
-  const Skeleton skeleton =
-      *Skeleton::make(names, parents, std::vector<Transform>(std::size_t(joints)));
+  const Skeleton skeleton = testing::tree_skeleton(joints);
   std::vector<Channel> channels;
   for (int j = 0; j < joints; ++j) {
     const Interpolation interpolation = j < 32   ? Interpolation::kLinear
@@ -141,14 +140,7 @@ TEST_P(SampleJobTest, TracksWithKeyTimesOfTheirOwnStoredKeyAfterKeyMatchTheRefer
   // The padding is at most a quarter of the records.
   const KeyStorage storage = (*compiled)->storage();
   EXPECT_LE(4 * storage.bytes, 5 * storage.raw_float_bytes);
-  const double start = asset.clip.start_time();
-  const double duration = double(asset.clip.duration());
-  std::vector<double> times;
-  for (int f = 0; f < 240; ++f) times.push_back(start + f / 120.0 * duration);
-  for (int f = 0; f < 40; ++f) times.push_back(start + duration * (1.0 - f / 39.0));
-  for (int f = 0; f < 40; ++f)
-    times.push_back(start + duration * testing::uniform(rng, -0.2f, 1.2f));
-  for (int f = 0; f < 40; ++f) times.push_back(start + duration * (0.3 + f / 120.0));
+  const std::vector<double> times = playback_and_seeks(rng, asset.clip);
   for (const LoopMode mode : kModes) {
     ASSERT_EQ(check_sequence(asset, **compiled, times, mode, "own times"), 0);
   }
